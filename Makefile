@@ -1,0 +1,77 @@
+# Two commands do everything on a fresh machine with Python 3.10-3.13:
+#   make demo   set up (venv, locked install, colcon build), then run the experiment
+#   make test   set up, then run the whole test suite
+# Both are idempotent: each step re-runs only when its inputs changed.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+WS := ros2_ws
+PACKAGES := gantry_sim gist_controller ilc_manager
+TOOLS := gantry-experiment
+TRIALS ?= 8
+DEMO_OUT ?= results/demo-$(shell date +%Y%m%d-%H%M%S)
+PYTEST_ARGS ?=
+
+SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -name '*.pyc')
+
+.PHONY: demo test setup build clean lock bench
+
+demo: build
+	$(VENV)/bin/gantry-experiment --backend offline --trials $(TRIALS) --out $(DEMO_OUT)
+
+test: build
+	$(VPY) -m pytest $(PYTEST_ARGS)
+
+setup: $(VENV)/.installed
+
+build: $(VENV)/.built
+
+bench: build
+	$(VPY) bench/offline_speed.py
+
+# The venv, made with a supported interpreter.
+$(VENV)/bin/python:
+	@ver=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null) || { \
+	  echo "error: '$(PYTHON)' was not found. Install Python 3.10-3.13, or run" \
+	       "'make PYTHON=/path/to/python3.X ...'." >&2; exit 1; }; \
+	case $$ver in 3.10|3.11|3.12|3.13) ;; *) \
+	  echo "error: $(PYTHON) is Python $$ver; the ROS 2 Jazzy wheels need Python 3.10-3.13." \
+	       "Run 'make PYTHON=python3.12 ...' (or another supported version)." >&2; exit 1;; esac; \
+	echo "creating $(VENV) with Python $$ver"; \
+	$(PYTHON) -m venv $(VENV) || { echo "error: '$(PYTHON) -m venv' failed;" \
+	  "install the venv module (Debian: apt-get install python3-venv)." >&2; exit 1; }
+
+# The locked install: requirements.in constrained by the lock of this Python version.
+$(VENV)/.installed: $(VENV)/bin/python requirements/requirements.in requirements/lock-py*.txt
+	@lock=requirements/lock-py$$($(VPY) -c 'import sys; print("%d%d" % sys.version_info[:2])').txt; \
+	test -f $$lock || { echo "error: no lock file $$lock for this Python" >&2; exit 1; }; \
+	echo "installing $$lock into $(VENV)"; \
+	$(VPY) -m pip install --quiet --disable-pip-version-check \
+	  -r requirements/requirements.in -c $$lock > $(VENV)/pip-install.log 2>&1 || { \
+	  grep -v 'is ignored: it is neither' $(VENV)/pip-install.log | tail -30; \
+	  echo "error: installing $$lock failed (log: $(VENV)/pip-install.log). Check the" \
+	       "access to the package index, then re-run make." >&2; exit 1; }; \
+	$(VPY) -m pip check --disable-pip-version-check >/dev/null || { \
+	  $(VPY) -m pip check; echo "error: the venv is inconsistent; remove $(VENV) and re-run." >&2; \
+	  exit 1; }
+	@touch $@
+
+# colcon build, then make the install importable from the venv and its tools callable.
+$(VENV)/.built: $(VENV)/.installed $(SOURCES)
+	@echo "colcon build ($(PACKAGES))"
+	@cd $(WS) && PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(CURDIR)/$(VPY) -m colcon \
+	  --log-base log build --build-base build --install-base install \
+	  --event-handlers console_cohesion- summary- status- terminal_title- \
+	  > $(CURDIR)/$(WS)/colcon-build.log 2>&1 || { \
+	  tail -40 $(CURDIR)/$(WS)/colcon-build.log; \
+	  echo "error: colcon build failed; the full log is $(WS)/colcon-build.log" >&2; exit 1; }
+	@$(VPY) tools/link_install.py $(WS)/install $(VENV) $(PACKAGES) -- $(TOOLS)
+	@touch $@
+
+lock:
+	tools/lock.sh
+
+clean:
+	rm -rf $(WS)/build $(WS)/install $(WS)/log $(WS)/colcon-build.log $(VENV)/.built

@@ -1,0 +1,1 @@
+"""Flexure-joint dual-drive H-gantry simulator: plant model, reference and node."""

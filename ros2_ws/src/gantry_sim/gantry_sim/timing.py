@@ -1,0 +1,55 @@
+"""
+The sample clock shared by plant, controllers and manager.
+
+Sample ``k`` happens at ``t_k = k * Ts``. Stamps are whole nanoseconds, so the
+sample period must be a whole number of nanoseconds: then ``k * Ts`` has one
+exact integer stamp and a node can recover ``k`` from a stamp without rounding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gantry_sim.spec import ConfigError, param, validate_fields
+
+NANOSECONDS_PER_SECOND = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Sample period and trial length."""
+
+    sample_time: float = param('Sample period Ts; a whole number of nanoseconds', 's',
+                               low=0.0, low_open=True, high=1.0)
+    samples_per_trial: int = param('Samples per trial N (k = 0..N-1)', '', low=1)
+
+    def __post_init__(self) -> None:
+        """Validate, and check that Ts is a whole number of nanoseconds."""
+        validate_fields(self, '')
+        ns = self.sample_time * NANOSECONDS_PER_SECOND
+        if abs(ns - round(ns)) > 1e-6 or round(ns) < 1:
+            raise ConfigError(
+                f'sample_time = {self.sample_time!r}: must be a whole number of nanoseconds')
+
+    @property
+    def sample_time_ns(self) -> int:
+        """Return Ts in integer nanoseconds."""
+        return int(round(self.sample_time * NANOSECONDS_PER_SECOND))
+
+    @property
+    def duration(self) -> float:
+        """Return the trial length N * Ts in seconds."""
+        return self.samples_per_trial * self.sample_time
+
+    def time_of(self, k: int) -> float:
+        """Return t_k = k * Ts in seconds (the float every layout uses)."""
+        return k * self.sample_time
+
+    def stamp_ns(self, k: int) -> int:
+        """Return the exact stamp of sample k in nanoseconds."""
+        return k * self.sample_time_ns
+
+    def sample_of(self, stamp_ns: int) -> int | None:
+        """Return k for an exact sample stamp, or None if the stamp is between samples."""
+        k, rest = divmod(stamp_ns, self.sample_time_ns)
+        return k if rest == 0 else None

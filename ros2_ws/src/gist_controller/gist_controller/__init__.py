@@ -1,0 +1,1 @@
+"""Model-free generalized super-twisting control with signum-type iterative learning."""

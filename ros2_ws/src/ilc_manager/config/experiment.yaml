@@ -1,0 +1,39 @@
+# The experiment scenario: the single source for the offline runner and every node.
+# /** holds what several nodes share; then one block per node. Units are SI (A for
+# currents). Pass it to any node with --ros-args --params-file <this file>.
+/**:
+  ros__parameters:
+    sample_time: 0.001              # Ts, s (a whole number of nanoseconds)
+    samples_per_trial: 1500         # N: k = 0..N-1, a 1.5 s trial
+    reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
+      distance: 0.1                 # D, m
+      move_time: 1.0                # T_move, s
+    plant:                          # Table I of the paper, plus what it leaves open
+      m_e: 11.512                   # kg
+      m_c: 4.371                    # kg
+      m_1: 1.728                    # kg
+      m_2: 1.586                    # kg
+      k_v: 8693.7                   # N/m
+      gamma_1: 172.7                # N*s/m
+      gamma_2: 172.7                # N*s/m
+      gamma_e: 172.7                # N*s/m
+      k_f: 100.0                    # N/A
+      cross_arm_length: 0.6         # L, m (assumed)
+      flexure_sign: restoring       # or 'literal' (the paper's printed sign, unstable)
+      coulomb_friction: [5.0, 6.0, 4.0]     # Fc of X1, X2, Y, N
+      friction_velocity: 0.001      # vs, m/s
+      cogging_amplitude: [2.0, 2.0, 1.5]    # A of X1, X2, Y, N
+      cogging_period: 0.02          # p, m
+      substeps: 10                  # RK4 steps per sample period
+      random_force_std: 0.0         # N; > 0 adds a seeded non-repeating force
+      random_seed: 0
+      encoder_resolution: 0.0       # m; > 0 quantises the measured positions
+    controller:                     # the paper's gains (Section IV)
+      lam: 5.0                      # lambda, 1/s
+      k1: 0.1
+      k2: 0.1
+      kc: 0.1
+      q: 1.5
+      beta: 0.1
+      epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
+      u_max: 10.0                   # A

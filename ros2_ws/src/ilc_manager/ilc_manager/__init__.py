@@ -1,0 +1,1 @@
+"""ILC manager: learning memory, Table II metrics, experiment runners and node."""

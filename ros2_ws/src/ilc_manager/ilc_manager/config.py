@@ -1,0 +1,165 @@
+"""
+The experiment scenario: one ROS 2 parameter YAML, loaded and validated.
+
+The file ``config/experiment.yaml`` of this package is the single source of the
+scenario. Its ``/**`` block holds every value that more than one node needs (timing,
+reference, plant, controller gains); the per-node blocks hold node options. The offline
+runner reads the ``/**`` block; the nodes receive the same file as ``--params-file``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+from gantry_sim.plant import PlantParams
+from gantry_sim.reference import ReferenceParams
+from gantry_sim.spec import ConfigError, from_mapping, to_mapping
+from gantry_sim.timing import Timing
+from gist_controller.law import ControllerGains
+
+SHARED_BLOCK = '/**'
+SCENARIO_FILE = 'experiment.yaml'
+PACKAGE = 'ilc_manager'
+
+
+def default_scenario_path() -> Path:
+    """
+    Return the path of the packaged scenario YAML.
+
+    Looks in the colcon install share (``<prefix>/share/ilc_manager/config``) and then in
+    the source tree, so it works from an install and from a checkout.
+    """
+    here = Path(__file__).resolve()
+    candidates = [here.parents[1] / 'config' / SCENARIO_FILE]
+    # <prefix>/lib/pythonX.Y/site-packages/ilc_manager/config.py -> <prefix>/share/...
+    if len(here.parents) > 4:
+        candidates.insert(0, here.parents[4] / 'share' / PACKAGE / 'config' / SCENARIO_FILE)
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise ConfigError(f'scenario file {SCENARIO_FILE} not found in: '
+                      + ', '.join(str(p) for p in candidates))
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Flatten nested parameter dicts into ROS-style dotted names."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def read_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
+    """Return ``{node_key: {dotted_name: value}}`` from a ROS 2 parameter YAML."""
+    try:
+        tree = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f'{path}: cannot read parameter file: {exc}') from exc
+    if not isinstance(tree, Mapping):
+        raise ConfigError(f'{path}: expected a mapping of node names')
+    blocks: dict[str, dict[str, Any]] = {}
+    for node, body in tree.items():
+        if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
+            raise ConfigError(f'{path}: block {node!r} must hold exactly ros__parameters')
+        params = body['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ConfigError(f'{path}: {node}.ros__parameters must be a mapping')
+        blocks[str(node)] = flatten(params)
+    return blocks
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``name:=value`` or ``name=value``; the value is read as YAML like ``ros2 -p``."""
+    for sep in (':=', '='):
+        if sep in text:
+            name, raw = text.split(sep, 1)
+            break
+    else:
+        raise ConfigError(f'override {text!r}: expected name:=value')
+    name = name.strip()
+    if not name:
+        raise ConfigError(f'override {text!r}: empty parameter name')
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
+    return name, value
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The validated scenario: timing, reference, plant and controller gains."""
+
+    timing: Timing
+    reference: ReferenceParams
+    plant: PlantParams
+    controller: ControllerGains
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> 'Scenario':
+        """Build from flat dotted parameter names; unknown names are an error."""
+        groups: dict[str, dict[str, Any]] = {'': {}, 'reference': {}, 'plant': {},
+                                             'controller': {}}
+        for name, value in values.items():
+            head, _, tail = name.partition('.')
+            if tail and head in groups:
+                groups[head][tail] = value
+            elif not tail:
+                groups[''][name] = value
+            else:
+                raise ConfigError(f'unknown parameter: {name}')
+        return cls(
+            timing=from_mapping(Timing, groups[''], ''),
+            reference=from_mapping(ReferenceParams, groups['reference'], 'reference'),
+            plant=from_mapping(PlantParams, groups['plant'], 'plant'),
+            controller=from_mapping(ControllerGains, groups['controller'], 'controller'),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the scenario as nested JSON-ready values (the summary's ``config``)."""
+        out: dict[str, Any] = dict(to_mapping(self.timing))
+        out['reference'] = to_mapping(self.reference)
+        out['plant'] = to_mapping(self.plant)
+        out['controller'] = to_mapping(self.controller)
+        return out
+
+    def to_parameters(self) -> dict[str, Any]:
+        """Return the scenario as flat dotted names, as the nodes declare them."""
+        return flatten(self.to_dict())
+
+    def learning_fingerprint(self) -> str:
+        """
+        Return a digest of everything a stored memory depends on.
+
+        A memory learned under other gains, another Ts or another N is not valid here.
+        """
+        key = {'controller': to_mapping(self.controller), **to_mapping(self.timing)}
+        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
+    """Load the ``/**`` block of a parameter file, apply ``name:=value`` overrides."""
+    path = Path(path) if path is not None else default_scenario_path()
+    blocks = read_parameter_file(path)
+    if SHARED_BLOCK not in blocks:
+        raise ConfigError(f'{path}: no {SHARED_BLOCK} block with the shared scenario')
+    values = dict(blocks[SHARED_BLOCK])
+    for text in overrides:
+        name, value = parse_override(text)
+        if name not in values:
+            raise ConfigError(f'override {name}: unknown parameter')
+        values[name] = value
+    try:
+        return Scenario.from_parameters(values)
+    except ConfigError as exc:
+        raise ConfigError(f'{path}: {exc}') from None

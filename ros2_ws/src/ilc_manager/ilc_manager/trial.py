@@ -1,0 +1,112 @@
+"""
+One trial's record: what every layout collects per sample, and what follows from it.
+
+The offline runner and the manager node both fill a :class:`TrialRecorder` sample by
+sample; the finished :class:`TrialRecord` gives the Table II metrics and the next
+memory, so both layouts derive their results through the same code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from gantry_sim.plant import AXES
+from gist_controller.law import AxisOutput, DIAGNOSTIC_FIELDS
+from ilc_manager.memory import LearningMemory
+from ilc_manager.metrics import trial_metrics
+
+U_ILC = DIAGNOSTIC_FIELDS.index('u_ilc')
+SERIES_COLUMNS = (
+    ('k', 't', 'r', 'r_dot')
+    + tuple(f'pos_{a}' for a in AXES) + tuple(f'vel_{a}' for a in AXES)
+    + tuple(f'{a}_{f}' for a in AXES for f in DIAGNOSTIC_FIELDS)
+)
+"""Columns of a per-trial series file."""
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """The time series of one finished trial, sample k = 0..N-1 in rows."""
+
+    trial: int
+    time: np.ndarray          # (N,) s
+    reference: np.ndarray     # (N,) m
+    reference_rate: np.ndarray  # (N,) m/s
+    position: np.ndarray      # (N, 3) m
+    velocity: np.ndarray      # (N, 3) m/s
+    diagnostics: np.ndarray   # (N, 3, 7): s, phi, rho, v, u_st, u_ilc, u per axis
+
+    def diagnostic(self, name: str) -> np.ndarray:
+        """Return one diagnostic for all axes, shape (N, 3)."""
+        return self.diagnostics[:, :, DIAGNOSTIC_FIELDS.index(name)]
+
+    def metrics(self) -> dict[str, float]:
+        """Return the Table II indices and tv_u of this trial."""
+        return trial_metrics(self.position, self.reference, self.diagnostic('s'),
+                             self.diagnostic('u'))
+
+    def next_memory(self, fingerprint: str) -> LearningMemory:
+        """Return m_{i+1}: the u_ilc profile this trial applied."""
+        return LearningMemory(self.trial + 1, self.diagnostics[:, :, U_ILC].copy(),
+                              fingerprint)
+
+    def series(self) -> np.ndarray:
+        """Return the series as one float table with :data:`SERIES_COLUMNS`."""
+        n = self.time.shape[0]
+        return np.column_stack([
+            np.arange(n, dtype=float), self.time, self.reference, self.reference_rate,
+            self.position, self.velocity, self.diagnostics.reshape(n, -1)])
+
+
+class TrialRecorder:
+    """Collect one trial sample by sample, in any order of arrival, exactly once each."""
+
+    def __init__(self, trial: int, samples: int) -> None:
+        """Prepare empty slots for ``samples`` samples of trial ``trial``."""
+        self.trial = trial
+        self.samples = samples
+        self._time: list[float | None] = [None] * samples
+        self._ref: list[tuple[float, float] | None] = [None] * samples
+        self._state: list[tuple[Sequence[float], Sequence[float]] | None] = [None] * samples
+        self._diag: list[list[AxisOutput | None]] = [[None] * len(AXES) for _ in range(samples)]
+        self.duplicates = 0
+
+    def add_state(self, k: int, t: float, position: Sequence[float],
+                  velocity: Sequence[float], r: float, r_dot: float) -> None:
+        """Record the measurement and reference of sample k."""
+        if self._state[k] is not None:
+            self.duplicates += 1
+            return
+        self._time[k] = t
+        self._ref[k] = (r, r_dot)
+        self._state[k] = (tuple(position), tuple(velocity))
+
+    def add_output(self, k: int, axis: int, output: AxisOutput) -> None:
+        """Record the controller output of one axis at sample k."""
+        if self._diag[k][axis] is not None:
+            self.duplicates += 1
+            return
+        self._diag[k][axis] = output
+
+    def missing(self) -> int:
+        """Return how many samples lack their state or any axis output."""
+        return sum(1 for k in range(self.samples)
+                   if self._state[k] is None or any(d is None for d in self._diag[k]))
+
+    def finish(self) -> TrialRecord:
+        """Return the record; raises ValueError if any sample is missing."""
+        missing = self.missing()
+        if missing:
+            raise ValueError(f'trial {self.trial}: {missing} of {self.samples} samples missing')
+        return TrialRecord(
+            trial=self.trial,
+            time=np.array(self._time, dtype=float),
+            reference=np.array([r for r, _ in self._ref], dtype=float),
+            reference_rate=np.array([rd for _, rd in self._ref], dtype=float),
+            position=np.array([p for p, _ in self._state], dtype=float),
+            velocity=np.array([v for _, v in self._state], dtype=float),
+            diagnostics=np.array(self._diag, dtype=float),
+        )
