@@ -26,11 +26,9 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from gantry_sim.interface import AXES  # noqa: F401 (re-exported)
 from gantry_sim.spec import ConfigError, param, validate_fields
 from gantry_sim.timing import Timing
-
-AXES = ('x1', 'x2', 'y')
-"""Carriage names, in state and message order."""
 
 State = tuple[float, float, float, float, float, float]
 Triple = tuple[float, float, float]

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from gantry_sim.interface import DIAGNOSTIC_FIELDS as INTERFACE_FIELDS
 from gantry_sim.spec import param, validate_fields
 
 
@@ -51,7 +52,7 @@ class ControllerGains:
 
 def sgn(x: float) -> float:
     """Return the signum of x, with sgn(0) = 0."""
-    return (x > 0.0) - (x < 0.0)
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def phi_of(s: float, kc: float) -> float:
@@ -79,6 +80,8 @@ class AxisOutput(NamedTuple):
 
 DIAGNOSTIC_FIELDS = AxisOutput._fields
 """Names of the per-sample diagnostics, in message and file order."""
+if DIAGNOSTIC_FIELDS != INTERFACE_FIELDS:
+    raise ImportError('AxisOutput fields are out of step with gantry_sim.interface')
 
 
 class GistAxisController:

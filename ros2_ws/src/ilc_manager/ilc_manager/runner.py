@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gantry_sim.plant import AXES, GantryPlant
+from gantry_sim.interface import AXES
+from gantry_sim.plant import GantryPlant
 from gantry_sim.reference import reference_sample
 from gist_controller.law import GistAxisController
 from ilc_manager.config import Scenario
@@ -50,7 +51,8 @@ class OfflineLoop:
             o1 = c1.step(pos[0], vel[0], r, r_dot, mk[0])
             o2 = c2.step(pos[1], vel[1], r, r_dot, mk[1])
             oy = cy.step(pos[2], vel[2], r, r_dot, mk[2])
-            recorder.add_state(k, t, pos, vel, r, r_dot)
+            recorder.add_state(k, t, pos, vel)
+            recorder.add_reference(k, r, r_dot)
             recorder.add_output(k, 0, o1)
             recorder.add_output(k, 1, o2)
             recorder.add_output(k, 2, oy)

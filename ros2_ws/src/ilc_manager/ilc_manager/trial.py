@@ -75,14 +75,20 @@ class TrialRecorder:
         self.duplicates = 0
 
     def add_state(self, k: int, t: float, position: Sequence[float],
-                  velocity: Sequence[float], r: float, r_dot: float) -> None:
-        """Record the measurement and reference of sample k."""
+                  velocity: Sequence[float]) -> None:
+        """Record the measurement of sample k taken at time t."""
         if self._state[k] is not None:
             self.duplicates += 1
             return
         self._time[k] = t
-        self._ref[k] = (r, r_dot)
         self._state[k] = (tuple(position), tuple(velocity))
+
+    def add_reference(self, k: int, r: float, r_dot: float) -> None:
+        """Record the reference of sample k."""
+        if self._ref[k] is not None:
+            self.duplicates += 1
+            return
+        self._ref[k] = (r, r_dot)
 
     def add_output(self, k: int, axis: int, output: AxisOutput) -> None:
         """Record the controller output of one axis at sample k."""
@@ -94,7 +100,8 @@ class TrialRecorder:
     def missing(self) -> int:
         """Return how many samples lack their state or any axis output."""
         return sum(1 for k in range(self.samples)
-                   if self._state[k] is None or any(d is None for d in self._diag[k]))
+                   if self._state[k] is None or self._ref[k] is None
+                   or any(d is None for d in self._diag[k]))
 
     def finish(self) -> TrialRecord:
         """Return the record; raises ValueError if any sample is missing."""

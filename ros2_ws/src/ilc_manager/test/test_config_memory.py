@@ -1,0 +1,390 @@
+"""
+Unit tests of the scenario loader and of the persisted learning memory.
+"""
+
+import hashlib
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from gantry_sim.spec import ConfigError
+from ilc_manager.config import default_scenario_path, load_scenario, SHARED_BLOCK
+from ilc_manager.memory import (
+    atomic_write_text, InvalidMemory, LearningMemory, load_memory, memory_file_name,
+    save_memory)
+
+
+def test_defaults_are_the_papers():
+    """
+    The packaged scenario holds Table I and the gains of Section IV.
+    """
+    scenario = load_scenario()
+    p = scenario.plant
+    table_i = {'m_e': 11.512, 'm_c': 4.371, 'm_1': 1.728, 'm_2': 1.586, 'k_v': 8693.7,
+               'gamma_1': 172.7, 'gamma_2': 172.7, 'gamma_e': 172.7, 'k_f': 100.0}
+    for name, value in table_i.items():
+        assert getattr(p, name) == value, name
+    assert p.mass_x1 == pytest.approx((11.512 + 4.371) / 2.0 + 1.728, rel=1e-15)
+    assert p.mass_x2 == pytest.approx((11.512 + 4.371) / 2.0 + 1.586, rel=1e-15)
+    assert p.flexure_sign == 'restoring'
+    c = scenario.controller
+    paper_gains = {'k1': 0.1, 'k2': 0.1, 'kc': 0.1, 'q': 1.5, 'beta': 0.1, 'lam': 5.0}
+    for name, value in paper_gains.items():
+        assert getattr(c, name) == value, name
+    # The learning is only meaningful with the non-repeating force and sensor noise off.
+    assert p.random_force_std == 0.0
+    assert p.encoder_resolution == 0.0
+
+
+def test_default_path_is_the_scenario_file():
+    """
+    The default scenario path points at an existing experiment.yaml.
+    """
+    path = default_scenario_path()
+    assert path.name == 'experiment.yaml' and path.is_file()
+    assert load_scenario(path) == load_scenario()
+
+
+def test_overrides_apply():
+    """
+    name:=value and name=value overrides replace scenario values (read as YAML).
+    """
+    scenario = load_scenario(overrides=['controller.q:=1.0', 'plant.k_v=4000',
+                                        'samples_per_trial:=200',
+                                        'plant.flexure_sign:=literal'])
+    assert scenario.controller.q == 1.0
+    assert scenario.plant.k_v == 4000.0 and isinstance(scenario.plant.k_v, float)
+    assert scenario.timing.samples_per_trial == 200
+    assert scenario.plant.flexure_sign == 'literal'
+    default = load_scenario()
+    assert scenario.controller.k1 == default.controller.k1
+    # A different learning configuration has a different fingerprint.
+    assert scenario.learning_fingerprint() != default.learning_fingerprint()
+
+
+@pytest.mark.parametrize('override, needle', [
+    ('controller.bogus:=1', 'controller.bogus'),
+    ('plant.m_1:=-2.0', 'plant.m_1'),
+    ('controller.lam:=0', 'controller.lam'),
+    ('plant.coulomb_friction:=[1.0, 2.0]', 'plant.coulomb_friction'),
+    ('sample_time:=1.0000000001e-3', 'sample_time'),
+    ('controller.q', 'controller.q'),
+    (':=3', 'empty parameter name'),
+    ('controller.q:=[1, 2', 'controller.q'),
+])
+def test_bad_override(override, needle):
+    """
+    An unknown, invalid or malformed override raises ConfigError naming it.
+    """
+    with pytest.raises(ConfigError) as info:
+        load_scenario(overrides=[override])
+    assert needle in str(info.value)
+
+
+def write_scenario(tmp_path, edit):
+    """
+    Write a copy of the packaged scenario with ``edit(params)`` applied; return its path.
+    """
+    tree = yaml.safe_load(default_scenario_path().read_text())
+    edit(tree[SHARED_BLOCK]['ros__parameters'])
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    return path
+
+
+def test_copy_of_scenario_loads(tmp_path):
+    """
+    An unedited copy loads to the same scenario (so the edits below are the only cause).
+    """
+    path = write_scenario(tmp_path, lambda params: None)
+    assert load_scenario(path) == load_scenario()
+
+
+def test_unknown_key_in_yaml(tmp_path):
+    """
+    An unknown parameter in the file is an error naming it and the file.
+    """
+    path = write_scenario(tmp_path, lambda params: params['plant'].update(k_z=1.0))
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert 'plant.k_z' in str(info.value)
+    assert str(path) in str(info.value)
+
+
+def test_unknown_group_in_yaml(tmp_path):
+    """
+    An unknown group of parameters is an error naming the dotted name.
+    """
+    path = write_scenario(tmp_path, lambda params: params.update(extras={'gain': 2.0}))
+    with pytest.raises(ConfigError, match=r'extras\.gain'):
+        load_scenario(path)
+
+
+def test_missing_key_in_yaml(tmp_path):
+    """
+    A missing parameter is an error naming it.
+    """
+    path = write_scenario(tmp_path, lambda params: params['controller'].pop('epsilon'))
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert 'missing' in str(info.value)
+    assert 'controller.epsilon' in str(info.value)
+
+
+def test_bad_yaml_file(tmp_path):
+    """
+    A file that is not valid YAML, not a mapping, or absent is an error naming the file.
+    """
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('/**:\n  ros__parameters: [1, 2\n')
+    with pytest.raises(ConfigError, match='broken.yaml'):
+        load_scenario(broken)
+    listing = tmp_path / 'list.yaml'
+    listing.write_text('- 1\n- 2\n')
+    with pytest.raises(ConfigError, match='list.yaml'):
+        load_scenario(listing)
+    no_shared = tmp_path / 'node_only.yaml'
+    no_shared.write_text('plant:\n  ros__parameters:\n    substeps: 3\n')
+    with pytest.raises(ConfigError, match='node_only.yaml'):
+        load_scenario(no_shared)
+    with pytest.raises(ConfigError, match='absent.yaml'):
+        load_scenario(tmp_path / 'absent.yaml')
+
+
+FINGERPRINT = load_scenario().learning_fingerprint()
+
+
+def sample_memory(trial=3, samples=40):
+    """
+    Return a memory with awkward floats: random, tiny, huge, negative zero, subnormal.
+    """
+    profile = np.random.default_rng(5).normal(size=(samples, 3))
+    profile[0] = (-0.0, 5e-324, 1.7976931348623157e308)
+    profile[1] = (1.0 / 3.0, -1e-300, 0.1)
+    return LearningMemory(trial, profile, FINGERPRINT)
+
+
+def test_memory_round_trip_is_bit_exact(tmp_path):
+    """
+    save_memory then load_memory returns the same trial, fingerprint and bits.
+    """
+    memory = sample_memory()
+    path = save_memory(memory, tmp_path)
+    assert path == tmp_path / memory_file_name(3)
+    assert path.name == 'memory_for_trial_0003.json'
+    loaded = load_memory(path)
+    assert loaded.trial == 3
+    assert loaded.fingerprint == FINGERPRINT
+    assert loaded.profile.shape == memory.profile.shape
+    assert loaded.profile.tobytes() == memory.profile.tobytes()
+    assert loaded.axis('y').tobytes() == memory.profile[:, 2].tobytes()
+    loaded.check_for(3, 40, FINGERPRINT, str(path))
+
+
+def test_memory_is_read_only():
+    """
+    The stored profile cannot be modified in place (it is a private copy).
+    """
+    source = np.zeros((5, 3))
+    memory = LearningMemory(2, source, FINGERPRINT)
+    source[0, 0] = 1.0
+    assert memory.profile[0, 0] == 0.0
+    with pytest.raises(ValueError):
+        memory.profile[0, 0] = 1.0
+
+
+def stored_document(tmp_path):
+    """
+    Save the sample memory; return (path, its JSON document).
+    """
+    path = save_memory(sample_memory(), tmp_path)
+    return path, json.loads(path.read_text())
+
+
+def reseal(document):
+    """
+    Recompute the document's SHA-256 over its payload so that only the edit is wrong.
+    """
+    payload = {key: document[key] for key in ('trial', 'fingerprint', 'samples', 'axes')}
+    document['sha256'] = hashlib.sha256(
+        json.dumps(payload, sort_keys=True).encode()).hexdigest()
+    return document
+
+
+def test_reseal_reproduces_stored_checksum(tmp_path):
+    """
+    The checksum scheme used by :func:`reseal` is the file's (so resealed edits pass it).
+    """
+    path, document = stored_document(tmp_path)
+    assert reseal(dict(document))['sha256'] == document['sha256']
+
+
+def assert_refused(path, needle=''):
+    """
+    Assert load_memory refuses the file with an InvalidMemory naming it (and ``needle``).
+    """
+    with pytest.raises(InvalidMemory) as info:
+        load_memory(path)
+    assert str(path) in str(info.value)
+    assert needle in str(info.value)
+
+
+def test_flipped_digit_is_a_checksum_mismatch(tmp_path):
+    """
+    Changing one digit of one value keeps valid JSON but breaks the checksum.
+    """
+    path, _ = stored_document(tmp_path)
+    text = path.read_text()
+    # The first digit after a decimal point inside the axes: flipping it stays a number.
+    at = text.index('.', text.index('"axes"')) + 1
+    assert text[at].isdigit()
+    flipped = text[:at] + str((int(text[at]) + 1) % 10) + text[at + 1:]
+    path.write_text(flipped)
+    json.loads(flipped)
+    assert_refused(path, 'checksum')
+
+
+def test_truncated_file(tmp_path):
+    """
+    A file cut short (as by a crash without atomic writes) is refused.
+    """
+    path, _ = stored_document(tmp_path)
+    text = path.read_text()
+    path.write_text(text[:len(text) // 2])
+    assert_refused(path)
+
+
+def test_empty_and_missing_files(tmp_path):
+    """
+    An empty file and an absent file are refused with their path.
+    """
+    empty = tmp_path / memory_file_name(2)
+    empty.write_text('')
+    assert_refused(empty)
+    assert_refused(tmp_path / memory_file_name(9))
+
+
+def test_wrong_format(tmp_path):
+    """
+    A JSON file of another format is refused.
+    """
+    path, document = stored_document(tmp_path)
+    document['format'] = 'gist-ilc-memory/0'
+    path.write_text(json.dumps(document))
+    assert_refused(path, 'gist-ilc-memory/1')
+    path.write_text(json.dumps([1.0, 2.0]))
+    assert_refused(path, 'gist-ilc-memory/1')
+
+
+def test_missing_checksum(tmp_path):
+    """
+    A document without its checksum is refused naming the missing field.
+    """
+    path, document = stored_document(tmp_path)
+    del document['sha256']
+    path.write_text(json.dumps(document))
+    assert_refused(path, 'sha256')
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+def test_non_finite_values(tmp_path, bad):
+    """
+    NaN or infinite values with a valid checksum are still refused.
+    """
+    path, document = stored_document(tmp_path)
+    document['axes']['x2'][7] = bad
+    path.write_text(json.dumps(reseal(document)))
+    assert_refused(path, 'non-finite')
+
+
+def test_length_mismatch_in_file(tmp_path):
+    """
+    An axis shorter than the declared sample count is refused even when resealed.
+    """
+    path, document = stored_document(tmp_path)
+    document['axes']['y'].pop()
+    path.write_text(json.dumps(reseal(document)))
+    assert_refused(path, 'lengths')
+
+
+def test_non_finite_profile_in_memory():
+    """
+    A LearningMemory cannot be built with NaN, a wrong shape or trial < 1.
+    """
+    with pytest.raises(InvalidMemory, match='non-finite'):
+        LearningMemory(2, np.full((4, 3), np.nan), FINGERPRINT)
+    with pytest.raises(InvalidMemory, match='shape'):
+        LearningMemory(2, np.zeros((4, 2)), FINGERPRINT)
+    with pytest.raises(InvalidMemory, match='trial'):
+        LearningMemory(0, np.zeros((4, 3)), FINGERPRINT)
+
+
+@pytest.mark.parametrize('trial, samples, fingerprint, needle', [
+    (4, 40, FINGERPRINT, 'trial 3, not 4'),
+    (3, 41, FINGERPRINT, '40 samples, expected 41'),
+    (3, 40, 'f' * 64, 'another configuration'),
+])
+def test_check_for_mismatch(tmp_path, trial, samples, fingerprint, needle):
+    """
+    A stored memory for another trial, length or configuration is refused naming the file.
+    """
+    path = save_memory(sample_memory(), tmp_path)
+    loaded = load_memory(path)
+    with pytest.raises(InvalidMemory) as info:
+        loaded.check_for(trial, samples, fingerprint, str(path))
+    assert str(path) in str(info.value)
+    assert needle in str(info.value)
+
+
+def test_fingerprint_tracks_learning_configuration():
+    """
+    The fingerprint changes with gains, Ts and N, but not with plant parameters.
+    """
+    base = load_scenario()
+    assert load_scenario(overrides=['controller.beta:=0.2']).learning_fingerprint() \
+        != FINGERPRINT
+    assert load_scenario(overrides=['sample_time:=0.002']).learning_fingerprint() \
+        != FINGERPRINT
+    assert load_scenario(overrides=['samples_per_trial:=1000']).learning_fingerprint() \
+        != FINGERPRINT
+    assert load_scenario(overrides=['plant.k_v:=1.0']).learning_fingerprint() == FINGERPRINT
+    assert base.learning_fingerprint() == FINGERPRINT
+
+
+def test_atomic_write_leaves_no_temp_files(tmp_path):
+    """
+    atomic_write_text replaces the file and leaves nothing else, also when it fails.
+    """
+    target = tmp_path / 'summary.json'
+    atomic_write_text(target, 'first\n')
+    atomic_write_text(target, 'second\n')
+    assert target.read_text() == 'second\n'
+    assert [p.name for p in tmp_path.iterdir()] == ['summary.json']
+    with pytest.raises(TypeError):
+        atomic_write_text(target, 12345)
+    assert target.read_text() == 'second\n'
+    assert [p.name for p in tmp_path.iterdir()] == ['summary.json']
+
+
+def test_save_memory_leaves_no_temp_files(tmp_path):
+    """
+    Saving memories one after another leaves exactly one file per memory.
+    """
+    for trial in (2, 3, 3):
+        save_memory(LearningMemory(trial, np.ones((6, 3)) * trial, FINGERPRINT), tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [memory_file_name(2),
+                                                          memory_file_name(3)]
+
+
+@pytest.mark.parametrize('trial', [0, 'abc'])
+def test_invalid_trial_in_file_names_the_file(tmp_path, trial):
+    """
+    A resealed file with an impossible trial number is refused naming the file.
+    """
+    path, document = stored_document(tmp_path)
+    document['trial'] = trial
+    path.write_text(json.dumps(reseal(document)))
+    assert_refused(path, 'trial')
