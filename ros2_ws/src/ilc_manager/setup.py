@@ -24,6 +24,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'manager = ilc_manager.manager_node:main',
+            'gantry-bag = ilc_manager.bag_cli:main',
             'gantry-experiment = ilc_manager.cli:main',
         ],
     },

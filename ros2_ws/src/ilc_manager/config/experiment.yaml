@@ -37,3 +37,23 @@
       beta: 0.1
       epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
       u_max: 10.0                   # A
+
+# Node options (not part of the scenario). The manager's trials, output_dir and
+# bag_storage are set by gantry-experiment; every node also takes `executor`.
+gantry_sim:
+  ros__parameters:
+    watchdog_timeout: 0.5           # s of wall clock without a command -> abort the trial
+gist_controller_x1:
+  ros__parameters:
+    axis: 'x1'
+gist_controller_x2:
+  ros__parameters:
+    axis: 'x2'
+gist_controller_y:
+  ros__parameters:
+    axis: 'y'                       # quoted: YAML reads a bare y as true
+ilc_manager:
+  ros__parameters:
+    startup_timeout: 30.0           # s to wait for the other nodes
+    service_timeout: 10.0           # s per reset/start exchange
+    trial_timeout: 120.0            # s per trial (wall clock)

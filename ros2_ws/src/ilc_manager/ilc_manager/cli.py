@@ -3,6 +3,7 @@
 
 Example::
 
+    gantry-experiment --trials 8 --out results/run1          # the ROS 2 graph
     gantry-experiment --backend offline --trials 8 --out results/run1
     gantry-experiment --set controller.q:=1.0 --set plant.k_v:=4000.0 --out results/q1
 """
@@ -10,19 +11,23 @@ Example::
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 from typing import Sequence
 
 from gantry_sim.spec import ConfigError
-from ilc_manager.config import Scenario, load_scenario
+from gantry_sim.interface import EXECUTORS
+from ilc_manager.config import Scenario, default_scenario_path, load_scenario
+from ilc_manager.graph import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
+                               run_graph)
 from ilc_manager.memory import InvalidMemory, LearningMemory
-from ilc_manager.results import ResultsError, ResultsFolder
+from ilc_manager.results import ResultsError, ResultsFolder, check_output_folder
 from ilc_manager.runner import run_offline
 from ilc_manager.trial import TrialRecord
 
-BACKENDS = ('offline',)
+BACKENDS = ('graph', 'offline')
 
 
 def progress_line(entry: dict, trials: int, elapsed: float) -> str:
@@ -38,8 +43,18 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = argparse.ArgumentParser(
         prog='gantry-experiment', description=__doc__.split('\n\n')[0].strip('`: \n'))
-    parser.add_argument('--backend', choices=BACKENDS, default='offline',
-                        help='offline: plant, controllers and manager in one loop')
+    parser.add_argument('--backend', choices=BACKENDS, default='graph',
+                        help='graph (default): the five ROS 2 nodes; offline: the same cores '
+                        'in one loop, no ROS')
+    parser.add_argument('--layout', choices=LAYOUTS, default='processes',
+                        help='graph only: one process per node (default) or all in one')
+    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                        help=f'graph only: rclpy executor of every node '
+                        f'(default {DEFAULT_EXECUTOR})')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='graph only: ROS_DOMAIN_ID of the run (default: from the PID)')
+    parser.add_argument('--bag-storage', choices=BAG_STORAGES, default='mcap',
+                        help='graph only: rosbag2 storage of the per-trial bags')
     parser.add_argument('--trials', type=int, default=8, help='number of trials (default 8)')
     parser.add_argument('--out', type=Path, required=True,
                         help='results folder; must be new or empty')
@@ -58,8 +73,8 @@ def run_offline_experiment(scenario: Scenario, trials: int, out: Path,
     start = time.perf_counter()
 
     def on_trial(record: TrialRecord, next_memory: LearningMemory) -> None:
-        entry = folder.add_trial(record, next_memory,
-                                 {'missed_samples': 0, 'duplicated_samples': 0})
+        entry = folder.add_trial(record, next_memory, {
+            'missed_samples': 0, 'duplicated_samples': 0, 'rejected_commands': 0})
         if not quiet:
             print(progress_line(entry, trials, time.perf_counter() - start), flush=True)
 
@@ -78,16 +93,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.trials < 1:
         print('gantry-experiment: --trials must be at least 1', file=sys.stderr)
         return 2
+    if args.domain_id is not None and not 0 <= args.domain_id <= 101:
+        print('gantry-experiment: --domain-id must be in 0..101', file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.config, args.overrides)
-        folder = run_offline_experiment(scenario, args.trials, args.out, args.quiet)
-    except (ConfigError, ResultsError, InvalidMemory) as exc:
+        if args.backend == 'offline':
+            run_offline_experiment(scenario, args.trials, args.out, args.quiet)
+        else:
+            check_output_folder(args.out)
+            status = run_graph(args.config or default_scenario_path(), args.overrides,
+                               args.trials, args.out, args.layout, args.executor,
+                               args.domain_id, args.bag_storage)
+            if status != 0:
+                summary = args.out / 'summary.json'
+                reason = ''
+                if summary.is_file():
+                    reason = json.loads(summary.read_text()).get('reason', '')
+                print(f'gantry-experiment: the graph failed (status {status}) {reason}; '
+                      f'node logs: {args.out / LOG_DIR}', file=sys.stderr)
+                return status
+    except (ConfigError, ResultsError, InvalidMemory, GraphError) as exc:
         print(f'gantry-experiment: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print('gantry-experiment: interrupted', file=sys.stderr)
         return 130
-    print(f'results: {folder.root / "summary.json"}')
+    print(f'results: {args.out / "summary.json"}')
     return 0
 
 

@@ -27,6 +27,8 @@ SUMMARY = 'summary.json'
 METRICS = 'metrics.csv'
 SERIES_DIR = 'series'
 MEMORY_DIR = 'memory'
+ALLOWED_BEFORE = ('logs',)
+"""What a new results folder may already hold: the node logs of its own run."""
 
 
 class ResultsError(RuntimeError):
@@ -59,6 +61,16 @@ def read_series(path: Path) -> dict[str, np.ndarray]:
     return {name: rows[:, i] for i, name in enumerate(header)}
 
 
+def check_output_folder(root: Path) -> None:
+    """Raise ResultsError unless ``root`` is absent or empty (bar its own node logs)."""
+    root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise ResultsError(f'{root}: exists and is not a folder')
+    if root.is_dir() and any(p.name not in ALLOWED_BEFORE for p in root.iterdir()):
+        raise ResultsError(f'{root}: folder is not empty (it holds another run); '
+                           'choose a new --out folder or remove this one')
+
+
 class ResultsFolder:
     """
     Write an experiment's results as it runs; each trial is saved as soon as it ends.
@@ -71,15 +83,13 @@ class ResultsFolder:
                  trials: int) -> None:
         """Create the folder layout (user-only permissions) and the initial summary."""
         self.root = Path(root)
-        if self.root.exists() and not self.root.is_dir():
-            raise ResultsError(f'{self.root}: exists and is not a folder')
-        if self.root.is_dir() and any(self.root.iterdir()):
-            raise ResultsError(
-                f'{self.root}: folder is not empty (it holds another run); '
-                'choose a new --out folder or remove this one')
-        for folder in (self.root, self.root / SERIES_DIR, self.root / MEMORY_DIR):
-            folder.mkdir(mode=0o750, parents=True, exist_ok=True)
-            os.chmod(folder, 0o750)
+        check_output_folder(self.root)
+        try:
+            for folder in (self.root, self.root / SERIES_DIR, self.root / MEMORY_DIR):
+                folder.mkdir(mode=0o750, parents=True, exist_ok=True)
+                os.chmod(folder, 0o750)
+        except OSError as exc:
+            raise ResultsError(f'{self.root}: cannot create the results folder: {exc}') from None
         self.summary: dict[str, Any] = {
             'format': RESULTS_FORMAT, 'backend': backend, 'trials_requested': trials,
             'status': 'running', 'config': config, 'iterations': [],

@@ -1,0 +1,41 @@
+"""
+The QoS profiles of the graph, one named helper per kind of data.
+
+- Samples (states, reference, commands, diagnostics) are RELIABLE because the loop is
+  lock-step: a lost state or command would stall the trial until the watchdog aborts
+  it. They are VOLATILE because a late joiner must never act on an old sample. The
+  depth is large (SAMPLE_DEPTH) so that a recorder that falls behind the lock-step
+  (the manager is not part of it) loses nothing: reliable keep-last drops the oldest
+  unacknowledged sample once the history is full.
+- Learned memory, the trial announcement, the plant's trial status and the per-trial
+  summary are RELIABLE and TRANSIENT_LOCAL with depth 1: state that a node which
+  starts or restarts late must still get, and of which only the newest value counts.
+- /clock is RELIABLE, depth 1, volatile: rclpy's TimeSource subscribes best-effort,
+  which a reliable publisher serves, and only the newest time matters.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+SAMPLE_DEPTH = 2000
+"""History per sample topic: two seconds of samples at 1 kHz, more than one trial."""
+
+
+def sample_qos() -> QoSProfile:
+    """Return the QoS of per-sample data: reliable, volatile, deep history."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched_qos() -> QoSProfile:
+    """Return the QoS of state that late joiners need: reliable, transient-local."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def clock_qos() -> QoSProfile:
+    """Return the QoS of /clock: reliable, newest value only."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

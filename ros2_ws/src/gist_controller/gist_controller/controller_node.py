@@ -1,0 +1,157 @@
+"""
+The ``gist_controller`` node: the GIST law of one carriage (parameter ``axis``).
+
+It takes its carriage's state and the reference of each sample, and publishes the
+stamped command u (A) and the diagnostics (s, phi, rho, v, u_st, u_ilc, u) of that
+sample. ``~/reset`` starts the announced trial with the memory received on
+/gantry/memory and refuses, with the reason, if that memory is not valid for it.
+Gain changes are accepted at any time but take effect at the next reset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String, UInt32
+from std_srvs.srv import Trigger
+
+from gantry_sim import interface as api
+from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state
+from gantry_sim.messages import status_values
+from gantry_sim.node_main import run_node
+from gantry_sim.plant_node import declare_node_options
+from gantry_sim.qos import latched_qos, sample_qos
+from gantry_sim.ros_params import declare_record, read_record
+from gantry_sim.spec import ConfigError
+from gantry_sim.timing import Timing
+from gist_controller.law import ControllerGains
+from gist_controller.runtime import AxisRuntime
+
+GAIN_PREFIX = 'controller.'
+
+
+class ControllerNode(Node):
+    """Thin ROS wrapper around :class:`gist_controller.runtime.AxisRuntime`."""
+
+    def __init__(self, node_name: str = 'gist_controller', **kwargs) -> None:
+        """Declare parameters, build the runtime, and open topics and the reset service."""
+        super().__init__(node_name, **kwargs)
+        declare_node_options(self)
+        # Dynamic typing, so that an unquoted y (a YAML boolean) gets a helpful error.
+        self.declare_parameter('axis', '', ParameterDescriptor(
+            description='Carriage this controller drives: ' + ', '.join(api.AXES),
+            read_only=True, dynamic_typing=True,
+            additional_constraints='one of: ' + ', '.join(api.AXES)))
+        declare_record(self, Timing, '')
+        declare_record(self, ControllerGains, 'controller')
+        axis = self.get_parameter('axis').value
+        if isinstance(axis, bool):
+            raise ConfigError("axis: got a boolean; YAML reads an unquoted y as true, so "
+                              "quote it: -p axis:=\\'y\\' or axis: 'y'")
+        if axis not in api.AXES:
+            raise ConfigError(f'axis = {axis!r}: must be one of {", ".join(api.AXES)} '
+                              '(set it with -p axis:=x1)')
+        timing = read_record(self, Timing, '')
+        self.runtime = AxisRuntime(axis, read_record(self, ControllerGains, 'controller'),
+                                   timing)
+        self.timing = timing
+        self.axis = axis
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
+        self._diag_pub = self.create_publisher(JointState, api.diagnostics_topic(axis),
+                                               sample_qos())
+        self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
+        self._reference_layout = JointStateLayout(api.AXES, 3, 3)
+        self._command_layout = JointStateLayout((axis,), 0, 0, 1)
+        self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
+        # Raw (CDR) in and out on the hot path: see gantry_sim.cdr.
+        self.create_subscription(JointState, api.JOINT_STATES, self._on_state, sample_qos(),
+                                 raw=True)
+        self.create_subscription(JointState, api.REFERENCE, self._on_reference, sample_qos(),
+                                 raw=True)
+        self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())
+        self.create_subscription(String, api.MEMORY, self._on_memory, latched_qos())
+        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+                                 latched_qos())
+        self.create_service(Trigger, '~/reset', self._on_reset)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {}
+        for p in params:
+            if not p.name.startswith(GAIN_PREFIX):
+                continue
+            changes[p.name[len(GAIN_PREFIX):]] = p.value
+        if not changes:
+            return SetParametersResult(successful=True)
+        current = self.runtime.pending_gains or self.runtime.law.gains
+        try:
+            gains = dataclasses.replace(current, **changes)
+        except (ConfigError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.runtime.set_gains(gains)
+        self.get_logger().info(f'gains {changes} take effect at the next reset')
+        return SetParametersResult(successful=True)
+
+    def _on_trial(self, msg: UInt32) -> None:
+        self.runtime.announce(int(msg.data))
+
+    def _on_memory(self, msg: String) -> None:
+        self.runtime.offer_memory(msg.data, f'topic {api.MEMORY}')
+        if self.runtime.offer_error:
+            self.get_logger().error(f'memory refused: {self.runtime.offer_error}')
+
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        if status_values(msg).get('state') == api.STATE_ABORTED and self.runtime.running:
+            self.runtime.stop()
+            self.get_logger().warning(f'trial stopped by the plant: {msg.message}')
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        response.success, response.message = self.runtime.reset()
+        return response
+
+    def _decode(self, data: bytes, layout: JointStateLayout, what: str):
+        decoded = layout.decode(data)
+        if decoded is None:
+            try:
+                _, names, pos, vel, eff = decode_joint_state(data)
+                why = (f'names {list(names)}, {len(pos)} positions, {len(vel)} velocities, '
+                       f'{len(eff)} efforts')
+            except CdrError as exc:
+                why = str(exc)
+            self.get_logger().warning(f'malformed {what} ignored: {why}',
+                                      throttle_duration_sec=1.0)
+        return decoded
+
+    def _on_state(self, data: bytes) -> None:
+        decoded = self._decode(data, self._state_layout, 'joint state')
+        if decoded is not None:
+            stamp_ns, position, velocity, _ = decoded
+            j = self.runtime.index
+            self._publish(stamp_ns, self.runtime.on_state(stamp_ns, position[j], velocity[j]))
+
+    def _on_reference(self, data: bytes) -> None:
+        decoded = self._decode(data, self._reference_layout, 'reference')
+        if decoded is not None:
+            stamp_ns, r, r_dot, _ = decoded
+            j = self.runtime.index
+            self._publish(stamp_ns, self.runtime.on_reference(stamp_ns, r[j], r_dot[j]))
+
+    def _publish(self, stamp_ns: int, out) -> None:
+        if out is None:
+            return
+        self._command_pub.publish(self._command_layout.encode(stamp_ns, effort=(out.u,)))
+        self._diag_pub.publish(self._diag_layout.encode(stamp_ns, out))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run one controller node."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

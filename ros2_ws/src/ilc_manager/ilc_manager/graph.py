@@ -1,0 +1,205 @@
+"""
+Run the five-node graph: as separate processes from the colcon install, or in one.
+
+``processes``: the executables that ``ros2 run`` starts (gantry_sim/plant, three
+gist_controller/controller, ilc_manager/manager), each with the scenario as
+``--params-file``; the run ends when the manager exits, and every process is stopped,
+also on Ctrl-C or a failure. ``one_process``: the same five nodes on one executor.
+Each run gets its own ROS_DOMAIN_ID and, unless the caller set one, localhost-only
+discovery.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+from gantry_sim import interface as api
+
+LAYOUTS = ('processes', 'one_process')
+BAG_STORAGES = ('mcap', 'sqlite3', 'none')
+DEFAULT_EXECUTOR = 'single_threaded'
+STOP_GRACE = 5.0
+LOG_DIR = 'logs'
+"""Node logs of a multi-process run, inside the results folder."""
+
+
+class GraphError(RuntimeError):
+    """The graph could not be started or did not finish cleanly."""
+
+
+def default_domain_id() -> int:
+    """Return a domain ID for this run: derived from the PID, in 1..100."""
+    return 1 + os.getpid() % 100
+
+
+def graph_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Return the environment of the graph's processes: own domain, localhost discovery."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def executable_path(package: str, name: str) -> Path:
+    """
+    Return ``<prefix>/lib/<package>/<name>``, where ``ros2 run`` finds executables.
+
+    Looks in AMENT_PREFIX_PATH, then next to the imported package (the colcon install).
+    """
+    prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    module = __import__(package)
+    # <prefix>/lib/pythonX.Y/site-packages/<package>/__init__.py -> <prefix>
+    prefixes.append(Path(module.__file__).resolve().parents[4])
+    for prefix in prefixes:
+        path = prefix / 'lib' / package / name
+        if path.is_file() and os.access(path, os.X_OK):
+            return path
+    raise GraphError(f'executable {package}/{name} not found under '
+                     + ', '.join(str(p) for p in prefixes) + '; run make build')
+
+
+@dataclass
+class NodeSpec:
+    """One node of the graph: package, executable, node name and extra ROS arguments."""
+
+    package: str
+    executable: str
+    node: str
+    ros_args: list[str] = field(default_factory=list)
+
+
+def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
+                manager_args: Sequence[str]) -> list[NodeSpec]:
+    """Return the five nodes with their ``--ros-args``."""
+    common = ['--params-file', str(params_file), '-p', f'executor:={executor}']
+    for text in overrides:
+        common += ['-p', text]
+    nodes = [NodeSpec('gantry_sim', 'plant', api.PLANT_NODE, list(common))]
+    for axis in api.AXES:
+        name = api.controller_node(axis)
+        nodes.append(NodeSpec('gist_controller', 'controller', name,
+                              common + ['-r', f'__node:={name}', '-p', f"axis:='{axis}'"]))
+    nodes.append(NodeSpec('ilc_manager', 'manager', api.MANAGER_NODE,
+                          common + list(manager_args)))
+    return nodes
+
+
+def stop_processes(procs: dict[str, subprocess.Popen], grace: float = STOP_GRACE) -> None:
+    """Stop every process: SIGINT, then SIGTERM, then SIGKILL, each with a deadline."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = {n: p for n, p in procs.items() if p.poll() is None}
+        if not alive:
+            return
+        for proc in alive.values():
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + grace
+        while time.monotonic() < deadline and any(p.poll() is None for p in alive.values()):
+            time.sleep(0.02)
+    for proc in procs.values():
+        proc.wait()
+
+
+def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
+                  timeout: float) -> int:
+    """
+    Start every node as its own process group; return the manager's exit status.
+
+    Another node exiting before the manager is a failure: everything is stopped and a
+    GraphError names the node and its log.
+    """
+    log_dir.mkdir(mode=0o750, parents=True, exist_ok=True)
+    procs: dict[str, subprocess.Popen] = {}
+    logs = []
+    try:
+        for spec in nodes:
+            exe = executable_path(spec.package, spec.executable)
+            log = open(log_dir / f'{spec.node}.log', 'w')
+            logs.append(log)
+            # The manager's progress lines go to our stdout; all ROS logs to the files.
+            stdout = None if spec.node == api.MANAGER_NODE else log
+            procs[spec.node] = subprocess.Popen(
+                [str(exe), '--ros-args', *spec.ros_args], env=env, stdout=stdout,
+                stderr=log, stdin=subprocess.DEVNULL, start_new_session=True)
+        manager = procs[api.MANAGER_NODE]
+        deadline = time.monotonic() + timeout
+        while manager.poll() is None:
+            for name, proc in procs.items():
+                if name != api.MANAGER_NODE and proc.poll() is not None:
+                    raise GraphError(f'node {name} exited with status {proc.returncode} '
+                                     f'before the experiment ended; see {log_dir / name}.log')
+            if time.monotonic() > deadline:
+                raise GraphError(f'the experiment did not finish within {timeout} s')
+            time.sleep(0.05)
+        return manager.returncode
+    finally:
+        stop_processes(procs)
+        for log in logs:
+            log.close()
+
+
+def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: str,
+                    manager_args: Sequence[str], domain_id: int) -> int:
+    """Run all five nodes in this process on one executor; return the manager's status."""
+    import rclpy
+    from rclpy.context import Context
+
+    from gantry_sim.node_main import make_executor
+    from gantry_sim.plant_node import PlantNode
+    from gist_controller.controller_node import ControllerNode
+    from ilc_manager.manager_node import ManagerNode, run_manager
+
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    args = ['--ros-args', '--params-file', str(params_file), '-p',
+            f'executor:={executor_kind}']
+    for text in overrides:
+        args += ['-p', text]
+    context = Context()
+    rclpy.init(args=args, context=context, domain_id=domain_id)
+    nodes = []
+    try:
+        executor = make_executor(executor_kind, context)
+        nodes.append(PlantNode(context=context))
+        for axis in api.AXES:
+            nodes.append(ControllerNode(api.controller_node(axis), context=context))
+        manager = ManagerNode(context=context, cli_args=['--ros-args', *manager_args])
+        nodes.append(manager)
+        for node in nodes:
+            executor.add_node(node)
+        return run_manager(manager, executor)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Path,
+              layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
+              domain_id: int | None = None, bag_storage: str = 'mcap',
+              timeout: float = 3600.0) -> int:
+    """Run the experiment on the node graph; return the manager's exit status."""
+    if layout not in LAYOUTS:
+        raise GraphError(f'layout {layout!r}: must be one of {", ".join(LAYOUTS)}')
+    domain_id = default_domain_id() if domain_id is None else domain_id
+    manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={Path(out).resolve()}',
+                    '-p', f'bag_storage:={bag_storage}']
+    if layout == 'one_process':
+        return run_one_process(params_file, overrides, executor, manager_args, domain_id)
+    nodes = graph_nodes(params_file, overrides, executor, manager_args)
+    log_dir = Path(out).resolve() / LOG_DIR
+    return run_processes(nodes, graph_environment(domain_id), log_dir, timeout)
+
+
+if __name__ == '__main__':
+    sys.exit(run_graph(Path(sys.argv[1]), [], int(sys.argv[2]), Path(sys.argv[3])))

@@ -1,0 +1,400 @@
+"""
+The ``ilc_manager`` node: owns the learning memory and runs the trials.
+
+Per trial i it announces i on /gantry/trial and hands m_i to the controllers on
+/gantry/memory (both reliable, transient-local), resets the plant and the three
+controllers, starts the trial, records every sample, and afterwards stores m_{i+1},
+scores the trial (Table II), writes the results folder and a rosbag, and publishes the
+summary. The sequence is driven from outside the callbacks (:class:`ExperimentDriver`):
+callbacks only record, and every service call is ``call_async`` with a deadline.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String, UInt32
+from std_srvs.srv import Trigger
+
+from gantry_sim import interface as api
+from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state
+from gantry_sim.messages import status_values
+from gantry_sim.node_main import check_security_environment, make_executor
+from gantry_sim.plant import PlantParams
+from gantry_sim.plant_node import declare_node_options
+from gantry_sim.qos import latched_qos, sample_qos
+from gantry_sim.reference import ReferenceParams
+from gantry_sim.ros_params import declare_record, read_record
+from gantry_sim.spec import ConfigError
+from gantry_sim.timing import Timing
+from gist_controller.law import AxisOutput, ControllerGains
+from gist_controller.memory import LearningMemory, encode_memory
+from ilc_manager.config import Scenario
+from ilc_manager.graph import BAG_STORAGES
+from ilc_manager.results import ResultsError, ResultsFolder
+from ilc_manager.trial import TrialRecord, TrialRecorder
+
+
+BAG_TOPICS = (
+    (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
+    (api.REFERENCE, 'sensor_msgs/msg/JointState', 'reliable'),
+    (api.COMMAND, 'sensor_msgs/msg/JointState', 'reliable'),
+    *((api.diagnostics_topic(a), 'sensor_msgs/msg/JointState', 'reliable') for a in api.AXES),
+    (api.TRIAL_STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', 'transient_local'),
+    (api.TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local'),
+)
+
+
+POLL_PERIOD = 0.1
+"""Longest spin slice of the driver between two checks of what it waits for [s]."""
+RETRY_PERIOD = 0.02
+"""Pause before retrying a refused reset while latched data travels [s]."""
+
+
+class TrialFailed(RuntimeError):
+    """A trial could not be run or completed; the message says why."""
+
+
+class ManagerNode(Node):
+    """Topics, services and recording of the manager; the sequence is in the driver."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters (the whole scenario and the run options) and open the API."""
+        super().__init__(api.MANAGER_NODE, **kwargs)
+        declare_node_options(self)
+        options = {
+            'trials': (8, 'Number of trials to run, then exit'),
+            'output_dir': ('', 'Results folder (new or empty); required'),
+            'bag_storage': ('mcap', 'Rosbag per trial: ' + ', '.join(BAG_STORAGES)),
+            'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
+            'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
+            'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
+        }
+        for name, (default, text) in options.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=text,
+                                                                      read_only=True))
+        declare_record(self, Timing, '')
+        declare_record(self, ReferenceParams, 'reference')
+        declare_record(self, PlantParams, 'plant')
+        declare_record(self, ControllerGains, 'controller')
+        self.scenario = Scenario(
+            timing=read_record(self, Timing, ''),
+            reference=read_record(self, ReferenceParams, 'reference'),
+            plant=read_record(self, PlantParams, 'plant'),
+            controller=read_record(self, ControllerGains, 'controller'))
+        self.options = {name: self.get_parameter(name).value for name in options}
+        if self.options['bag_storage'] not in BAG_STORAGES:
+            raise ConfigError(f'bag_storage = {self.options["bag_storage"]!r}: must be one '
+                              f'of {", ".join(BAG_STORAGES)}')
+        if int(self.options['trials']) < 1:
+            raise ConfigError('trials must be at least 1')
+        if not self.options['output_dir']:
+            raise ConfigError('output_dir is not set (-p output_dir:=DIR)')
+
+        self.trial_pub = self.create_publisher(UInt32, api.TRIAL, latched_qos())
+        self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
+        self.summary_pub = self.create_publisher(String, api.TRIAL_SUMMARY, latched_qos())
+        self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
+        self.plant_start = self.create_client(Trigger, api.START_TRIAL)
+        self.controller_resets = [
+            self.create_client(Trigger, api.reset_service(api.controller_node(a)))
+            for a in api.AXES]
+        self.plant_status: DiagnosticStatus | None = None
+        self.wakeup: Future | None = None
+        self.recorder: TrialRecorder | None = None
+        self.bag_buffer: list[tuple[str, int, bytes]] = []
+        self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
+        self._reference_layout = JointStateLayout(api.AXES, 3, 3)
+        self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
+        self.create_subscription(JointState, api.JOINT_STATES, self._on_state, sample_qos(),
+                                 raw=True)
+        self.create_subscription(JointState, api.REFERENCE, self._on_reference, sample_qos(),
+                                 raw=True)
+        self.create_subscription(JointState, api.COMMAND, self._on_command, sample_qos(),
+                                 raw=True)
+        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+                                 latched_qos())
+        for j, axis in enumerate(api.AXES):
+            topic = api.diagnostics_topic(axis)
+            self.create_subscription(
+                JointState, topic, lambda data, j=j, topic=topic: self._on_diag(j, topic, data),
+                sample_qos(), raw=True)
+
+    # Recording callbacks: they only store, never call a service ------------------------
+    # Samples arrive raw (CDR): decoded with fixed layouts, kept as bytes for the bag.
+
+    def _accept(self, topic: str, data: bytes, layout: JointStateLayout):
+        if self.recorder is None:
+            return None
+        decoded = layout.decode(data)
+        if decoded is None:
+            return None
+        k = self.scenario.timing.sample_of(decoded[0])
+        if k is None or not 0 <= k < self.recorder.samples:
+            return None
+        self.bag_buffer.append((topic, decoded[0], data))
+        return k, decoded
+
+    def _on_state(self, data: bytes) -> None:
+        accepted = self._accept(api.JOINT_STATES, data, self._state_layout)
+        if accepted is not None:
+            k, (_, position, velocity, _) = accepted
+            self.recorder.add_state(k, self.scenario.timing.time_of(k), position, velocity)
+
+    def _on_reference(self, data: bytes) -> None:
+        accepted = self._accept(api.REFERENCE, data, self._reference_layout)
+        if accepted is not None:
+            # Every axis has the same reference; take the first.
+            k, (_, r, r_dot, _) = accepted
+            self.recorder.add_reference(k, r[0], r_dot[0])
+
+    def _on_command(self, data: bytes) -> None:
+        # Kept for the bag only; the plant checks commands, the record uses diagnostics.
+        if self.recorder is None:
+            return
+        try:
+            stamp_ns = decode_joint_state(data)[0]
+        except CdrError:
+            return
+        k = self.scenario.timing.sample_of(stamp_ns)
+        if k is not None and 0 <= k < self.recorder.samples:
+            self.bag_buffer.append((api.COMMAND, stamp_ns, data))
+
+    def _on_diag(self, axis: int, topic: str, data: bytes) -> None:
+        accepted = self._accept(topic, data, self._diag_layout)
+        if accepted is not None:
+            k, (_, values, _, _) = accepted
+            self.recorder.add_output(k, axis, AxisOutput(*values))
+
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        self.plant_status = msg
+        self.wake()
+
+    def wake(self) -> None:
+        """End the driver's current spin slice: something it waits for may have changed."""
+        if self.wakeup is not None and not self.wakeup.done():
+            self.wakeup.set_result(True)
+
+
+class ExperimentDriver:
+    """Run the trials of a :class:`ManagerNode` by spinning an executor from outside."""
+
+    def __init__(self, node: ManagerNode, executor, out: Path,
+                 log: Callable[[str], None] = print) -> None:
+        """Prepare the results folder; the node must already be added to ``executor``."""
+        self.node = node
+        self.executor = executor
+        self.scenario = node.scenario
+        self.trials = int(node.options['trials'])
+        self.folder = ResultsFolder(out, self.scenario.to_dict(), 'graph', self.trials)
+        self.log = log
+        self.fingerprint = self.scenario.learning_fingerprint()
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str,
+                   poll: float = POLL_PERIOD) -> None:
+        """
+        Spin until ``condition()`` holds; raise TrialFailed after ``timeout`` seconds.
+
+        The executor spins in slices of at most ``poll`` seconds, ended early when a
+        callback completes the node's wake-up future, so it runs its own loop (fast with
+        the EventsExecutor) instead of returning to Python after every callback.
+        """
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TrialFailed(f'timed out after {timeout} s waiting for {what}')
+            self.node.wakeup = Future()
+            self.executor.spin_until_future_complete(self.node.wakeup,
+                                                     timeout_sec=min(poll, remaining))
+
+    def call(self, client, what: str) -> Trigger.Response:
+        """Call a Trigger service asynchronously and wait for the answer with a deadline."""
+        timeout = float(self.node.options['service_timeout'])
+        future = client.call_async(Trigger.Request())
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        if not future.done():
+            raise TrialFailed(f'timed out after {timeout} s waiting for the answer of {what}')
+        if future.exception() is not None:
+            raise TrialFailed(f'{what} failed: {future.exception()}')
+        return future.result()
+
+    def wait_for_graph(self) -> None:
+        """Wait for every service and for every node to subscribe to the manager's topics."""
+        timeout = float(self.node.options['startup_timeout'])
+        clients = [self.node.plant_reset, self.node.plant_start, *self.node.controller_resets]
+        self.spin_until(lambda: all(c.service_is_ready() for c in clients), timeout,
+                        'the reset and start services of the plant and the controllers')
+        node = self.node
+        expected_subscribers = {api.TRIAL: 4, api.MEMORY: 3, api.JOINT_STATES: 4,
+                                api.REFERENCE: 4, api.COMMAND: 2}
+        expected_publishers = {api.JOINT_STATES: 1, api.REFERENCE: 1, api.COMMAND: 3,
+                               **{api.diagnostics_topic(a): 1 for a in api.AXES}}
+
+        def matched() -> bool:
+            return (all(node.count_subscribers(t) >= n for t, n in expected_subscribers.items())
+                    and all(node.count_publishers(t) >= n
+                            for t, n in expected_publishers.items()))
+
+        self.spin_until(matched, timeout, 'every node to join the topics of the graph')
+
+    def reset_all(self, trial: int) -> None:
+        """Reset plant and controllers for ``trial``; retry while the latched data travels."""
+        timeout = float(self.node.options['service_timeout'])
+        pending = [('plant', self.node.plant_reset)] + [
+            (f'controller {a}', c) for a, c in zip(api.AXES, self.node.controller_resets)]
+        deadline = time.monotonic() + timeout
+        while pending:
+            name, client = pending[0]
+            response = self.call(client, f'{name} reset')
+            retry_at = time.monotonic() + RETRY_PERIOD
+            if response.success:
+                pending.pop(0)
+                continue
+            if time.monotonic() > deadline:
+                raise TrialFailed(f'{name} refused reset for trial {trial}: {response.message}')
+            # The trial and memory are latched topics; they may still be on their way.
+            self.spin_until(lambda: False if time.monotonic() < retry_at else True,
+                            timeout, 'a reset retry', poll=RETRY_PERIOD)
+
+    def run_trial(self, memory: LearningMemory) -> TrialRecord:
+        """Run trial ``memory.trial`` with feedforward m_i; return its record."""
+        node = self.node
+        trial = memory.trial
+        node.recorder = None
+        node.trial_pub.publish(UInt32(data=trial))
+        node.memory_pub.publish(String(data=encode_memory(memory)))
+        self.reset_all(trial)
+        node.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
+        node.bag_buffer = []
+        response = self.call(node.plant_start, 'plant start_trial')
+        if not response.success:
+            raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
+
+        def finished() -> bool:
+            status = node.plant_status
+            if status is None:
+                return False
+            values = status_values(status)
+            return values.get('trial') == str(trial) and values.get('state') in (
+                api.STATE_DONE, api.STATE_ABORTED)
+
+        self.spin_until(finished, float(node.options['trial_timeout']),
+                        f'trial {trial} to finish')
+        values = status_values(node.plant_status)
+        if values['state'] == api.STATE_ABORTED:
+            raise TrialFailed(f'trial {trial} aborted by the plant: {node.plant_status.message}')
+        # The manager is not part of the lock-step: let its queues drain.
+        try:
+            self.spin_until(lambda: node.recorder.missing() == 0, 5.0,
+                            f'the last samples of trial {trial}')
+        except TrialFailed:
+            pass
+        missing = node.recorder.missing()
+        if missing:
+            raise TrialFailed(f'trial {trial}: {missing} samples were not recorded')
+        return node.recorder.finish()
+
+    def write_bag(self, record: TrialRecord, summary_msg: String) -> None:
+        """Write the trial's rosbag from the recorded messages, stamped in sim time."""
+        storage = self.node.options['bag_storage']
+        if storage == 'none':
+            return
+        from ilc_manager.bag import TrialBagWriter
+        bag_dir = self.folder.root / 'bags'
+        bag_dir.mkdir(mode=0o750, exist_ok=True)
+        end_ns = self.scenario.timing.stamp_ns(self.scenario.timing.samples_per_trial)
+        with TrialBagWriter(bag_dir / f'trial_{record.trial:04d}', storage) as bag:
+            for topic, msgtype, qos in BAG_TOPICS:
+                bag.add_topic(topic, msgtype, qos)
+            # In sample order: the manager's callbacks may have run in another order.
+            for topic, stamp_ns, data in sorted(self.node.bag_buffer, key=lambda m: m[1]):
+                bag.write(topic, stamp_ns, data)
+            if self.node.plant_status is not None:
+                bag.write(api.TRIAL_STATUS, end_ns, serialize_message(self.node.plant_status))
+            bag.write(api.TRIAL_SUMMARY, end_ns, serialize_message(summary_msg))
+
+    def run(self) -> None:
+        """Run every trial, persisting each; raise TrialFailed on the first failure."""
+        self.wait_for_graph()
+        memory = LearningMemory.zeros(self.scenario.timing.samples_per_trial, self.fingerprint)
+        start = time.perf_counter()
+        for _ in range(self.trials):
+            record = self.run_trial(memory)
+            memory = record.next_memory(self.fingerprint)
+            values = status_values(self.node.plant_status)
+            entry = self.folder.add_trial(record, memory, {
+                'missed_samples': self.node.recorder.missing(),
+                'duplicated_samples': self.node.recorder.duplicates,
+                'rejected_commands': int(values.get('rejected_commands', 0)),
+            })
+            summary_msg = String(data=json.dumps(entry))
+            self.node.summary_pub.publish(summary_msg)
+            self.write_bag(record, summary_msg)
+            from ilc_manager.cli import progress_line
+            self.log(progress_line(entry, self.trials, time.perf_counter() - start))
+        self.folder.finish()
+
+
+def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print) -> int:
+    """Drive the experiment on an executor that holds ``node``; return the exit status."""
+    driver = None
+    try:
+        driver = ExperimentDriver(node, executor, Path(node.options['output_dir']), log)
+        driver.run()
+    except ResultsError as exc:
+        node.get_logger().error(str(exc))
+        return 2
+    except TrialFailed as exc:
+        node.get_logger().error(str(exc))
+        if driver is not None:
+            driver.folder.finish('failed', str(exc))
+        return 1
+    except KeyboardInterrupt:
+        if driver is not None:
+            driver.folder.finish('interrupted', 'interrupted')
+        raise
+    return 0
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the manager node: the experiment, then exit 0, or non-zero with a reason."""
+    try:
+        check_security_environment()
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = ManagerNode()
+        executor = make_executor(node.get_parameter('executor').value)
+        executor.add_node(node)
+        status = run_manager(node, executor)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
