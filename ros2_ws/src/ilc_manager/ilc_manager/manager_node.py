@@ -321,7 +321,7 @@ class ExperimentDriver:
                 bag.add_topic(topic, msgtype, qos)
             # In sample order: the manager's callbacks may have run in another order.
             for topic, stamp_ns, data in sorted(self.node.bag_buffer, key=lambda m: m[1]):
-                bag.write(topic, stamp_ns, data)
+                bag.write(topic, stamp_ns, data, canonical=True)
             if self.node.plant_status is not None:
                 bag.write(api.TRIAL_STATUS, end_ns, serialize_message(self.node.plant_status))
             bag.write(api.TRIAL_SUMMARY, end_ns, serialize_message(summary_msg))
