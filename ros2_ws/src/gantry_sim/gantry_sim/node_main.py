@@ -3,17 +3,27 @@ The ``main()`` every node executable shares, in the Jazzy form of demo_nodes_py.
 
 The executor is chosen by the node's ``executor`` parameter: ``single_threaded``
 (rclpy's SingleThreadedExecutor) or ``events`` (rclpy.experimental.EventsExecutor).
+
+Stopping, measured on rclpy 7.1.6: an EventsExecutor blocked in ``spin()`` ignores
+SIGINT and SIGTERM (it waits in C++ with nothing to wake it, and rclpy's signal guard
+condition is not supported there), and its timers fire only when spin is given a
+timeout. So every node spins with ``spin_until_future_complete(stop, timeout)``; our
+own handlers only record the signal, and a 20 Hz timer on the node completes ``stop``.
+Both executors stop within about 0.2 s this way.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from gantry_sim.interface import EXECUTORS
 from gantry_sim.spec import ConfigError
@@ -41,6 +51,50 @@ def check_security_environment() -> None:
         raise ConfigError(SECURITY_MESSAGE)
 
 
+SPIN_TIMEOUT = 1e9
+"""Timeout of the top-level spin: any finite value makes EventsExecutor timers fire [s]."""
+
+
+class StopSignals:
+    """
+    SIGINT and SIGTERM, turned into a future that the executor can wait on.
+
+    :meth:`attach` adds the 20 Hz check timer to a node (before the node is added to an
+    executor); :meth:`install` replaces the signal handlers (after the executor exists).
+    """
+
+    def __init__(self) -> None:
+        """Start with no signal received."""
+        self.received: list[int] = []
+        self.future = Future()
+
+    @property
+    def requested(self) -> bool:
+        """Return True once SIGINT or SIGTERM has arrived."""
+        return bool(self.received)
+
+    def attach(self, node: Node) -> None:
+        """Check for a signal 20 times a second on ``node``."""
+        node.create_timer(0.05, self._check)
+
+    def install(self) -> None:
+        """Handle SIGINT and SIGTERM by recording them."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self.received.append(signum)
+
+    def _check(self) -> None:
+        if self.received and not self.future.done():
+            self.future.set_result(self.received[0])
+
+
+def init_without_signal_handlers(args: list[str] | None = None, **kwargs) -> None:
+    """``rclpy.init`` without rclpy's own signal handlers (see the module docstring)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create a node with ``factory``, spin it, and shut down cleanly; return exit status."""
     try:
@@ -48,13 +102,16 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=args)
+    init_without_signal_handlers(args)
     node = None
+    stop = StopSignals()
     try:
         node = factory()
+        stop.attach(node)
         executor = make_executor(node.get_parameter('executor').value)
         executor.add_node(node)
-        executor.spin()
+        stop.install()
+        executor.spin_until_future_complete(stop.future, timeout_sec=SPIN_TIMEOUT)
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -39,7 +39,7 @@ LEVELS = {api.STATE_IDLE: DiagnosticStatus.OK, api.STATE_READY: DiagnosticStatus
 
 def declare_node_options(node: Node) -> None:
     """Declare the options every graph node has (not part of the scenario)."""
-    node.declare_parameter('executor', 'single_threaded', ParameterDescriptor(
+    node.declare_parameter('executor', 'events', ParameterDescriptor(
         description='Executor: ' + ' or '.join(api.EXECUTORS), read_only=True,
         additional_constraints='one of: ' + ', '.join(api.EXECUTORS)))
 

@@ -24,7 +24,7 @@ from gantry_sim import interface as api
 
 LAYOUTS = ('processes', 'one_process')
 BAG_STORAGES = ('mcap', 'sqlite3', 'none')
-DEFAULT_EXECUTOR = 'single_threaded'
+DEFAULT_EXECUTOR = 'events'
 STOP_GRACE = 5.0
 LOG_DIR = 'logs'
 """Node logs of a multi-process run, inside the results folder."""
@@ -154,7 +154,7 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     import rclpy
     from rclpy.context import Context
 
-    from gantry_sim.node_main import make_executor
+    from gantry_sim.node_main import StopSignals, init_without_signal_handlers, make_executor
     from gantry_sim.plant_node import PlantNode
     from gist_controller.controller_node import ControllerNode
     from ilc_manager.manager_node import ManagerNode, run_manager
@@ -166,8 +166,10 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     for text in overrides:
         args += ['-p', text]
     context = Context()
-    rclpy.init(args=args, context=context, domain_id=domain_id)
+    init_without_signal_handlers(args, context=context, domain_id=domain_id)
     nodes = []
+    stop = StopSignals()
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         executor = make_executor(executor_kind, context)
         nodes.append(PlantNode(context=context))
@@ -175,10 +177,14 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
             nodes.append(ControllerNode(api.controller_node(axis), context=context))
         manager = ManagerNode(context=context, cli_args=['--ros-args', *manager_args])
         nodes.append(manager)
+        stop.attach(manager)
         for node in nodes:
             executor.add_node(node)
-        return run_manager(manager, executor)
+        stop.install()
+        return run_manager(manager, executor, stop_requested=lambda: stop.requested)
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)

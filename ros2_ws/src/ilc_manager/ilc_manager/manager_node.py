@@ -21,9 +21,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
-from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
@@ -31,7 +31,8 @@ from std_srvs.srv import Trigger
 from gantry_sim import interface as api
 from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state
 from gantry_sim.messages import status_values
-from gantry_sim.node_main import check_security_environment, make_executor
+from gantry_sim.node_main import (StopSignals, check_security_environment,
+                                  init_without_signal_handlers, make_executor)
 from gantry_sim.plant import PlantParams
 from gantry_sim.plant_node import declare_node_options
 from gantry_sim.qos import latched_qos, sample_qos
@@ -192,8 +193,10 @@ class ExperimentDriver:
     """Run the trials of a :class:`ManagerNode` by spinning an executor from outside."""
 
     def __init__(self, node: ManagerNode, executor, out: Path,
-                 log: Callable[[str], None] = print) -> None:
+                 log: Callable[[str], None] = print,
+                 stop_requested: Callable[[], bool] = lambda: False) -> None:
         """Prepare the results folder; the node must already be added to ``executor``."""
+        self.stop_requested = stop_requested
         self.node = node
         self.executor = executor
         self.scenario = node.scenario
@@ -213,6 +216,8 @@ class ExperimentDriver:
         """
         deadline = time.monotonic() + timeout
         while not condition():
+            if self.stop_requested():
+                raise KeyboardInterrupt
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise TrialFailed(f'timed out after {timeout} s waiting for {what}')
@@ -224,9 +229,8 @@ class ExperimentDriver:
         """Call a Trigger service asynchronously and wait for the answer with a deadline."""
         timeout = float(self.node.options['service_timeout'])
         future = client.call_async(Trigger.Request())
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        if not future.done():
-            raise TrialFailed(f'timed out after {timeout} s waiting for the answer of {what}')
+        future.add_done_callback(lambda _: self.node.wake())
+        self.spin_until(future.done, timeout, f'the answer of {what}')
         if future.exception() is not None:
             raise TrialFailed(f'{what} failed: {future.exception()}')
         return future.result()
@@ -348,11 +352,13 @@ class ExperimentDriver:
         self.folder.finish()
 
 
-def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print) -> int:
+def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print,
+                stop_requested: Callable[[], bool] = lambda: False) -> int:
     """Drive the experiment on an executor that holds ``node``; return the exit status."""
     driver = None
     try:
-        driver = ExperimentDriver(node, executor, Path(node.options['output_dir']), log)
+        driver = ExperimentDriver(node, executor, Path(node.options['output_dir']), log,
+                                  stop_requested)
         driver.run()
     except ResultsError as exc:
         node.get_logger().error(str(exc))
@@ -376,14 +382,17 @@ def main(args: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=args)
+    init_without_signal_handlers(args)
     node = None
     status = 0
+    stop = StopSignals()
     try:
         node = ManagerNode()
+        stop.attach(node)
         executor = make_executor(node.get_parameter('executor').value)
         executor.add_node(node)
-        status = run_manager(node, executor)
+        stop.install()
+        status = run_manager(node, executor, stop_requested=lambda: stop.requested)
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         status = 2

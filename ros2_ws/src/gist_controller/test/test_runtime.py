@@ -1,0 +1,501 @@
+"""
+Unit tests of one axis controller's trial protocol, gist_controller.runtime.AxisRuntime.
+
+The expected outputs come from a separate GistAxisController stepped by the test with the
+same samples and the memory column of the axis, so the pairing, ordering, memory and gain
+bookkeeping of the runtime is checked against an independent computation.
+"""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gantry_sim.interface import AXES
+from gist_controller.law import AxisOutput, GistAxisController
+from gist_controller.memory import encode_memory, LearningMemory
+from gist_controller.runtime import AxisRuntime
+from ilc_manager.config import load_scenario
+
+SCENARIO = load_scenario()
+TIMING = SCENARIO.timing
+GAINS = SCENARIO.controller
+N = TIMING.samples_per_trial
+TS_NS = TIMING.sample_time_ns
+OTHER_GAINS = dataclasses.replace(GAINS, lam=12.0, k1=0.4, k2=0.3, q=0.7, u_max=3.0)
+
+
+def stamp(k):
+    """
+    Return the stamp of sample k in nanoseconds, k * Ts.
+    """
+    return k * TS_NS
+
+
+def signals(seed, samples=N):
+    """
+    Return per-sample (y, y_dot, r, r_dot) of shape (samples, 4) for one axis.
+
+    The errors are small enough that |s| falls both inside and outside the hold band.
+    """
+    rng = np.random.default_rng(seed)
+    r = np.linspace(0.0, 0.1, samples)
+    r_dot = rng.normal(0.0, 0.05, samples)
+    y = r + rng.normal(0.0, 2e-4, samples)
+    y_dot = r_dot + rng.normal(0.0, 1e-3, samples)
+    return np.column_stack([y, y_dot, r, r_dot]).tolist()
+
+
+def profile(seed, samples=N):
+    """
+    Return a memory profile (samples, 3) with distinct columns, some beyond u_max.
+    """
+    return np.random.default_rng(seed).normal(0.0, 4.0, (samples, len(AXES)))
+
+
+def document(trial, prof):
+    """
+    Return the JSON memory document of a profile for a trial.
+    """
+    return encode_memory(LearningMemory(trial, prof, 'test-fingerprint'))
+
+
+def expected_outputs(axis, gains, prof, samples):
+    """
+    Return the outputs of a fresh GistAxisController fed these samples and the axis column.
+    """
+    law = GistAxisController(gains, TIMING.sample_time)
+    law.reset()
+    column = prof[:, AXES.index(axis)]
+    return [law.step(y, y_dot, r, r_dot, float(column[k]))
+            for k, (y, y_dot, r, r_dot) in enumerate(samples)]
+
+
+def ready(axis='x1', trial=1, prof=None, gains=GAINS):
+    """
+    Return a runtime reset for a trial with a memory, and that memory profile.
+    """
+    prof = profile(trial) if prof is None else prof
+    rt = AxisRuntime(axis, gains, TIMING)
+    rt.announce(trial)
+    rt.offer_memory(document(trial, prof), 'test')
+    ok, message = rt.reset()
+    assert ok, message
+    return rt, prof
+
+
+def feed(rt, k, sample, state_first=True):
+    """
+    Feed the state and the reference of sample k; return both return values.
+    """
+    y, y_dot, r, r_dot = sample
+    if state_first:
+        first = rt.on_state(stamp(k), y, y_dot)
+        second = rt.on_reference(stamp(k), r, r_dot)
+    else:
+        first = rt.on_reference(stamp(k), r, r_dot)
+        second = rt.on_state(stamp(k), y, y_dot)
+    return first, second
+
+
+def run(rt, samples, start=0, order=None):
+    """
+    Feed samples from k = start; return the outputs, asserting one per complete sample.
+    """
+    outputs = []
+    for k, sample in enumerate(samples[start:], start):
+        first, second = feed(rt, k, sample, True if order is None else order(k))
+        assert first is None
+        assert isinstance(second, AxisOutput)
+        outputs.append(second)
+    return outputs
+
+
+# Reset refusals -----------------------------------------------------------------------
+
+def test_unknown_axis_is_refused():
+    """
+    Only the gantry's axes have a controller.
+    """
+    with pytest.raises(ValueError, match='z'):
+        AxisRuntime('z', GAINS, TIMING)
+
+
+def test_new_runtime_is_idle():
+    """
+    A new runtime runs nothing and ignores samples until a reset.
+    """
+    rt = AxisRuntime('x2', GAINS, TIMING)
+    assert not rt.running
+    assert rt.on_state(stamp(0), 0.0, 0.0) is None
+    assert rt.on_reference(stamp(0), 0.0, 0.0) is None
+    assert rt.ignored == 2
+
+
+def test_reset_refused_without_an_announced_trial():
+    """
+    Reset needs an announced trial, even with a valid memory at hand.
+    """
+    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt.offer_memory(document(1, profile(1)), 'test')
+    ok, message = rt.reset()
+    assert not ok
+    assert 'no trial announced' in message
+    assert not rt.running
+
+
+def test_reset_refused_without_a_memory():
+    """
+    Reset needs a memory document for the announced trial.
+    """
+    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt.announce(1)
+    ok, message = rt.reset()
+    assert not ok
+    assert 'trial 1' in message and 'no memory received' in message
+    assert not rt.running
+
+
+def tampered(text):
+    """
+    Return a memory document with one value changed but its checksum kept.
+    """
+    doc = json.loads(text)
+    doc['axes']['y'][3] = doc['axes']['y'][3] + 1.0
+    return json.dumps(doc)
+
+
+@pytest.mark.parametrize('bad, words', [
+    (lambda text: tampered(text), ['checksum']),
+    (lambda text: 'not json {', ['not a JSON']),
+    (lambda text: json.dumps({**json.loads(text), 'format': 'other/1'}), ['not a']),
+])
+def test_reset_refused_with_an_invalid_document(bad, words):
+    """
+    An invalid document is refused at reset, and the message carries the decoder's reason.
+    """
+    rt = AxisRuntime('y', GAINS, TIMING)
+    rt.announce(1)
+    rt.offer_memory(bad(document(1, profile(1))), 'memory topic')
+    ok, message = rt.reset()
+    assert not ok
+    assert 'trial 1' in message and 'memory topic' in message
+    for word in words:
+        assert word in message
+    assert not rt.running
+
+
+def test_invalid_document_replaces_a_valid_one():
+    """
+    The last offered document counts: a valid one followed by a tampered one is refused.
+    """
+    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt.announce(1)
+    text = document(1, profile(1))
+    rt.offer_memory(text, 'test')
+    rt.offer_memory(tampered(text), 'test')
+    ok, message = rt.reset()
+    assert not ok and 'checksum' in message
+    rt.offer_memory(text, 'test')
+    assert rt.reset()[0]
+
+
+def test_reset_refused_with_the_memory_of_another_trial():
+    """
+    A memory learned for trial 1 does not start trial 2 (nor the reverse).
+    """
+    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt.announce(2)
+    rt.offer_memory(document(1, profile(1)), 'test')
+    ok, message = rt.reset()
+    assert not ok
+    assert 'trial 1' in message and 'not 2' in message
+    assert not rt.running
+    rt.offer_memory(document(3, profile(3)), 'test')
+    assert not rt.reset()[0]
+    rt.announce(3)
+    assert rt.reset()[0]
+
+
+def test_reset_refused_with_a_memory_of_another_length():
+    """
+    A memory with another N (here from a scenario with N = 10) is refused, both ways.
+    """
+    short = load_scenario(overrides=['samples_per_trial:=10']).timing
+    assert short.samples_per_trial == 10 != N
+    rt = AxisRuntime('x2', GAINS, TIMING)
+    rt.announce(1)
+    rt.offer_memory(document(1, profile(1, 10)), 'test')
+    ok, message = rt.reset()
+    assert not ok
+    assert '10 samples' in message and f'expected {N}' in message
+    rt = AxisRuntime('x2', GAINS, short)
+    rt.announce(1)
+    rt.offer_memory(document(1, profile(1)), 'test')
+    ok, message = rt.reset()
+    assert not ok
+    assert f'{N} samples' in message and 'expected 10' in message
+
+
+def test_reset_accepted_with_announced_trial_and_matching_memory():
+    """
+    With the trial announced and its memory offered, reset succeeds and the trial runs.
+    """
+    rt = AxisRuntime('y', GAINS, TIMING)
+    rt.announce(4)
+    rt.offer_memory(document(4, profile(4)), 'test')
+    ok, message = rt.reset()
+    assert ok
+    assert 'y' in message and '4' in message
+    assert rt.running
+    assert rt.trial == 4
+    assert rt.next_sample == 0
+
+
+def test_reset_refused_while_running_and_the_trial_goes_on():
+    """
+    A reset in the middle of a trial is refused and does not disturb the trial.
+    """
+    samples = signals(11)
+    rt, prof = ready('x1', 1)
+    expected = expected_outputs('x1', GAINS, prof, samples)
+    got = run(rt, samples[:100])
+    rt.announce(2)
+    rt.offer_memory(document(2, profile(2)), 'test')
+    ok, message = rt.reset()
+    assert not ok
+    assert 'running' in message and 'trial 1' in message
+    assert rt.running and rt.trial == 1
+    got += run(rt, samples, start=100)
+    assert got == expected
+    assert not rt.running
+
+
+# Samples ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('axis', AXES)
+@pytest.mark.parametrize('state_first', [True, False])
+def test_one_output_per_sample_equal_to_the_law(axis, state_first):
+    """
+    Each complete sample gives exactly one output, the law's step with m_i(k) of this axis.
+    """
+    samples = signals(AXES.index(axis))
+    rt, prof = ready(axis, 2)
+    got = run(rt, samples, order=lambda k: state_first)
+    assert len(got) == N
+    assert got == expected_outputs(axis, GAINS, prof, samples)
+    assert rt.ignored == 0
+    assert not rt.running
+
+
+def test_outputs_use_this_axis_memory_column():
+    """
+    The memory of the other axes would give other outputs (the check can tell columns apart).
+    """
+    samples = signals(5)
+    rt, prof = ready('x2', 1)
+    got = run(rt, samples)
+    assert got == expected_outputs('x2', GAINS, prof, samples)
+    assert got != expected_outputs('x1', GAINS, prof, samples)
+    assert got != expected_outputs('y', GAINS, prof, samples)
+
+
+def test_mixed_arrival_order_within_samples():
+    """
+    State and reference may arrive in either order, sample by sample.
+    """
+    samples = signals(6)
+    rt, prof = ready('y', 1)
+    rng = np.random.default_rng(0)
+    orders = rng.integers(0, 2, N).astype(bool)
+    got = run(rt, samples, order=lambda k: bool(orders[k]))
+    assert got == expected_outputs('y', GAINS, prof, samples)
+
+
+def test_first_sample_by_the_formulas():
+    """
+    Sample 0 written out from the law (v = 0): the runtime passes y, r and m_0 correctly.
+    """
+    g = GAINS
+    for y, y_dot, memory in ((0.002, 0.01, 1.5), (-0.001, 0.0, 12.0), (0.0, 1e-4, -0.25)):
+        prof = np.zeros((N, 3))
+        prof[0, AXES.index('x1')] = memory
+        rt, _ = ready('x1', 1, prof)
+        r, r_dot = 0.0005, 0.002
+        out = rt.on_reference(stamp(0), r, r_dot) or rt.on_state(stamp(0), y, y_dot)
+        s = g.lam * (y - r) + (y_dot - r_dot)
+        sign = math.copysign(1.0, s)
+        phi = sign * math.sqrt(abs(s)) + g.kc * s
+        rho = 0.5 * sign + 1.5 * g.kc * math.sqrt(abs(s)) * sign + g.kc ** 2 * s
+        u_ilc = memory - 2 * g.q * g.beta * rho if abs(s) > g.epsilon else memory
+        u = max(-g.u_max, min(g.u_max, -g.k1 * phi + u_ilc))
+        assert out.s == pytest.approx(s, rel=1e-15, abs=1e-18)
+        assert out.v == 0.0
+        assert out.u_ilc == pytest.approx(u_ilc, rel=1e-14)
+        assert out.u == pytest.approx(u, rel=1e-14)
+
+
+def test_wrong_k_messages_are_ignored_and_counted():
+    """
+    Messages of another sample, off the sample grid, or late are ignored and counted.
+    """
+    samples = signals(7)
+    rt, prof = ready('x1', 1)
+    expected = expected_outputs('x1', GAINS, prof, samples)
+    got = run(rt, samples[:5])
+    # At k = 5: a state for 5, then messages that do not belong to sample 5.
+    y, y_dot, r, r_dot = samples[5]
+    assert rt.on_state(stamp(5), y, y_dot) is None
+    assert rt.on_state(stamp(6), 1.0, 1.0) is None            # future state
+    assert rt.on_reference(stamp(6), 1.0, 1.0) is None        # future reference
+    assert rt.on_reference(stamp(4), 1.0, 1.0) is None        # late reference
+    assert rt.on_state(stamp(4), 1.0, 1.0) is None            # late state
+    assert rt.on_reference(stamp(5) + 1, 1.0, 1.0) is None    # between samples
+    assert rt.on_reference(stamp(N + 3), 1.0, 1.0) is None    # beyond the trial
+    assert rt.ignored == 6
+    # The kept state of sample 5 pairs with its reference, untouched by the others.
+    out = rt.on_reference(stamp(5), r, r_dot)
+    got.append(out)
+    got += run(rt, samples, start=6)
+    assert got == expected
+    assert rt.ignored == 6
+
+
+def test_trial_ends_after_n_samples():
+    """
+    After N samples the trial is over: running is False and more messages are ignored.
+    """
+    samples = signals(8)
+    rt, _ = ready('x2', 1)
+    run(rt, samples[:N - 1])
+    assert rt.running
+    assert rt.next_sample == N - 1
+    run(rt, samples, start=N - 1)
+    assert not rt.running
+    assert rt.next_sample == N
+    assert rt.on_state(stamp(N), 0.0, 0.0) is None
+    assert rt.on_reference(stamp(N), 0.0, 0.0) is None
+    assert rt.on_state(stamp(0), 0.0, 0.0) is None
+    assert rt.ignored == 3
+
+
+def test_next_trial_after_a_finished_one():
+    """
+    After a finished trial the next announced trial resets and starts from v = 0, k = 0.
+    """
+    samples = signals(9)
+    rt, _ = ready('y', 1)
+    run(rt, samples)
+    prof2 = profile(22)
+    rt.announce(2)
+    rt.offer_memory(document(2, prof2), 'test')
+    ok, message = rt.reset()
+    assert ok, message
+    assert rt.trial == 2
+    assert run(rt, samples) == expected_outputs('y', GAINS, prof2, samples)
+
+
+# Gains --------------------------------------------------------------------------------
+
+def test_gains_take_effect_only_at_the_next_reset():
+    """
+    Gains set mid-trial leave the current trial's outputs unchanged; the next trial uses them.
+    """
+    samples = signals(10)
+    rt, prof = ready('x1', 1)
+    got = run(rt, samples[:300])
+    rt.set_gains(OTHER_GAINS)
+    got += run(rt, samples, start=300)
+    assert got == expected_outputs('x1', GAINS, prof, samples)
+    prof2 = profile(33)
+    rt.announce(2)
+    rt.offer_memory(document(2, prof2), 'test')
+    assert rt.reset()[0]
+    got2 = run(rt, samples)
+    assert got2 == expected_outputs('x1', OTHER_GAINS, prof2, samples)
+    assert got2 != expected_outputs('x1', GAINS, prof2, samples)
+
+
+def test_gains_set_before_a_refused_reset_wait_for_an_accepted_one():
+    """
+    Pending gains survive a refused reset (running or invalid) and apply at the accepted one.
+    """
+    samples = signals(12)
+    rt, prof = ready('x2', 1)
+    rt.set_gains(OTHER_GAINS)
+    got = run(rt, samples[:10])
+    assert not rt.reset()[0]                                  # refused: running
+    got += run(rt, samples, start=10)
+    assert got == expected_outputs('x2', GAINS, prof, samples)
+    rt.announce(2)
+    rt.offer_memory(document(1, prof), 'test')                # refused: other trial
+    assert not rt.reset()[0]
+    prof2 = profile(44)
+    rt.offer_memory(document(2, prof2), 'test')
+    assert rt.reset()[0]
+    assert run(rt, samples) == expected_outputs('x2', OTHER_GAINS, prof2, samples)
+
+
+def test_gains_before_the_first_reset_apply_to_the_first_trial():
+    """
+    Gains set on an idle runtime are used from the first trial on.
+    """
+    samples = signals(13)
+    prof = profile(1)
+    rt = AxisRuntime('y', GAINS, TIMING)
+    rt.set_gains(OTHER_GAINS)
+    rt.announce(1)
+    rt.offer_memory(document(1, prof), 'test')
+    assert rt.reset()[0]
+    assert run(rt, samples) == expected_outputs('y', OTHER_GAINS, prof, samples)
+
+
+# stop() -------------------------------------------------------------------------------
+
+def test_stop_ends_the_trial_and_a_reset_restarts_it():
+    """
+    stop() ends a trial early; messages are then ignored and a reset starts over from k = 0.
+    """
+    samples = signals(14)
+    rt, prof = ready('x1', 1)
+    run(rt, samples[:50])
+    y, y_dot, _, _ = samples[50]
+    assert rt.on_state(stamp(50), y, y_dot) is None           # half of sample 50
+    rt.stop()
+    assert not rt.running
+    assert rt.on_reference(stamp(50), 0.0, 0.0) is None
+    assert rt.ignored == 1
+    ok, message = rt.reset()
+    assert ok, message
+    assert rt.next_sample == 0
+    # The law starts again from v = 0: the same outputs as a fresh controller.
+    assert run(rt, samples) == expected_outputs('x1', GAINS, prof, samples)
+
+
+def test_stop_drops_a_half_received_sample():
+    """
+    A state received before stop() does not pair with a reference after the next reset.
+    """
+    samples = signals(15)
+    rt, prof = ready('x2', 1)
+    assert rt.on_state(stamp(0), 5.0, 5.0) is None
+    rt.stop()
+    assert rt.reset()[0]
+    y, y_dot, r, r_dot = samples[0]
+    assert rt.on_reference(stamp(0), r, r_dot) is None
+    out = rt.on_state(stamp(0), y, y_dot)
+    assert out == expected_outputs('x2', GAINS, prof, samples[:1])[0]
+
+
+def test_stop_when_idle_is_harmless():
+    """
+    stop() without a running trial changes nothing.
+    """
+    rt = AxisRuntime('y', GAINS, TIMING)
+    rt.stop()
+    assert not rt.running
+    rt.announce(1)
+    rt.offer_memory(document(1, profile(1)), 'test')
+    assert rt.reset()[0]
