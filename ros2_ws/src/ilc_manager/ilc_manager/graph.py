@@ -111,15 +111,16 @@ def stop_processes(procs: dict[str, subprocess.Popen], grace: float = STOP_GRACE
 
 
 def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
-                  timeout: float) -> int:
+                  timeout: float, procs: dict[str, subprocess.Popen] | None = None) -> int:
     """
     Start every node as its own process group; return the manager's exit status.
 
     Another node exiting before the manager is a failure: everything is stopped and a
-    GraphError names the node and its log.
+    GraphError names the node and its log. ``procs``, if given, receives the processes
+    (so a caller can watch or check them).
     """
     log_dir.mkdir(mode=0o750, parents=True, exist_ok=True)
-    procs: dict[str, subprocess.Popen] = {}
+    procs = {} if procs is None else procs
     logs = []
     try:
         for spec in nodes:

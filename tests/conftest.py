@@ -1,0 +1,96 @@
+"""
+Shared fixtures: an isolated ROS domain per test, and a fresh rclpy Context.
+
+Every test that touches ROS gets its own ROS_DOMAIN_ID and localhost-only discovery,
+so tests never see each other's nodes (nor a user's graph).
+"""
+
+import itertools
+import os
+
+import pytest
+
+_DOMAINS = itertools.count(20 + (os.getpid() % 30) * 2)
+
+
+def next_domain_id() -> int:
+    """Return a domain ID not used before by this test session (range 20..101)."""
+    return 20 + (next(_DOMAINS) - 20) % 82
+
+
+@pytest.fixture
+def domain_id(monkeypatch) -> int:
+    """Give the test its own ROS_DOMAIN_ID and localhost-only discovery."""
+    value = next_domain_id()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(value))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return value
+
+
+class RosHarness:
+    """A fresh Context and SingleThreadedExecutor, and helpers that wait with deadlines."""
+
+    def __init__(self, domain: int, overrides=()) -> None:
+        """Initialise rclpy on a new Context with the packaged scenario and overrides."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from ilc_manager.config import default_scenario_path
+
+        args = ['--ros-args', '--params-file', str(default_scenario_path())]
+        for text in overrides:
+            args += ['-p', text]
+        self.context = Context()
+        rclpy.init(args=args, context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        """Add a node to the executor; it is destroyed at the end of the test."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition, timeout: float = 10.0, what: str = 'a condition'):
+        """Spin until ``condition()`` is true; fail the test after ``timeout`` seconds."""
+        import time
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                pytest.fail(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, client, request=None, timeout: float = 10.0):
+        """Call a service with call_async and spin_until_future_complete; return the answer."""
+        from std_srvs.srv import Trigger
+        assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not ready'
+        future = client.call_async(request or Trigger.Request())
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), f'no answer from {client.srv_name} within {timeout} s'
+        return future.result()
+
+    def close(self) -> None:
+        """Destroy the nodes and shut the Context down."""
+        import rclpy
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros(domain_id):
+    """Return a factory of :class:`RosHarness` (one per call), all closed after the test."""
+    harnesses = []
+
+    def start(overrides=()):
+        harness = RosHarness(domain_id, overrides)
+        harnesses.append(harness)
+        return harness
+
+    yield start
+    for harness in harnesses:
+        harness.close()

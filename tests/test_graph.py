@@ -1,0 +1,142 @@
+"""
+The node graph end to end: three layouts, bit for bit, and the rosbag of each trial.
+
+The acceptance test of the graph: for the default scenario, summary.json of the
+multi-process graph (started from the colcon install, like ``ros2 run``), of the
+one-process layout and of the offline runner agree in every metric of every iteration,
+with no missed or duplicated sample.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gantry_sim import interface as api
+from ilc_manager import cli
+from ilc_manager.bag import bag_info, read_topic
+from ilc_manager.config import default_scenario_path
+from ilc_manager.graph import GraphError, graph_environment, graph_nodes, run_graph, \
+    run_processes
+from ilc_manager.metrics import METRIC_KEYS
+from ilc_manager.results import read_series
+
+pytestmark = pytest.mark.graph
+
+TRIALS = 4
+"""Enough to pass from learning (iterations 1-3) into the converged regime (4)."""
+
+
+def iterations(folder: Path) -> list[dict]:
+    """Return the per-iteration entries of a results folder's summary.json."""
+    summary = json.loads((folder / 'summary.json').read_text())
+    assert summary['status'] == 'complete', summary.get('reason')
+    return summary['iterations']
+
+
+def experiment_command() -> list[str]:
+    """Return the installed gantry-experiment of this venv."""
+    return [str(Path(sys.prefix) / 'bin' / 'gantry-experiment')]
+
+
+@pytest.fixture(scope='module')
+def offline_run(tmp_path_factory) -> Path:
+    """Run the offline backend once for the module."""
+    out = tmp_path_factory.mktemp('offline') / 'run'
+    assert cli.main(['--backend', 'offline', '--trials', str(TRIALS), '--out', str(out),
+                     '--quiet']) == 0
+    return out
+
+
+def test_three_layouts_agree_bit_for_bit(offline_run, tmp_path, domain_id):
+    """Multi-process, one-process and offline give identical summaries."""
+    multi = tmp_path / 'processes'
+    done = subprocess.run(experiment_command() + [
+        '--trials', str(TRIALS), '--out', str(multi), '--domain-id', str(domain_id)],
+        capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert done.stdout.count('trial ') >= TRIALS  # a progress line per trial
+    single = tmp_path / 'one_process'
+    assert run_graph(default_scenario_path(), [], TRIALS, single, 'one_process',
+                     domain_id=domain_id) == 0
+    reference = iterations(offline_run)
+    assert len(reference) == TRIALS
+    for folder in (multi, single):
+        entries = iterations(folder)
+        assert entries == reference  # floats compared exactly
+        for entry in entries:
+            assert entry['missed_samples'] == 0 and entry['duplicated_samples'] == 0
+            assert entry['rejected_commands'] == 0
+    # The learned memories are the same files, byte for byte.
+    for trial in range(2, TRIALS + 2):
+        name = f'memory/memory_for_trial_{trial:04d}.json'
+        assert (multi / name).read_bytes() == (offline_run / name).read_bytes()
+
+
+def test_every_trial_has_a_bag_that_round_trips(offline_run, tmp_path, domain_id):
+    """Each trial's bag holds every sample, equal to the trial's series, in sim time."""
+    out = tmp_path / 'bags'
+    assert run_graph(default_scenario_path(), [], 2, out, 'one_process',
+                     domain_id=domain_id, bag_storage='sqlite3') == 0
+    for trial in (1, 2):
+        bag = out / 'bags' / f'trial_{trial:04d}'
+        info = bag_info(bag)
+        assert info['storage_id'] == 'sqlite3'
+        series = read_series(out / 'series' / f'trial_{trial:04d}.csv')
+        n = len(series['t'])
+        counts = {topic: v['count'] for topic, v in info['topics'].items()}
+        assert counts[api.JOINT_STATES] == n and counts[api.REFERENCE] == n
+        assert counts[api.COMMAND] == 3 * n
+        assert all(counts[api.diagnostics_topic(a)] == n for a in api.AXES)
+        assert counts[api.TRIAL_SUMMARY] == 1
+        states = read_topic(bag, api.JOINT_STATES)
+        stamps = np.array([t for t, _ in states])
+        assert np.array_equal(stamps, np.round(series['t'] * 1e9).astype(int))
+        for j, axis in enumerate(api.AXES):
+            assert np.array_equal([m.position[j] for _, m in states], series[f'pos_{axis}'])
+            assert np.array_equal([m.velocity[j] for _, m in states], series[f'vel_{axis}'])
+        u = {m.name[0]: [] for _, m in read_topic(bag, api.COMMAND)}
+        for _, m in read_topic(bag, api.COMMAND):
+            u[m.name[0]].append(m.effort[0])
+        for axis in api.AXES:
+            assert np.array_equal(u[axis], series[f'{axis}_u'])
+        summary = json.loads(read_topic(bag, api.TRIAL_SUMMARY)[0][1].data)
+        expected = iterations(out)[trial - 1]
+        assert {k: summary[k] for k in METRIC_KEYS} == {k: expected[k] for k in METRIC_KEYS}
+
+
+def test_single_threaded_executor_gives_the_same_numbers(tmp_path, domain_id):
+    """The executor is a parameter; the results do not depend on it."""
+    overrides = ['samples_per_trial:=300']
+    offline = tmp_path / 'offline'
+    assert cli.main(['--backend', 'offline', '--trials', '2', '--out', str(offline),
+                     '--quiet', '--set', overrides[0]]) == 0
+    graph = tmp_path / 'graph'
+    assert run_graph(default_scenario_path(), overrides, 2, graph, 'one_process',
+                     executor='single_threaded', domain_id=domain_id,
+                     bag_storage='none') == 0
+    assert iterations(graph) == iterations(offline)
+
+
+def test_a_failing_node_stops_the_whole_graph(tmp_path, domain_id):
+    """A node that exits early is named, and every process of the graph is stopped."""
+    nodes = graph_nodes(default_scenario_path(), [], 'events',
+                        ['-p', 'trials:=1', '-p', f'output_dir:={tmp_path / "out"}'])
+    nodes[0].ros_args += ['-p', 'executor:=bogus']  # the plant refuses to start
+    procs = {}
+    with pytest.raises(GraphError, match='gantry_sim exited'):
+        run_processes(nodes, graph_environment(domain_id), tmp_path / 'logs', 60.0, procs)
+    assert len(procs) == 5
+    assert all(p.poll() is not None for p in procs.values())
+    assert 'executor' in (tmp_path / 'logs' / 'gantry_sim.log').read_text()
+
+
+def test_cli_refuses_a_used_output_folder(tmp_path):
+    """Nothing is overwritten: a folder holding a run is refused before any node starts."""
+    out = tmp_path / 'used'
+    out.mkdir()
+    (out / 'summary.json').write_text('{}')
+    assert cli.main(['--trials', '1', '--out', str(out)]) == 2

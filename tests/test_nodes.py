@@ -1,0 +1,303 @@
+"""
+Node tests with rclpy executors: services, lock-step, watchdog, refusals.
+
+Each test runs the node under test and a probe node on a fresh Context and executor in
+its own ROS domain; every wait has a deadline.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String, UInt32
+from std_srvs.srv import Trigger
+
+from gantry_sim import interface as api
+from gantry_sim.cdr import JointStateLayout, encode_joint_state
+from gantry_sim.messages import status_values
+from gantry_sim.plant import GantryPlant
+from gantry_sim.plant_node import PlantNode
+from gantry_sim.qos import latched_qos, sample_qos
+from gantry_sim.reference import reference_sample
+from gist_controller.controller_node import ControllerNode
+from gist_controller.law import GistAxisController
+from gist_controller.memory import LearningMemory, encode_memory
+from ilc_manager.config import load_scenario
+
+pytestmark = pytest.mark.graph
+
+SHORT = ['samples_per_trial:=5']
+STATE = JointStateLayout(api.AXES, 3, 3, 3)
+REFERENCE = JointStateLayout(api.AXES, 3, 3)
+
+
+class Probe(Node):
+    """Plays the manager and the other nodes: announces, commands, and records."""
+
+    def __init__(self, **kwargs) -> None:
+        """Open the publishers, subscriptions and clients a test needs."""
+        super().__init__('probe', **kwargs)
+        self.trial_pub = self.create_publisher(UInt32, api.TRIAL, latched_qos())
+        self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
+        self.command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
+        self.state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
+        self.reference_pub = self.create_publisher(JointState, api.REFERENCE, sample_qos())
+        self.status_pub = self.create_publisher(DiagnosticStatus, api.TRIAL_STATUS,
+                                                latched_qos())
+        self.states = []
+        self.commands = []
+        self.diagnostics = []
+        self.status = None
+        self.create_subscription(JointState, api.JOINT_STATES, self.states.append,
+                                 sample_qos())
+        self.create_subscription(JointState, api.COMMAND, self.commands.append, sample_qos())
+        self.create_subscription(JointState, api.diagnostics_topic('x1'),
+                                 self.diagnostics.append, sample_qos())
+        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+                                 latched_qos())
+        self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
+        self.plant_start = self.create_client(Trigger, api.START_TRIAL)
+        self.x1_reset = self.create_client(Trigger,
+                                           api.reset_service(api.controller_node('x1')))
+
+    def _on_status(self, msg) -> None:
+        self.status = msg
+
+    def state(self) -> str | None:
+        """Return the plant's reported trial state, if any arrived."""
+        return None if self.status is None else status_values(self.status)['state']
+
+    def command(self, stamp_ns: int, names, efforts) -> None:
+        """Publish one command message with arbitrary content."""
+        self.command_pub.publish(bytes(encode_joint_state(stamp_ns, names, effort=efforts)))
+
+
+def start_plant(ros, overrides=()):
+    """Return (harness, plant node, probe) with the plant's topics matched."""
+    harness = ros(SHORT + list(overrides))
+    plant = harness.add(PlantNode(context=harness.context))
+    probe = harness.add(Probe(context=harness.context))
+    harness.spin_until(lambda: probe.command_pub.get_subscription_count() >= 1
+                       and probe.trial_pub.get_subscription_count() >= 1
+                       and plant._state_pub.get_subscription_count() >= 1,
+                       what='plant and probe to match')
+    return harness, plant, probe
+
+
+def announce(harness, probe, trial: int, plant) -> None:
+    """Announce a trial and wait until the plant has it."""
+    probe.trial_pub.publish(UInt32(data=trial))
+    harness.spin_until(lambda: plant.announced_trial == trial, what='the trial announcement')
+
+
+def test_plant_reset_and_start_refusals(ros):
+    """Reset needs an announced trial; start needs a reset; neither works mid-trial."""
+    harness, plant, probe = start_plant(ros)
+    answer = harness.call(probe.plant_reset)
+    assert not answer.success and 'no trial announced' in answer.message
+    answer = harness.call(probe.plant_start)
+    assert not answer.success and 'call reset first' in answer.message
+    announce(harness, probe, 1, plant)
+    answer = harness.call(probe.plant_reset)
+    assert answer.success, answer.message
+    answer = harness.call(probe.plant_start)
+    assert answer.success, answer.message
+    harness.spin_until(lambda: len(probe.states) >= 1, what='state of sample 0')
+    answer = harness.call(probe.plant_start)
+    assert not answer.success and 'running' in answer.message
+    answer = harness.call(probe.plant_reset)
+    assert not answer.success and 'running' in answer.message
+
+
+def test_plant_steps_in_lock_step_and_matches_the_core(ros):
+    """The node integrates a sample only with all three commands, like the core."""
+    harness, plant, probe = start_plant(ros)
+    announce(harness, probe, 1, plant)
+    assert harness.call(probe.plant_reset).success
+    assert harness.call(probe.plant_start).success
+    scenario = load_scenario(overrides=SHORT)
+    currents = [(0.1 * (k + 1), -0.05 * k, 0.2) for k in range(5)]
+    for k, u in enumerate(currents):
+        harness.spin_until(lambda: len(probe.states) == k + 1, what=f'state {k}')
+        stamp = scenario.timing.stamp_ns(k)
+        probe.command(stamp, ['x1'], [u[0]])
+        probe.command(stamp, ['x2'], [u[1]])
+        # Two commands in: the plant must still wait for the third.
+        for _ in range(20):
+            harness.executor.spin_once(timeout_sec=0.005)
+        assert len(probe.states) == k + 1
+        probe.command(stamp, ['y'], [u[2]])
+    harness.spin_until(lambda: probe.state() == api.STATE_DONE, what='the trial to end')
+    core = GantryPlant(scenario.plant, scenario.timing)
+    core.reset(1)
+    for k, msg in enumerate(probe.states):
+        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == \
+            scenario.timing.stamp_ns(k)
+        assert list(msg.name) == list(api.AXES)
+        meas = core.measure()
+        assert tuple(msg.position) == meas.position  # bit-identical to the core
+        assert tuple(msg.velocity) == meas.velocity
+        core.step(currents[k])
+    assert tuple(plant.plant.state) == core.state
+
+
+def test_plant_rejects_bad_commands_and_counts_them(ros):
+    """NaN, unknown axis, bad stamps, duplicates and malformed arrays are refused."""
+    harness, plant, probe = start_plant(ros)
+    announce(harness, probe, 1, plant)
+    assert harness.call(probe.plant_reset).success
+    assert harness.call(probe.plant_start).success
+    harness.spin_until(lambda: len(probe.states) == 1, what='state 0')
+    ts = load_scenario(overrides=SHORT).timing.sample_time_ns
+    probe.command(0, ['x1'], [math.nan])
+    probe.command(0, ['x2'], [math.inf])
+    probe.command(0, ['z'], [0.0])
+    probe.command(ts, ['x1'], [0.0])          # future
+    probe.command(1, ['x1'], [0.0])           # between samples
+    probe.command(0, ['x1', 'x2'], [0.0, 0.0])
+    probe.command(0, ['x1'], [0.5])           # valid
+    probe.command(0, ['x1'], [0.7])           # duplicate
+    expected = {'non_finite': 2, 'unknown_axis': 1, 'future_stamp': 1,
+                'off_grid_stamp': 1, 'malformed': 1, 'duplicate': 1}
+    harness.spin_until(lambda: sum(plant.gate.rejected.values()) == sum(expected.values()),
+                       what='the rejections')
+    assert {k: v for k, v in plant.gate.rejected.items() if v} == expected
+    assert len(probe.states) == 1 and plant.plant.sample == 0
+    probe.command(0, ['x2'], [0.0])
+    probe.command(0, ['y'], [0.0])
+    harness.spin_until(lambda: len(probe.states) == 2, what='state 1')
+    probe.command(0, ['x1'], [0.0])           # stale now
+    harness.spin_until(lambda: plant.gate.rejected['stale_stamp'] == 1, what='stale')
+
+
+def test_plant_watchdog_aborts_with_zero_force(ros):
+    """No command for longer than the watchdog: zero force, aborted, reason given."""
+    harness, plant, probe = start_plant(ros, ['watchdog_timeout:=0.2'])
+    announce(harness, probe, 1, plant)
+    assert harness.call(probe.plant_reset).success
+    assert harness.call(probe.plant_start).success
+    harness.spin_until(lambda: len(probe.states) == 1, what='state 0')
+    probe.command(0, ['x1'], [1.0])
+    harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, timeout=5.0,
+                       what='the watchdog abort')
+    assert probe.status.level == DiagnosticStatus.ERROR
+    assert 'x2, y' in probe.status.message and 'sample 0' in probe.status.message
+    assert plant.plant.applied_force == (0.0, 0.0, 0.0)
+    # After an abort the plant can be reset for the next attempt.
+    assert harness.call(probe.plant_reset).success
+
+
+def start_controller(ros, overrides=()):
+    """Return (harness, x1 controller node, probe) with topics matched."""
+    harness = ros(SHORT + list(overrides))
+    node = harness.add(ControllerNode(api.controller_node('x1'), context=harness.context))
+    probe = harness.add(Probe(context=harness.context))
+    harness.spin_until(lambda: probe.memory_pub.get_subscription_count() >= 1
+                       and probe.state_pub.get_subscription_count() >= 1
+                       and node._command_pub.get_subscription_count() >= 1,
+                       what='controller and probe to match')
+    return harness, node, probe
+
+
+def offer(harness, probe, node, memory: LearningMemory, text: str | None = None) -> None:
+    """Announce the memory's trial and publish the memory document."""
+    probe.trial_pub.publish(UInt32(data=memory.trial))
+    probe.memory_pub.publish(String(data=text if text is not None else encode_memory(memory)))
+    harness.spin_until(lambda: node.runtime.announced_trial == memory.trial
+                       and (node.runtime.offered is not None
+                            or node.runtime.offer_error is not None), what='the offer')
+
+
+def test_controller_reset_refusals_and_success(ros):
+    """Reset refuses without a trial, without memory, with a bad or mismatched one."""
+    harness, node, probe = start_controller(ros)
+    scenario = load_scenario(overrides=SHORT)
+    fingerprint = scenario.learning_fingerprint()
+    answer = harness.call(probe.x1_reset)
+    assert not answer.success and 'no trial announced' in answer.message
+    good = LearningMemory(2, np.full((5, 3), 0.25), fingerprint)
+    document = json.loads(encode_memory(good))
+    document['axes']['x1'][3] = 9.0  # tampered: the checksum no longer matches
+    offer(harness, probe, node, good, json.dumps(document))
+    answer = harness.call(probe.x1_reset)
+    assert not answer.success and 'checksum' in answer.message
+    offer(harness, probe, node, LearningMemory(2, np.zeros((4, 3)), fingerprint))
+    answer = harness.call(probe.x1_reset)
+    assert not answer.success and '4 samples, expected 5' in answer.message
+    probe.trial_pub.publish(UInt32(data=3))
+    harness.spin_until(lambda: node.runtime.announced_trial == 3, what='trial 3')
+    answer = harness.call(probe.x1_reset)
+    assert not answer.success and 'for trial 2, not 3' in answer.message
+    offer(harness, probe, node, good)
+    answer = harness.call(probe.x1_reset)
+    assert answer.success, answer.message
+
+
+def test_controller_publishes_the_law_output_for_each_sample(ros):
+    """State plus reference of sample 0 give one command equal to the law's u."""
+    harness, node, probe = start_controller(ros)
+    scenario = load_scenario(overrides=SHORT)
+    memory = LearningMemory(1, np.full((5, 3), 0.125), scenario.learning_fingerprint())
+    offer(harness, probe, node, memory)
+    assert harness.call(probe.x1_reset).success
+    r, r_dot = reference_sample(0.3, scenario.reference)
+    probe.reference_pub.publish(REFERENCE.encode(0, (r, r, r), (r_dot,) * 3))
+    probe.state_pub.publish(STATE.encode(0, (0.01, 0.5, 0.5), (0.02, 0.0, 0.0), (0.0,) * 3))
+    harness.spin_until(lambda: probe.commands and probe.diagnostics, what='the command')
+    law = GistAxisController(scenario.controller, scenario.timing.sample_time)
+    expected = law.step(0.01, 0.02, r, r_dot, 0.125)
+    assert list(probe.commands[0].name) == ['x1']
+    assert probe.commands[0].effort[0] == expected.u
+    assert list(probe.diagnostics[0].name) == list(api.DIAGNOSTIC_FIELDS)
+    assert tuple(probe.diagnostics[0].position) == tuple(expected)
+    # Another sample's state alone produces nothing.
+    probe.state_pub.publish(STATE.encode(5 * 10**6, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
+    harness.spin_until(lambda: node.runtime.ignored >= 1, what='the ignored sample')
+    assert len(probe.commands) == 1
+
+
+def test_controller_gains_change_between_trials_only(ros):
+    """A gain change is validated at once, but applied at the next reset."""
+    harness, node, probe = start_controller(ros)
+    results = node.set_parameters([Parameter('controller.k1', value=0.5)])
+    assert results[0].successful
+    assert node.runtime.law.gains.k1 == 0.1 and node.runtime.pending_gains.k1 == 0.5
+    for bad in (-1.0, 0.0):  # -1 is outside the descriptor's range, 0 fails lam > 0
+        results = node.set_parameters([Parameter('controller.lam', value=bad)])
+        assert not results[0].successful, bad
+    assert node.runtime.pending_gains.lam == 5.0
+    scenario = load_scenario(overrides=SHORT)
+    offer(harness, probe, node, LearningMemory.zeros(5, scenario.learning_fingerprint()))
+    assert harness.call(probe.x1_reset).success
+    assert node.runtime.law.gains.k1 == 0.5
+
+
+def test_controller_stops_when_the_plant_aborts(ros):
+    """An aborted status ends the controller's trial, so the next reset is accepted."""
+    harness, node, probe = start_controller(ros)
+    scenario = load_scenario(overrides=SHORT)
+    offer(harness, probe, node, LearningMemory.zeros(5, scenario.learning_fingerprint()))
+    assert harness.call(probe.x1_reset).success
+    answer = harness.call(probe.x1_reset)
+    assert not answer.success and 'running' in answer.message
+    status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=api.PLANT_NODE,
+                              message='test abort')
+    from diagnostic_msgs.msg import KeyValue
+    status.values = [KeyValue(key='state', value=api.STATE_ABORTED)]
+    probe.status_pub.publish(status)
+    harness.spin_until(lambda: not node.runtime.running, what='the controller to stop')
+    assert harness.call(probe.x1_reset).success
+
+
+def test_controller_refuses_a_boolean_axis(ros):
+    """An unquoted y reaches the node as a boolean; the error says how to quote it."""
+    from gantry_sim.spec import ConfigError
+    harness = ros(SHORT)
+    with pytest.raises(ConfigError, match='quote'):
+        ControllerNode('gist_controller_bad', context=harness.context,
+                       parameter_overrides=[Parameter('axis', value=True)])
