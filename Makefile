@@ -19,7 +19,7 @@ SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -nam
 .PHONY: demo test setup build clean lock bench
 
 demo: build
-	$(VENV)/bin/gantry-experiment --backend offline --trials $(TRIALS) --out $(DEMO_OUT)
+	$(VENV)/bin/gantry-experiment --backend graph --trials $(TRIALS) --out $(DEMO_OUT)
 
 test: build
 	$(VPY) -m pytest $(PYTEST_ARGS)
@@ -30,6 +30,7 @@ build: $(VENV)/.built
 
 bench: build
 	$(VPY) bench/offline_speed.py
+	$(VPY) bench/graph_speed.py
 
 # The venv, made with a supported interpreter.
 $(VENV)/bin/python:

@@ -111,13 +111,15 @@ def stop_processes(procs: dict[str, subprocess.Popen], grace: float = STOP_GRACE
 
 
 def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
-                  timeout: float, procs: dict[str, subprocess.Popen] | None = None) -> int:
+                  timeout: float, procs: dict[str, subprocess.Popen] | None = None,
+                  console=None) -> int:
     """
     Start every node as its own process group; return the manager's exit status.
 
     Another node exiting before the manager is a failure: everything is stopped and a
     GraphError names the node and its log. ``procs``, if given, receives the processes
-    (so a caller can watch or check them).
+    (so a caller can watch or check them). The manager's progress lines go to
+    ``console`` (a file), by default to this process's stdout.
     """
     log_dir.mkdir(mode=0o750, parents=True, exist_ok=True)
     procs = {} if procs is None else procs
@@ -128,7 +130,7 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
             log = open(log_dir / f'{spec.node}.log', 'w')
             logs.append(log)
             # The manager's progress lines go to our stdout; all ROS logs to the files.
-            stdout = None if spec.node == api.MANAGER_NODE else log
+            stdout = console if spec.node == api.MANAGER_NODE else log
             procs[spec.node] = subprocess.Popen(
                 [str(exe), '--ros-args', *spec.ros_args], env=env, stdout=stdout,
                 stderr=log, stdin=subprocess.DEVNULL, start_new_session=True)
