@@ -150,6 +150,16 @@ def decode_joint_state(data: bytes) -> tuple[int, tuple[str, ...], tuple[float, 
     return stamp_ns, names, r.doubles(), r.doubles(), r.doubles()
 
 
+def stamp_of(data: bytes) -> int:
+    """Return the header stamp (ns) of a message that starts with a std_msgs/Header."""
+    if len(data) < 12 or data[:4] != ENCAPSULATION:
+        raise CdrError('not little-endian CDR with a header stamp')
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    if nanosec >= 1_000_000_000:
+        raise CdrError(f'stamp nanosec {nanosec} out of range')
+    return sec * 1_000_000_000 + nanosec
+
+
 def encode_clock(stamp_ns: int) -> bytes:
     """Return the CDR bytes of a rosgraph_msgs/Clock."""
     return ENCAPSULATION + _STAMP.pack(*_stamp_fields(stamp_ns))

@@ -75,6 +75,7 @@ class PlantNode(Node):
                                                  latched_qos())
         self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
         self._reference_layout = JointStateLayout(api.AXES, 3, 3)
+        self._command_layouts = [JointStateLayout((a,), 0, 0, 1) for a in api.AXES]
         # Raw (CDR) in and out on the hot path: see gantry_sim.cdr.
         self.create_subscription(JointState, api.COMMAND, self._on_command, sample_qos(),
                                  raw=True)
@@ -130,12 +131,19 @@ class PlantNode(Node):
         if self.state != api.STATE_RUNNING:
             self.gate.reject(NOT_RUNNING)
             return
-        try:
-            stamp_ns, names, _, _, effort = decode_joint_state(data)
-        except CdrError as exc:
-            self.gate.reject(MALFORMED)
-            self.get_logger().warning(f'command rejected: {exc}', throttle_duration_sec=1.0)
-            return
+        for axis, layout in zip(api.AXES, self._command_layouts):
+            decoded = layout.decode(data)
+            if decoded is not None:
+                stamp_ns, names, effort = decoded[0], (axis,), decoded[3]
+                break
+        else:
+            try:
+                stamp_ns, names, _, _, effort = decode_joint_state(data)
+            except CdrError as exc:
+                self.gate.reject(MALFORMED)
+                self.get_logger().warning(f'command rejected: {exc}',
+                                          throttle_duration_sec=1.0)
+                return
         reason = self.gate.offer(stamp_ns, names, effort)
         if reason is not None:
             self.get_logger().warning(f'command rejected: {reason}',

@@ -29,7 +29,7 @@ from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
 from gantry_sim import interface as api
-from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state
+from gantry_sim.cdr import CdrError, JointStateLayout, stamp_of
 from gantry_sim.messages import status_values
 from gantry_sim.node_main import (StopSignals, check_security_environment,
                                   init_without_signal_handlers, make_executor)
@@ -166,7 +166,7 @@ class ManagerNode(Node):
         if self.recorder is None:
             return
         try:
-            stamp_ns = decode_joint_state(data)[0]
+            stamp_ns = stamp_of(data)
         except CdrError:
             return
         k = self.scenario.timing.sample_of(stamp_ns)
