@@ -26,7 +26,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from gantry_sim.interface import AXES  # noqa: F401 (re-exported)
+from gantry_sim.interface import AXES
 from gantry_sim.spec import ConfigError, param, validate_fields
 from gantry_sim.timing import Timing
 
@@ -68,6 +68,12 @@ class PlantParams:
         'Std. dev. of a seeded non-repeating force per sample and axis; 0 = off', 'N', low=0.0)
     random_seed: int = param('Seed of the non-repeating force (with the trial number)', '',
                              low=0)
+    travel_limit: float = param(
+        'Safety envelope: a carriage beyond +-travel_limit trips the trial', 'm',
+        low=0.0, low_open=True)
+    current_limit: float = param(
+        'Safety envelope: a command beyond +-current_limit trips the trial', 'A',
+        low=0.0, low_open=True)
     encoder_resolution: float = param(
         'Encoder quantum of the measured positions; 0 = ideal sensor', 'm', low=0.0)
 
@@ -234,6 +240,26 @@ class GantryPlant:
         ts = self.timing.sample_time
         vel = ((pos[0] - prev[0]) / ts, (pos[1] - prev[1]) / ts, (pos[2] - prev[2]) / ts)
         return Measurement(pos, vel)
+
+    def envelope_violation(self, current: Triple | None = None) -> str | None:
+        """
+        Return why the state or the commands leave the safety envelope, or None.
+
+        Checked before each step (commands) and after it (positions); a violation trips
+        the trial to the safe state: zero force.
+        """
+        limit = self.params.current_limit
+        if current is not None:
+            for axis, u in zip(AXES, current):
+                if not abs(u) <= limit:
+                    return (f'current limit: {axis} commanded {u!r} A, beyond +-{limit} A '
+                            f'at sample {self.sample}')
+        travel = self.params.travel_limit
+        for axis, y in zip(AXES, self.state[:3]):
+            if not abs(y) <= travel:
+                return (f'travel limit: {axis} at {y!r} m, beyond +-{travel} m at sample '
+                        f'{self.sample}')
+        return None
 
     def step(self, current: Triple) -> None:
         """Apply the currents u(k) (A) over one period and advance to sample k + 1."""

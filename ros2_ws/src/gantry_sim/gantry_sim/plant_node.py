@@ -151,7 +151,14 @@ class PlantNode(Node):
             return
         if not self.gate.complete():
             return
-        self.plant.step(self.gate.currents())
+        currents = self.gate.currents()
+        violation = self.plant.envelope_violation(currents)
+        if violation is None:
+            self.plant.step(currents)
+            violation = self.plant.envelope_violation()
+        if violation is not None:
+            self.abort(violation + '; zero force applied')
+            return
         self._last_progress = time.monotonic()
         k = self.plant.sample
         if k == self.timing.samples_per_trial:

@@ -27,6 +27,8 @@
       substeps: 10                  # RK4 steps per sample period
       random_force_std: 0.0         # N; > 0 adds a seeded non-repeating force
       random_seed: 0
+      travel_limit: 0.2             # m; a carriage beyond it trips the trial (zero force)
+      current_limit: 10.0           # A; a command beyond it trips the trial (zero force)
       encoder_resolution: 0.0       # m; > 0 quantises the measured positions
     controller:                     # the paper's gains (Section IV)
       lam: 5.0                      # lambda, 1/s
@@ -37,6 +39,10 @@
       beta: 0.1
       epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
       u_max: 10.0                   # A
+    learning:                       # memory shaping between trials (beyond the paper)
+      memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
+      gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off
+      start_trial: 1                # first trial whose memory update is shaped
 
 # Node options (not part of the scenario). The manager's trials, output_dir and
 # bag_storage are set by gantry-experiment; every node also takes `executor`.

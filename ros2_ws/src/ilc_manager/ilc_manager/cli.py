@@ -23,20 +23,12 @@ from ilc_manager.config import Scenario, default_scenario_path, load_scenario
 from ilc_manager.graph import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
                                run_graph)
 from ilc_manager.memory import InvalidMemory, LearningMemory
-from ilc_manager.results import ResultsError, ResultsFolder, check_output_folder
-from ilc_manager.runner import run_offline
+from ilc_manager.results import (ResultsError, ResultsFolder, check_output_folder, open_results,
+                                 progress_line, trial_entry)
+from ilc_manager.runner import TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
 BACKENDS = ('graph', 'offline')
-
-
-def progress_line(entry: dict, trials: int, elapsed: float) -> str:
-    """Return the one-line progress report of a finished trial."""
-    return (f'trial {entry["iteration"]}/{trials}: RMSE {entry["rmse"]:.3e} m, '
-            f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
-            f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
-            f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
-            f'{entry["tv_u_y"]:.1f}) A  [{elapsed:.2f} s]')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,26 +54,35 @@ def build_parser() -> argparse.ArgumentParser:
                         help='scenario YAML (default: the packaged experiment.yaml)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
+    parser.add_argument('--resume', action='store_true',
+                        help='complete an unfinished run in --out (same configuration) from '
+                        'its persisted memory')
+    parser.add_argument('--respawn', action='store_true',
+                        help='graph only: restart a plant or controller process that dies; '
+                        'the aborted trial is run again')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     return parser
 
 
 def run_offline_experiment(scenario: Scenario, trials: int, out: Path,
-                           quiet: bool = False) -> ResultsFolder:
-    """Run the offline backend and write its results folder."""
-    folder = ResultsFolder(out, scenario.to_dict(), 'offline', trials)
+                           quiet: bool = False, resume: bool = False) -> ResultsFolder:
+    """Run the offline backend and write (or, resuming, complete) its results folder."""
+    folder, first = open_results(out, scenario, 'offline', trials, resume)
     start = time.perf_counter()
 
     def on_trial(record: TrialRecord, next_memory: LearningMemory) -> None:
-        entry = folder.add_trial(record, next_memory, {
-            'missed_samples': 0, 'duplicated_samples': 0, 'rejected_commands': 0})
+        entry = folder.add_trial(record, next_memory, trial_entry(record, {
+            'missed_samples': 0, 'duplicated_samples': 0, 'rejected_commands': 0}))
         if not quiet:
             print(progress_line(entry, trials, time.perf_counter() - start), flush=True)
 
     try:
-        run_offline(scenario, trials, on_trial)
+        run_offline(scenario, trials - folder.trials_done, on_trial, first)
     except KeyboardInterrupt:
         folder.finish('interrupted', 'interrupted by the user')
+        raise
+    except TrialAborted as exc:
+        folder.finish('failed', str(exc))
         raise
     folder.finish()
     return folder
@@ -99,12 +100,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.config, args.overrides)
         if args.backend == 'offline':
-            run_offline_experiment(scenario, args.trials, args.out, args.quiet)
+            run_offline_experiment(scenario, args.trials, args.out, args.quiet, args.resume)
         else:
-            check_output_folder(args.out)
+            if not args.resume:
+                check_output_folder(args.out)
             status = run_graph(args.config or default_scenario_path(), args.overrides,
                                args.trials, args.out, args.layout, args.executor,
-                               args.domain_id, args.bag_storage)
+                               args.domain_id, args.bag_storage, resume=args.resume,
+                               respawn=args.respawn)
             if status != 0:
                 summary = args.out / 'summary.json'
                 reason = ''
@@ -113,7 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f'gantry-experiment: the graph failed (status {status}) {reason}; '
                       f'node logs: {args.out / LOG_DIR}', file=sys.stderr)
                 return status
-    except (ConfigError, ResultsError, InvalidMemory, GraphError) as exc:
+    except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialAborted) as exc:
         print(f'gantry-experiment: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -26,6 +26,7 @@ LAYOUTS = ('processes', 'one_process')
 BAG_STORAGES = ('mcap', 'sqlite3', 'none')
 DEFAULT_EXECUTOR = 'events'
 STOP_GRACE = 5.0
+MAX_RESPAWNS = 3
 LOG_DIR = 'logs'
 """Node logs of a multi-process run, inside the results folder."""
 
@@ -112,42 +113,60 @@ def stop_processes(procs: dict[str, subprocess.Popen], grace: float = STOP_GRACE
 
 def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
                   timeout: float, procs: dict[str, subprocess.Popen] | None = None,
-                  console=None) -> int:
+                  console=None, respawn: bool = False) -> int:
     """
     Start every node as its own process group; return the manager's exit status.
 
     Another node exiting before the manager is a failure: everything is stopped and a
-    GraphError names the node and its log. ``procs``, if given, receives the processes
-    (so a caller can watch or check them). The manager's progress lines go to
+    GraphError names the node and its log, unless ``respawn`` is set: then the node is
+    started again (at most MAX_RESPAWNS times each), as launch's ``respawn=True`` would,
+    and the manager runs the aborted trial again. ``procs``, if given, receives the
+    processes (so a caller can watch or check them). The manager's progress lines go to
     ``console`` (a file), by default to this process's stdout.
     """
     log_dir.mkdir(mode=0o750, parents=True, exist_ok=True)
     procs = {} if procs is None else procs
-    logs = []
+    logs = {}
+    specs = {spec.node: spec for spec in nodes}
+    respawns = {spec.node: 0 for spec in nodes}
+
+    def start(spec: NodeSpec) -> None:
+        exe = executable_path(spec.package, spec.executable)
+        log = logs.get(spec.node) or open(log_dir / f'{spec.node}.log', 'a')
+        logs[spec.node] = log
+        # The manager's progress lines go to the console; all ROS logs to the files.
+        stdout = console if spec.node == api.MANAGER_NODE else log
+        procs[spec.node] = subprocess.Popen(
+            [str(exe), '--ros-args', *spec.ros_args], env=env, stdout=stdout,
+            stderr=log, stdin=subprocess.DEVNULL, start_new_session=True)
+
     try:
         for spec in nodes:
-            exe = executable_path(spec.package, spec.executable)
-            log = open(log_dir / f'{spec.node}.log', 'w')
-            logs.append(log)
-            # The manager's progress lines go to our stdout; all ROS logs to the files.
-            stdout = console if spec.node == api.MANAGER_NODE else log
-            procs[spec.node] = subprocess.Popen(
-                [str(exe), '--ros-args', *spec.ros_args], env=env, stdout=stdout,
-                stderr=log, stdin=subprocess.DEVNULL, start_new_session=True)
+            start(spec)
         manager = procs[api.MANAGER_NODE]
         deadline = time.monotonic() + timeout
         while manager.poll() is None:
-            for name, proc in procs.items():
-                if name != api.MANAGER_NODE and proc.poll() is not None:
-                    raise GraphError(f'node {name} exited with status {proc.returncode} '
-                                     f'before the experiment ended; see {log_dir / name}.log')
+            for name, proc in list(procs.items()):
+                if name == api.MANAGER_NODE or proc.poll() is None:
+                    continue
+                if respawn and respawns[name] < MAX_RESPAWNS:
+                    respawns[name] += 1
+                    logs[name].write(f'\n--- exited with status {proc.returncode}; respawn '
+                                     f'{respawns[name]} of {MAX_RESPAWNS} ---\n')
+                    logs[name].flush()
+                    print(f'gantry-experiment: node {name} exited with status '
+                          f'{proc.returncode}; restarting it', file=sys.stderr, flush=True)
+                    start(specs[name])
+                    continue
+                raise GraphError(f'node {name} exited with status {proc.returncode} '
+                                 f'before the experiment ended; see {log_dir / name}.log')
             if time.monotonic() > deadline:
                 raise GraphError(f'the experiment did not finish within {timeout} s')
             time.sleep(0.05)
         return manager.returncode
     finally:
         stop_processes(procs)
-        for log in logs:
+        for log in logs.values():
             log.close()
 
 
@@ -196,18 +215,19 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
 def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Path,
               layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
               domain_id: int | None = None, bag_storage: str = 'mcap',
-              timeout: float = 3600.0) -> int:
+              timeout: float = 3600.0, resume: bool = False, respawn: bool = False) -> int:
     """Run the experiment on the node graph; return the manager's exit status."""
     if layout not in LAYOUTS:
         raise GraphError(f'layout {layout!r}: must be one of {", ".join(LAYOUTS)}')
     domain_id = default_domain_id() if domain_id is None else domain_id
     manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={Path(out).resolve()}',
-                    '-p', f'bag_storage:={bag_storage}']
+                    '-p', f'bag_storage:={bag_storage}', '-p', f'resume:={str(resume).lower()}']
     if layout == 'one_process':
         return run_one_process(params_file, overrides, executor, manager_args, domain_id)
     nodes = graph_nodes(params_file, overrides, executor, manager_args)
     log_dir = Path(out).resolve() / LOG_DIR
-    return run_processes(nodes, graph_environment(domain_id), log_dir, timeout)
+    return run_processes(nodes, graph_environment(domain_id), log_dir, timeout,
+                         respawn=respawn)
 
 
 if __name__ == '__main__':

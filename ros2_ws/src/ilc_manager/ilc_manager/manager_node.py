@@ -44,7 +44,8 @@ from gist_controller.law import AxisOutput, ControllerGains
 from gist_controller.memory import LearningMemory, encode_memory
 from ilc_manager.config import Scenario
 from ilc_manager.graph import BAG_STORAGES
-from ilc_manager.results import ResultsError, ResultsFolder
+from ilc_manager.memory import InvalidMemory
+from ilc_manager.results import ResultsError, open_results, progress_line, trial_entry
 from ilc_manager.trial import TrialRecord, TrialRecorder
 
 
@@ -68,6 +69,10 @@ class TrialFailed(RuntimeError):
     """A trial could not be run or completed; the message says why."""
 
 
+class TrialAbortedByPlant(TrialFailed):
+    """The plant aborted the trial (watchdog, safety envelope); it may be run again."""
+
+
 class ManagerNode(Node):
     """Topics, services and recording of the manager; the sequence is in the driver."""
 
@@ -82,6 +87,12 @@ class ManagerNode(Node):
             'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
             'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
             'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
+            'plant_timeout': (1.5, 'No new sample and no abort for this long during a trial '
+                              'means the plant is gone [s, wall clock]'),
+            'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
+            'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
+                                 'whole again [s]'),
+            'resume': (False, 'Complete an unfinished run in output_dir'),
         }
         for name, (default, text) in options.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=text,
@@ -114,6 +125,7 @@ class ManagerNode(Node):
             for a in api.AXES]
         self.plant_status: DiagnosticStatus | None = None
         self.wakeup: Future | None = None
+        self.samples_seen = 0
         self.recorder: TrialRecorder | None = None
         self.bag_buffer: list[tuple[str, int, bytes]] = []
         self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
@@ -152,6 +164,7 @@ class ManagerNode(Node):
         accepted = self._accept(api.JOINT_STATES, data, self._state_layout)
         if accepted is not None:
             k, (_, position, velocity, _) = accepted
+            self.samples_seen += 1
             self.recorder.add_state(k, self.scenario.timing.time_of(k), position, velocity)
 
     def _on_reference(self, data: bytes) -> None:
@@ -201,7 +214,8 @@ class ExperimentDriver:
         self.executor = executor
         self.scenario = node.scenario
         self.trials = int(node.options['trials'])
-        self.folder = ResultsFolder(out, self.scenario.to_dict(), 'graph', self.trials)
+        self.folder, self.first_memory = open_results(out, self.scenario, 'graph', self.trials,
+                                                      bool(node.options['resume']))
         self.log = log
         self.fingerprint = self.scenario.learning_fingerprint()
 
@@ -254,52 +268,75 @@ class ExperimentDriver:
 
         self.spin_until(matched, timeout, 'every node to join the topics of the graph')
 
-    def reset_all(self, trial: int) -> None:
-        """Reset plant and controllers for ``trial``; retry while the latched data travels."""
-        timeout = float(self.node.options['service_timeout'])
+    def reset_all(self, trial: int, timeout: float | None = None) -> None:
+        """
+        Reset plant and controllers for ``trial``; retry until ``timeout``.
+
+        A refusal is retried while the latched trial and memory may still be in flight,
+        and an unanswered call while a restarted node may still be coming up.
+        """
+        if timeout is None:
+            timeout = float(self.node.options['service_timeout'])
         pending = [('plant', self.node.plant_reset)] + [
             (f'controller {a}', c) for a, c in zip(api.AXES, self.node.controller_resets)]
         deadline = time.monotonic() + timeout
         while pending:
             name, client = pending[0]
-            response = self.call(client, f'{name} reset')
+            try:
+                response = self.call(client, f'{name} reset')
+                why = response.message
+            except TrialFailed as exc:  # no answer: the server may be restarting
+                response, why = None, str(exc)
             retry_at = time.monotonic() + RETRY_PERIOD
-            if response.success:
+            if response is not None and response.success:
                 pending.pop(0)
                 continue
             if time.monotonic() > deadline:
-                raise TrialFailed(f'{name} refused reset for trial {trial}: {response.message}')
+                raise TrialFailed(f'{name} refused reset for trial {trial}: {why}')
             # The trial and memory are latched topics; they may still be on their way.
             self.spin_until(lambda: False if time.monotonic() < retry_at else True,
                             timeout, 'a reset retry', poll=RETRY_PERIOD)
 
-    def run_trial(self, memory: LearningMemory) -> TrialRecord:
+    def run_trial(self, memory: LearningMemory, reset_timeout: float | None = None
+                  ) -> TrialRecord:
         """Run trial ``memory.trial`` with feedforward m_i; return its record."""
         node = self.node
         trial = memory.trial
         node.recorder = None
         node.trial_pub.publish(UInt32(data=trial))
         node.memory_pub.publish(String(data=encode_memory(memory)))
-        self.reset_all(trial)
+        self.reset_all(trial, reset_timeout)
         node.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
         node.bag_buffer = []
         response = self.call(node.plant_start, 'plant start_trial')
         if not response.success:
             raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
 
+        plant_timeout = float(node.options['plant_timeout'])
+        progress = [node.samples_seen, time.monotonic()]
+
         def finished() -> bool:
             status = node.plant_status
-            if status is None:
-                return False
-            values = status_values(status)
-            return values.get('trial') == str(trial) and values.get('state') in (
-                api.STATE_DONE, api.STATE_ABORTED)
+            if status is not None:
+                values = status_values(status)
+                if values.get('trial') == str(trial) and values.get('state') in (
+                        api.STATE_DONE, api.STATE_ABORTED):
+                    return True
+            now = time.monotonic()
+            if node.samples_seen != progress[0]:
+                progress[:] = [node.samples_seen, now]
+            elif now - progress[1] > plant_timeout:
+                raise TrialFailed(
+                    f'trial {trial}: the plant {api.PLANT_NODE} stopped (no sample for '
+                    f'{plant_timeout} s and no abort reported); nothing of this trial is stored')
+            return False
 
         self.spin_until(finished, float(node.options['trial_timeout']),
                         f'trial {trial} to finish')
         values = status_values(node.plant_status)
         if values['state'] == api.STATE_ABORTED:
-            raise TrialFailed(f'trial {trial} aborted by the plant: {node.plant_status.message}')
+            raise TrialAbortedByPlant(
+                f'trial {trial} aborted by the plant: {node.plant_status.message}')
         # The manager is not part of the lock-step: let its queues drain.
         try:
             self.spin_until(lambda: node.recorder.missing() == 0, 5.0,
@@ -331,24 +368,37 @@ class ExperimentDriver:
             bag.write(api.TRIAL_SUMMARY, end_ns, serialize_message(summary_msg))
 
     def run(self) -> None:
-        """Run every trial, persisting each; raise TrialFailed on the first failure."""
+        """Run every trial, persisting each; raise TrialFailed when a trial cannot be done."""
         self.wait_for_graph()
-        memory = LearningMemory.zeros(self.scenario.timing.samples_per_trial, self.fingerprint)
+        memory = self.first_memory
+        attempts = int(self.node.options['max_attempts'])
         start = time.perf_counter()
-        for _ in range(self.trials):
-            record = self.run_trial(memory)
-            memory = record.next_memory(self.fingerprint)
+        while self.folder.trials_done < self.trials:
+            trial = memory.trial
+            for attempt in range(1, attempts + 1):
+                try:
+                    # After an abort a node may be restarting: allow the recovery time.
+                    record = self.run_trial(memory, None if attempt == 1 else
+                                            float(self.node.options['recovery_timeout']))
+                    break
+                except TrialAbortedByPlant as exc:
+                    self.folder.note_abort(trial, attempt, str(exc))
+                    self.log(f'{exc} (attempt {attempt} of {attempts})')
+                    if attempt == attempts:
+                        raise TrialFailed(f'{exc}; gave up after {attempts} attempts') from None
+            next_memory = record.next_memory(self.fingerprint)
             values = status_values(self.node.plant_status)
-            entry = self.folder.add_trial(record, memory, {
+            entry = trial_entry(record, {
                 'missed_samples': self.node.recorder.missing(),
                 'duplicated_samples': self.node.recorder.duplicates,
                 'rejected_commands': int(values.get('rejected_commands', 0)),
             })
             summary_msg = String(data=json.dumps(entry))
-            self.node.summary_pub.publish(summary_msg)
             self.write_bag(record, summary_msg)
-            from ilc_manager.cli import progress_line
+            self.folder.add_trial(record, next_memory, entry)  # the trial's commit point
+            self.node.summary_pub.publish(summary_msg)
             self.log(progress_line(entry, self.trials, time.perf_counter() - start))
+            memory = next_memory
         self.folder.finish()
 
 
@@ -360,8 +410,9 @@ def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print,
         driver = ExperimentDriver(node, executor, Path(node.options['output_dir']), log,
                                   stop_requested)
         driver.run()
-    except ResultsError as exc:
+    except (ResultsError, InvalidMemory) as exc:
         node.get_logger().error(str(exc))
+        print(f'error: {exc}', file=sys.stderr)
         return 2
     except TrialFailed as exc:
         node.get_logger().error(str(exc))

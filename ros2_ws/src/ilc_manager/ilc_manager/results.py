@@ -13,12 +13,15 @@ import csv
 import io
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ilc_manager.memory import LearningMemory, atomic_write_text, save_memory
+from ilc_manager.config import Scenario
+from ilc_manager.memory import (LearningMemory, atomic_write_text, load_memory,
+                                memory_file_name, save_memory)
 from ilc_manager.metrics import METRIC_KEYS
 from ilc_manager.trial import SERIES_COLUMNS, TrialRecord
 
@@ -71,18 +74,32 @@ def check_output_folder(root: Path) -> None:
                            'choose a new --out folder or remove this one')
 
 
+def trial_entry(record: TrialRecord, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Return the summary entry of one trial: its iteration, metrics and extra counts."""
+    entry: dict[str, Any] = {'iteration': record.trial, **record.metrics()}
+    if extra:
+        entry.update(extra)
+    return entry
+
+
 class ResultsFolder:
     """
     Write an experiment's results as it runs; each trial is saved as soon as it ends.
 
     A new folder must be absent or empty: a folder that holds another run is refused,
-    so nothing is overwritten silently.
+    so nothing is overwritten silently. :meth:`resume` reopens an unfinished run of the
+    same configuration instead. Per trial the series, the next memory and the bag are
+    written first and the summary last: a trial counts as done once it is in
+    summary.json, so a crash at any point leaves a consistent folder.
     """
 
     def __init__(self, root: Path, config: dict[str, Any], backend: str,
-                 trials: int) -> None:
+                 trials: int, _summary: dict[str, Any] | None = None) -> None:
         """Create the folder layout (user-only permissions) and the initial summary."""
         self.root = Path(root)
+        if _summary is not None:
+            self.summary = _summary
+            return
         check_output_folder(self.root)
         try:
             for folder in (self.root, self.root / SERIES_DIR, self.root / MEMORY_DIR):
@@ -93,26 +110,80 @@ class ResultsFolder:
         self.summary: dict[str, Any] = {
             'format': RESULTS_FORMAT, 'backend': backend, 'trials_requested': trials,
             'status': 'running', 'config': config, 'iterations': [],
+            'aborted_attempts': [], 'resumed_at': [],
         }
         self._write_summary()
+
+    @classmethod
+    def resume(cls, root: Path, config: dict[str, Any], trials: int) -> 'ResultsFolder':
+        """
+        Reopen an unfinished run of the same configuration at its next trial.
+
+        Files of the unfinished trial (series, bag, a half-written bag) are removed; the
+        finished trials and their memories are kept as they are.
+        """
+        root = Path(root)
+        try:
+            summary = load_summary(root)
+        except (OSError, ValueError) as exc:
+            raise ResultsError(f'{root}: no results to resume ({exc})') from None
+        if summary.get('format') != RESULTS_FORMAT:
+            raise ResultsError(f'{root}/{SUMMARY}: not a {RESULTS_FORMAT} summary')
+        if summary.get('config') != config:
+            old, new = summary.get('config') or {}, config
+            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise ResultsError(f'{root}: the run was made with another configuration '
+                               f'(differs in: {", ".join(keys)}); cannot resume')
+        done = [entry['iteration'] for entry in summary['iterations']]
+        if done != list(range(1, len(done) + 1)):
+            raise ResultsError(f'{root}/{SUMMARY}: iterations {done} are not 1..n')
+        if len(done) >= trials:
+            raise ResultsError(f'{root}: {len(done)} trials are already done; nothing to '
+                               'resume (ask for more --trials)')
+        folder = cls(root, config, summary.get('backend', ''), trials, _summary=summary)
+        next_trial = len(done) + 1
+        for path in [folder.root / SERIES_DIR / series_file_name(next_trial),
+                     *folder.root.glob(f'bags/trial_{next_trial:04d}*')]:
+            if path.is_dir():
+                shutil.rmtree(path)
+            elif path.exists():
+                path.unlink()
+        summary['trials_requested'] = trials
+        summary['status'] = 'running'
+        summary.pop('reason', None)
+        summary.setdefault('resumed_at', []).append(next_trial)
+        folder._write_summary()
+        return folder
 
     @property
     def memory_dir(self) -> Path:
         """Return the folder of the persisted memories."""
         return self.root / MEMORY_DIR
 
+    @property
+    def trials_done(self) -> int:
+        """Return how many trials are complete (in the summary)."""
+        return len(self.summary['iterations'])
+
+    def next_memory_path(self) -> Path:
+        """Return the memory file the next trial starts from."""
+        return self.memory_dir / memory_file_name(self.trials_done + 1)
+
     def add_trial(self, record: TrialRecord, next_memory: LearningMemory,
-                  extra: dict[str, Any] | None = None) -> dict[str, Any]:
-        """Persist one finished trial: series, next memory, summary and metrics."""
+                  entry: dict[str, Any]) -> dict[str, Any]:
+        """Persist one finished trial: series, next memory, then summary and metrics."""
         write_series(record, self.root / SERIES_DIR / series_file_name(record.trial))
         save_memory(next_memory, self.memory_dir)
-        entry: dict[str, Any] = {'iteration': record.trial, **record.metrics()}
-        if extra:
-            entry.update(extra)
         self.summary['iterations'].append(entry)
         self._write_summary()
         self._write_metrics()
         return entry
+
+    def note_abort(self, trial: int, attempt: int, reason: str) -> None:
+        """Record an aborted attempt of a trial (its data is not kept)."""
+        self.summary.setdefault('aborted_attempts', []).append(
+            {'trial': trial, 'attempt': attempt, 'reason': reason})
+        self._write_summary()
 
     def finish(self, status: str = 'complete', reason: str | None = None) -> None:
         """Mark the run finished (``complete``, ``failed`` or ``interrupted``)."""
@@ -136,3 +207,32 @@ class ResultsFolder:
 def load_summary(root: Path) -> dict[str, Any]:
     """Read a results folder's summary.json."""
     return json.loads((Path(root) / SUMMARY).read_text())
+
+
+def progress_line(entry: dict, trials: int, elapsed: float) -> str:
+    """Return the one-line progress report of a finished trial."""
+    return (f'trial {entry["iteration"]}/{trials}: RMSE {entry["rmse"]:.3e} m, '
+            f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
+            f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
+            f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
+            f'{entry["tv_u_y"]:.1f}) A  [{elapsed:.2f} s]')
+
+
+def open_results(out: Path, scenario: Scenario, backend: str, trials: int,
+                 resume: bool) -> tuple[ResultsFolder, LearningMemory]:
+    """
+    Return the results folder and the memory the next trial starts from.
+
+    A new run starts from m_1 = 0; ``resume`` reopens an unfinished run of the same
+    configuration and loads its persisted memory, which must pass every check.
+    """
+    fingerprint = scenario.learning_fingerprint()
+    n = scenario.timing.samples_per_trial
+    if not resume:
+        folder = ResultsFolder(out, scenario.to_dict(), backend, trials)
+        return folder, LearningMemory.zeros(n, fingerprint)
+    folder = ResultsFolder.resume(out, scenario.to_dict(), trials)
+    path = folder.next_memory_path()
+    memory = load_memory(path)
+    memory.check_for(folder.trials_done + 1, n, fingerprint, str(path))
+    return folder, memory
