@@ -9,7 +9,7 @@ VENV := .venv
 VPY := $(VENV)/bin/python
 WS := ros2_ws
 PACKAGES := gantry_sim gist_controller ilc_manager
-TOOLS := gantry-experiment gantry-bag
+TOOLS := gantry-experiment gantry-bag gantry-report
 TRIALS ?= 8
 DEMO_OUT ?= results/demo-$(shell date +%Y%m%d-%H%M%S)
 PYTEST_ARGS ?=
@@ -19,7 +19,9 @@ SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -nam
 .PHONY: demo test setup build clean lock bench
 
 demo: build
-	$(VENV)/bin/gantry-experiment --backend graph --trials $(TRIALS) --out $(DEMO_OUT)
+	@out=$(DEMO_OUT); \
+	$(VENV)/bin/gantry-experiment --backend graph --trials $(TRIALS) --out $$out && \
+	$(VENV)/bin/gantry-report $$out
 
 test: build
 	$(VPY) -m pytest $(PYTEST_ARGS)

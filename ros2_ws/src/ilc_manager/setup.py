@@ -27,6 +27,7 @@ setup(
             'manager = ilc_manager.manager_node:main',
             'gantry-bag = ilc_manager.bag_cli:main',
             'gantry-experiment = ilc_manager.cli:main',
+            'gantry-report = ilc_manager.report:main',
         ],
     },
 )
