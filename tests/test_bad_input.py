@@ -1,0 +1,198 @@
+"""
+Bad input at every boundary: random messages at every subscription callback, random
+service calls in any order, out-of-range parameters at run time, the safety envelope,
+and the security and permission guarantees.
+
+Property-based (hypothesis): whatever arrives, no callback raises, and the node's
+state stays consistent.
+"""
+
+import json
+import os
+import stat
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rclpy.parameter import Parameter
+from std_msgs.msg import String, UInt32
+from std_srvs.srv import Trigger
+
+from gantry_sim import interface as api
+from gantry_sim.cdr import encode_joint_state
+from gantry_sim.plant_node import PlantNode
+from gist_controller.controller_node import ControllerNode
+from gist_controller.memory import LearningMemory, encode_memory
+from ilc_manager import cli
+from ilc_manager.config import load_scenario
+from ilc_manager.manager_node import ManagerNode
+
+pytestmark = pytest.mark.graph
+
+SHORT = ['samples_per_trial:=5']
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+names = st.lists(st.sampled_from(['x1', 'x2', 'y', 'z', '', 'x1 ', 's', 'u']), max_size=4)
+stamps = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
+joint_states = st.builds(
+    lambda stamp, n, p, v, e: encode_joint_state(stamp, n, p, v, e),
+    stamps, names, st.lists(floats, max_size=8), st.lists(floats, max_size=8),
+    st.lists(floats, max_size=8))
+buffers = st.one_of(joint_states, st.binary(max_size=200),
+                    joint_states.flatmap(lambda b: st.integers(0, len(b)).map(lambda n: b[:n])))
+
+
+@pytest.fixture
+def nodes(ros):
+    """Plant, one controller and the manager on one harness (not stepped together)."""
+    harness = ros(SHORT + ['output_dir:=/nonexistent/unused'])
+    plant = harness.add(PlantNode(context=harness.context))
+    controller = harness.add(ControllerNode(api.controller_node('x1'),
+                                            context=harness.context))
+    manager = harness.add(ManagerNode(context=harness.context))
+    return harness, plant, controller, manager
+
+
+@FUZZ
+@given(data=st.lists(buffers, max_size=6))
+def test_random_bytes_at_every_sample_callback(nodes, data):
+    """Random or truncated CDR at every raw subscription: nothing raises, nothing steps."""
+    harness, plant, controller, manager = nodes
+    before = (plant.plant.state, plant.plant.sample, controller.runtime.next_sample)
+    for buffer in data:
+        plant._on_command(buffer)
+        controller._on_state(buffer)
+        controller._on_reference(buffer)
+        manager._on_state(buffer)
+        manager._on_reference(buffer)
+        manager._on_command(buffer)
+        manager._on_diag(0, api.diagnostics_topic('x1'), buffer)
+    # Idle nodes: no trial runs, so nothing may have moved.
+    assert (plant.plant.state, plant.plant.sample, controller.runtime.next_sample) == before
+    assert manager.recorder is None
+
+
+@FUZZ
+@given(text=st.one_of(st.text(max_size=300), st.just('{}'), st.just('[]'), st.just('null')),
+       trial=st.integers(min_value=0, max_value=2**32 - 1))
+def test_random_memory_and_trial_messages(nodes, text, trial):
+    """Garbage memory documents are refused with a reason; reset then refuses too."""
+    harness, plant, controller, manager = nodes
+    controller._on_trial(UInt32(data=trial))
+    controller._on_memory(String(data=text))
+    assert controller.runtime.offered is None
+    assert controller.runtime.offer_error
+    ok, message = controller.runtime.reset()
+    assert not ok and message
+
+
+OPS = st.lists(st.sampled_from(['plant_reset', 'plant_start', 'controller_reset',
+                                'announce_1', 'announce_2', 'memory_1', 'memory_bad']),
+               max_size=12)
+
+
+@FUZZ
+@given(ops=OPS)
+def test_random_service_calls_follow_the_state_machine(nodes, ops):
+    """Any order of calls: each answer agrees with the state, nothing raises."""
+    harness, plant, controller, manager = nodes
+    fingerprint = load_scenario(overrides=SHORT).learning_fingerprint()
+    good = encode_memory(LearningMemory(1, np.zeros((5, 3)), fingerprint))
+    for op in ops:
+        if op.startswith('announce_'):
+            trial = int(op[-1])
+            plant._on_trial(UInt32(data=trial))
+            controller._on_trial(UInt32(data=trial))
+        elif op == 'memory_1':
+            controller._on_memory(String(data=good))
+        elif op == 'memory_bad':
+            controller._on_memory(String(data=good.replace('0.0', '1.0', 1)))
+        elif op == 'plant_reset':
+            was = plant.state
+            answer = plant._on_reset(Trigger.Request(), Trigger.Response())
+            assert answer.success == (was != api.STATE_RUNNING
+                                      and plant.announced_trial is not None), answer.message
+            assert answer.message
+        elif op == 'plant_start':
+            was = plant.state
+            answer = plant._on_start(Trigger.Request(), Trigger.Response())
+            assert answer.success == (was == api.STATE_READY
+                                      and plant.announced_trial == plant.trial), answer.message
+            if answer.success:
+                assert plant.state == api.STATE_RUNNING and plant.plant.sample == 0
+        else:
+            runtime = controller.runtime
+            expected = (not runtime.running and runtime.announced_trial is not None
+                        and runtime.offered is not None
+                        and runtime.offered.trial == runtime.announced_trial)
+            answer = controller._on_reset(Trigger.Request(), Trigger.Response())
+            assert answer.success == expected, answer.message
+
+
+def test_out_of_range_parameters_at_run_time(nodes):
+    """Structural values are read-only; gains out of range are refused with a reason."""
+    harness, plant, controller, manager = nodes
+    for node, name, value in [(plant, 'sample_time', 0.002), (plant, 'plant.m_e', 1.0),
+                              (controller, 'samples_per_trial', 10),
+                              (plant, 'watchdog_timeout', 1.0)]:
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and 'read-only' in result.reason.lower(), name
+    for name, value in [('controller.k1', -0.1), ('controller.u_max', 0.0),
+                        ('controller.epsilon', float('nan'))]:
+        result = controller.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, name
+        assert result.reason
+    assert controller.runtime.pending_gains is None
+
+
+def test_safety_envelope_trips_to_zero_force(tmp_path):
+    """A carriage beyond the travel limit stops the trial with the reason."""
+    out = tmp_path / 'trip'
+    code = cli.main(['--backend', 'offline', '--trials', '1', '--out', str(out), '--quiet',
+                     '--set', 'plant.travel_limit:=0.05'])
+    assert code == 2
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'failed'
+    assert 'travel limit' in summary['reason'] and 'beyond +-0.05 m' in summary['reason']
+
+
+def test_plant_node_trips_on_a_huge_command(nodes):
+    """A finite command beyond the current limit aborts the trial with zero force."""
+    harness, plant, controller, manager = nodes
+    plant._on_trial(UInt32(data=1))
+    assert plant._on_reset(Trigger.Request(), Trigger.Response()).success
+    assert plant._on_start(Trigger.Request(), Trigger.Response()).success
+    for axis, u in (('x1', 0.0), ('x2', 1e6), ('y', 0.0)):
+        plant._on_command(encode_joint_state(0, [axis], effort=[u]))
+    assert plant.state == api.STATE_ABORTED
+    assert 'current limit: x2' in plant.reason and 'zero force' in plant.reason
+    assert plant.plant.applied_force == (0.0, 0.0, 0.0) and plant.plant.sample == 0
+
+
+def test_security_enabled_fails_fast_with_the_reason(tmp_path):
+    """ROS_SECURITY_ENABLE=true: every node stops at once and explains why."""
+    env = dict(os.environ, ROS_SECURITY_ENABLE='true')
+    code = ('import sys; from gantry_sim.plant_node import main; sys.exit(main())')
+    done = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2
+    assert 'DDS-Security' in done.stderr and 'Docker' in done.stderr
+
+
+def test_output_folders_are_not_world_writable(tmp_path):
+    """The results folders get the user's permissions, never world-writable."""
+    out = tmp_path / 'perm'
+    old = os.umask(0)  # even with a permissive umask
+    try:
+        assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(out),
+                         '--quiet', '--set', 'samples_per_trial:=50']) == 0
+    finally:
+        os.umask(old)
+    for folder in (out, out / 'series', out / 'memory'):
+        mode = stat.S_IMODE(folder.stat().st_mode)
+        assert not mode & stat.S_IWOTH, oct(mode)
