@@ -32,7 +32,7 @@ from ilc_manager.graph import graph_environment, graph_nodes, run_graph, run_pro
 
 pytestmark = pytest.mark.graph
 
-TRIALS = 4
+TRIALS = 5
 KILL_AT_SAMPLE = 400
 
 
@@ -99,10 +99,17 @@ class Watcher:
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         self.sample = stamp // 10**6
 
-    def wait_mid_trial(self, trial: int, timeout: float = 120.0) -> None:
-        """Return once ``trial`` is running past KILL_AT_SAMPLE."""
-        self.harness.spin_until(lambda: self.trial == trial and self.sample >= KILL_AT_SAMPLE,
-                                timeout, f'trial {trial} to reach sample {KILL_AT_SAMPLE}')
+    def wait_mid_trial(self, first: int, timeout: float = 120.0) -> int:
+        """
+        Return the trial (``first`` or later) once it runs past KILL_AT_SAMPLE.
+
+        A later trial is fine: discovery of this watcher may take a while on a loaded
+        machine, and the graph does not wait for it.
+        """
+        self.harness.spin_until(lambda: first <= self.trial < TRIALS
+                                and self.sample >= KILL_AT_SAMPLE, timeout,
+                                f'a trial from {first} on to reach sample {KILL_AT_SAMPLE}')
+        return self.trial
 
 
 @pytest.fixture(scope='module')
@@ -125,15 +132,15 @@ def test_killed_controller_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_
     watcher = Watcher(ros())
     out = tmp_path / 'run'
     run = GraphRun(out, domain_id, respawn=True)
-    watcher.wait_mid_trial(2)
+    trial = watcher.wait_mid_trial(2)
     run.kill(api.controller_node('x2'))
     watcher.harness.spin_until(lambda: summary_of(out)['aborted_attempts'], 10.0,
                                'the abort to be recorded')
     aborted = summary_of(out)['aborted_attempts']
-    assert aborted[0]['trial'] == 2 and 'no command from x2' in aborted[0]['reason']
+    assert aborted[0]['trial'] == trial and 'no command from x2' in aborted[0]['reason']
     assert 'zero force' in aborted[0]['reason']
-    assert len(summary_of(out)['iterations']) == 1  # trial 2 not stored...
-    assert not (out / 'memory' / 'memory_for_trial_0003.json').exists()  # ...nor its memory
+    assert len(summary_of(out)['iterations']) == trial - 1  # the trial is not stored...
+    assert not (out / 'memory' / f'memory_for_trial_{trial + 1:04d}.json').exists()  # nor m
     assert run.join() == 0
     summary = summary_of(out)
     assert summary['status'] == 'complete'
@@ -148,7 +155,7 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
     out = tmp_path / 'run'
     run = GraphRun(out, domain_id, respawn=False)
     if moment == 'during':
-        watcher.wait_mid_trial(3)
+        watcher.wait_mid_trial(2)
     else:
         watcher.harness.spin_until(
             lambda: (out / 'summary.json').exists() and len(summary_of(out)['iterations']) >= 2,
@@ -170,7 +177,7 @@ def test_killed_plant_is_detected_within_two_seconds(ros, domain_id, tmp_path):
     watcher = Watcher(ros())
     out = tmp_path / 'run'
     run = GraphRun(out, domain_id, respawn=True)  # respawn: so the manager must notice
-    watcher.wait_mid_trial(2)
+    trial = watcher.wait_mid_trial(2)
     killed_at = run.kill(api.PLANT_NODE)
     manager = run.procs[api.MANAGER_NODE]
     watcher.harness.spin_until(lambda: manager.poll() is not None, 10.0, 'the manager to exit')
@@ -180,6 +187,6 @@ def test_killed_plant_is_detected_within_two_seconds(ros, domain_id, tmp_path):
     summary = summary_of(out)
     assert summary['status'] == 'failed'
     assert 'plant gantry_sim stopped' in summary['reason']
-    assert len(summary['iterations']) == 1
-    assert not (out / 'series' / 'trial_0002.csv').exists()
-    assert not (out / 'memory' / 'memory_for_trial_0003.json').exists()
+    assert len(summary['iterations']) == trial - 1
+    assert not (out / 'series' / f'trial_{trial:04d}.csv').exists()
+    assert not (out / 'memory' / f'memory_for_trial_{trial + 1:04d}.json').exists()

@@ -28,6 +28,8 @@ setup(
             'gantry-bag = ilc_manager.bag_cli:main',
             'gantry-experiment = ilc_manager.cli:main',
             'gantry-report = ilc_manager.report:main',
+            'gantry-compare = ilc_manager.compare:main',
+            'gantry-sweep = ilc_manager.sweep:main',
         ],
     },
 )

@@ -22,6 +22,7 @@ from gantry_sim.reference import ReferenceParams
 from gantry_sim.spec import ConfigError, from_mapping, to_mapping
 from gantry_sim.timing import Timing
 from gist_controller.law import ControllerGains
+from ilc_manager.learning import LearningOptions, PAPER_LEARNING
 
 SHARED_BLOCK = '/**'
 SCENARIO_FILE = 'experiment.yaml'
@@ -98,18 +99,25 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 @dataclass(frozen=True)
 class Scenario:
-    """The validated scenario: timing, reference, plant and controller gains."""
+    """
+    The validated scenario: timing, reference, plant, controller gains, learning options.
+
+    ``learning`` (how the manager shapes the stored memory) defaults to the paper's
+    update, so a scenario built without it, or a file without a ``learning`` block,
+    runs the paper's law.
+    """
 
     timing: Timing
     reference: ReferenceParams
     plant: PlantParams
     controller: ControllerGains
+    learning: LearningOptions = PAPER_LEARNING
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> 'Scenario':
         """Build from flat dotted parameter names; unknown names are an error."""
         groups: dict[str, dict[str, Any]] = {'': {}, 'reference': {}, 'plant': {},
-                                             'controller': {}}
+                                             'controller': {}, 'learning': {}}
         for name, value in values.items():
             head, _, tail = name.partition('.')
             if tail and head in groups:
@@ -123,6 +131,9 @@ class Scenario:
             reference=from_mapping(ReferenceParams, groups['reference'], 'reference'),
             plant=from_mapping(PlantParams, groups['plant'], 'plant'),
             controller=from_mapping(ControllerGains, groups['controller'], 'controller'),
+            learning=from_mapping(LearningOptions,
+                                  {**to_mapping(PAPER_LEARNING), **groups['learning']},
+                                  'learning'),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -131,6 +142,7 @@ class Scenario:
         out['reference'] = to_mapping(self.reference)
         out['plant'] = to_mapping(self.plant)
         out['controller'] = to_mapping(self.controller)
+        out['learning'] = to_mapping(self.learning)
         return out
 
     def to_parameters(self) -> dict[str, Any]:

@@ -44,6 +44,8 @@ from gist_controller.law import AxisOutput, ControllerGains
 from gist_controller.memory import LearningMemory, encode_memory
 from ilc_manager.config import Scenario
 from ilc_manager.graph import BAG_STORAGES
+from ilc_manager.learning import LearningOptions
+from ilc_manager.learning import next_memory as shape_next_memory
 from ilc_manager.memory import InvalidMemory
 from ilc_manager.results import ResultsError, open_results, progress_line, trial_entry
 from ilc_manager.trial import TrialRecord, TrialRecorder
@@ -101,11 +103,13 @@ class ManagerNode(Node):
         declare_record(self, ReferenceParams, 'reference')
         declare_record(self, PlantParams, 'plant')
         declare_record(self, ControllerGains, 'controller')
+        declare_record(self, LearningOptions, 'learning')
         self.scenario = Scenario(
             timing=read_record(self, Timing, ''),
             reference=read_record(self, ReferenceParams, 'reference'),
             plant=read_record(self, PlantParams, 'plant'),
-            controller=read_record(self, ControllerGains, 'controller'))
+            controller=read_record(self, ControllerGains, 'controller'),
+            learning=read_record(self, LearningOptions, 'learning'))
         self.options = {name: self.get_parameter(name).value for name in options}
         if self.options['bag_storage'] not in BAG_STORAGES:
             raise ConfigError(f'bag_storage = {self.options["bag_storage"]!r}: must be one '
@@ -386,7 +390,8 @@ class ExperimentDriver:
                     self.log(f'{exc} (attempt {attempt} of {attempts})')
                     if attempt == attempts:
                         raise TrialFailed(f'{exc}; gave up after {attempts} attempts') from None
-            next_memory = record.next_memory(self.fingerprint)
+            next_memory = shape_next_memory(record, memory, self.scenario.learning,
+                                            self.scenario.timing, self.fingerprint)
             values = status_values(self.node.plant_status)
             entry = trial_entry(record, {
                 'missed_samples': self.node.recorder.missing(),

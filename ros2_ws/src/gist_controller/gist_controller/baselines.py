@@ -1,0 +1,201 @@
+"""
+Baseline controllers for the comparison with GIST-ILC, and the zero-phase Q-filter.
+
+**PID** (feedforward-free), per axis, with ``e = y - r`` as in the GIST law::
+
+    d(k)  = d(k-1) + a (e'(k) - d(k-1)),   a = Ts / (Ts + tau_d)   (filtered derivative)
+    u_fb  = -(kp e + ki z + kd d),         z(k+1) = z(k) + Ts e(k)  (conditional integration)
+    u     = sat(u_fb + f_i(k), u_max)       f_i: the ILC feedforward (0 for plain PID)
+
+``e'`` is the measured velocity minus the reference velocity, the same signal the GIST
+law uses (with an encoder quantum it is the backward difference of quantised positions);
+``tau_d`` low-passes it. The integrator does not integrate while the command saturates in
+the direction that would wind it up.
+
+**Tuning** (:func:`pole_placement_pid`): on the nominal per-axis model ``Kf u = M y'' +
+Gamma y'`` (flexure, friction, cogging and the cross-arm angle ignored) the loop with the
+PID has the characteristic polynomial ``M s^3 + (Gamma + Kf kd) s^2 + Kf kp s + Kf ki``.
+Placing a triple pole at ``-w`` gives::
+
+    kp = 3 M w^2 / Kf,   ki = M w^3 / Kf,   kd = (3 M w - Gamma) / Kf
+
+with ``M = M1, M2, me`` and ``Gamma = Gamma1, Gamma2, Gamma_e`` for X1, X2, Y. The
+bandwidth ``w`` is the one tuning knob (see ``ilc_manager.compare`` for the value used
+and how it was chosen); ``tau_d = 1 / (10 w)`` keeps the derivative filter a decade above
+the closed-loop poles.
+
+**PD-type ILC** (:func:`pd_ilc_update`): with ``e = y - r`` the learning law
+``u_{i+1} = Q(u_i + L e_i)`` of the ``r - y`` convention reads::
+
+    f_{i+1}(k) = Q[ f_i(k) - (lp e_i(k + delta) + ld e_i'(k + delta)) ]
+
+a one-sample lead ``delta`` (u(k) first shows in y(k + 1)) and ``Q`` the zero-phase
+low-pass :func:`zero_phase_lowpass`: a second-order Butterworth run forward then backward
+(``|Q|`` = Butterworth squared, phase exactly zero), with odd-reflection padding at both
+ends and the filter state started at the steady state of the first padded value, so a
+constant passes unchanged.
+
+Every function is pure numpy / standard library; no ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gist_controller.law import AxisOutput
+
+
+def butterworth2(cutoff: float, sample_time: float) -> tuple[tuple[float, float, float],
+                                                            tuple[float, float]]:
+    """
+    Return ``((b0, b1, b2), (a1, a2))`` of a 2nd-order Butterworth low-pass (bilinear).
+
+    ``cutoff`` in Hz, below the Nyquist frequency; the DC gain is exactly 1 in exact
+    arithmetic (``b0 + b1 + b2 = 1 + a1 + a2``).
+    """
+    nyquist = 0.5 / sample_time
+    if not 0.0 < cutoff < nyquist:
+        raise ValueError(f'cutoff {cutoff!r} Hz: must be in (0, {nyquist}) Hz')
+    k = math.tan(math.pi * cutoff * sample_time)
+    root2 = math.sqrt(2.0)
+    norm = 1.0 / (1.0 + root2 * k + k * k)
+    b0 = k * k * norm
+    return (b0, 2.0 * b0, b0), (2.0 * (k * k - 1.0) * norm, (1.0 - root2 * k + k * k) * norm)
+
+
+def _biquad(x: list[float], b: tuple[float, float, float], a: tuple[float, float]) -> list[float]:
+    b0, b1, b2 = b
+    a1, a2 = a
+    x0 = x[0]
+    z1 = x0 * (1.0 - b0)
+    z2 = x0 * (b2 - a2)
+    out = []
+    append = out.append
+    for xk in x:
+        yk = b0 * xk + z1
+        z1 = b1 * xk - a1 * yk + z2
+        z2 = b2 * xk - a2 * yk
+        append(yk)
+    return out
+
+
+def zero_phase_lowpass(signal: np.ndarray, cutoff: float, sample_time: float) -> np.ndarray:
+    """
+    Return ``signal`` filtered forward and backward by a 2nd-order Butterworth low-pass.
+
+    ``signal`` has shape (N,) or (N, m) (each column filtered alone); ``cutoff`` in Hz.
+    The result has zero phase: the impulse response is symmetric, a sine is not delayed.
+    """
+    data = np.asarray(signal, dtype=float)
+    columns = data.reshape(data.shape[0], -1)
+    n = columns.shape[0]
+    b, a = butterworth2(cutoff, sample_time)
+    pad = min(n - 1, int(math.ceil(3.0 / (cutoff * sample_time))))
+    out = np.empty_like(columns)
+    for j in range(columns.shape[1]):
+        x = columns[:, j]
+        if pad > 0:
+            head = 2.0 * x[0] - x[pad:0:-1]
+            tail = 2.0 * x[-1] - x[-2:-pad - 2:-1]
+            x = np.concatenate([head, x, tail])
+        forward = _biquad(x.tolist(), b, a)
+        backward = _biquad(forward[::-1], b, a)[::-1]
+        out[:, j] = backward[pad:pad + n]
+    return out.reshape(data.shape)
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Gains of one axis' PID: kp (A/m), ki (A/(m*s)), kd (A*s/m), tau_d (s)."""
+
+    kp: float
+    ki: float
+    kd: float
+    tau_d: float
+
+
+def pole_placement_pid(mass: float, damping: float, k_f: float,
+                       bandwidth: float) -> PidGains:
+    """
+    Return the PID gains that put a triple pole at ``-bandwidth`` (rad/s).
+
+    On the nominal model ``Kf u = mass y'' + damping y'`` (see the module docstring).
+    """
+    w = bandwidth
+    kd = (3.0 * mass * w - damping) / k_f
+    if kd < 0.0:
+        raise ValueError(f'bandwidth {w!r} rad/s is below what the damping gives; kd < 0')
+    return PidGains(kp=3.0 * mass * w * w / k_f, ki=mass * w ** 3 / k_f, kd=kd,
+                    tau_d=1.0 / (10.0 * w))
+
+
+class PidAxisController:
+    """
+    A discrete PID for one carriage, with the same step interface as the GIST law.
+
+    The :class:`AxisOutput` diagnostics mean: ``s = lam e + e'`` (the GIST sliding
+    variable, only so that RMSSV is comparable), ``phi = rho = 0.0`` (not used),
+    ``v`` = the integrator state ``z = sum Ts e`` (m*s), ``u_st`` = the PID feedback
+    current ``u_fb``, ``u_ilc`` = the feedforward sample f_i(k) (the memory), ``u`` = the
+    saturated command.
+    """
+
+    def __init__(self, gains: PidGains, sample_time: float, u_max: float,
+                 lam: float) -> None:
+        """Hold the gains, Ts (s), the saturation (A) and lambda (1/s) for ``s``."""
+        self.gains = gains
+        self.sample_time = sample_time
+        self.u_max = u_max
+        self.lam = lam
+        self.alpha = sample_time / (sample_time + gains.tau_d)
+        self.z = 0.0
+        self.d = 0.0
+        self.k = 0
+
+    def reset(self) -> None:
+        """Start a trial: integrator and derivative filter at zero."""
+        self.z = 0.0
+        self.d = 0.0
+        self.k = 0
+
+    def step(self, y: float, y_dot: float, r: float, r_dot: float,
+             memory: float) -> AxisOutput:
+        """Return the command for this sample (memory = the feedforward f_i(k), A)."""
+        g = self.gains
+        e = y - r
+        e_dot = y_dot - r_dot
+        self.d += self.alpha * (e_dot - self.d)
+        z = self.z
+        u_fb = -(g.kp * e + g.ki * z + g.kd * self.d)
+        raw = u_fb + memory
+        u = min(max(raw, -self.u_max), self.u_max)
+        # Conditional integration: no wind-up while saturated in the integrating direction.
+        if raw == u or (raw > u and e > 0.0) or (raw < u and e < 0.0):
+            self.z = z + self.sample_time * e
+        self.k += 1
+        return AxisOutput(self.lam * e + e_dot, 0.0, 0.0, z, u_fb, memory, u)
+
+
+def lead(signal: np.ndarray, delta: int) -> np.ndarray:
+    """Return ``signal(k + delta)`` along axis 0, holding the last value at the end."""
+    if delta == 0:
+        return np.array(signal, dtype=float)
+    return np.concatenate([signal[delta:], np.repeat(signal[-1:], delta, axis=0)])
+
+
+def pd_ilc_update(feedforward: np.ndarray, error: np.ndarray, error_rate: np.ndarray,
+                  lp: np.ndarray, ld: np.ndarray, delta: int, cutoff: float,
+                  sample_time: float) -> np.ndarray:
+    """
+    Return ``f_{i+1} = Q[f_i - (lp e_i(k + delta) + ld e_i'(k + delta))]``.
+
+    Arrays have shape (N, 3) (``lp``, ``ld`` broadcast per axis, A/m and A*s/m);
+    ``e = y - r``; ``cutoff`` (Hz) of the zero-phase Q, or 0 for Q = 1.
+    """
+    raw = feedforward - (lp * lead(error, delta) + ld * lead(error_rate, delta))
+    if cutoff == 0.0:
+        return raw
+    return zero_phase_lowpass(raw, cutoff, sample_time)

@@ -1,0 +1,433 @@
+"""
+``gantry-compare``: the baselines and GIST-ILC on the same plant, reference and loop.
+
+Example::
+
+    gantry-compare --out results/compare --trials 20
+    gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
+
+Every method runs through :func:`ilc_manager.runner.run_offline` on the same scenario
+(plant, reference, timing) and is scored by the same :class:`TrialRecord` metrics:
+
+=============  ==============================================================
+``pid``        PID, feedforward-free, pole placement (see below); no learning
+``st``         classic super-twisting: the GIST law with kc = 0 and q = 0
+``gst``        generalized super-twisting: the GIST law with q = 0
+``pid_ilc``    PD-type ILC with a zero-phase Q-filter on top of the PID
+``gist_ilc``   the paper's GIST-ILC (with the scenario's ``learning`` options)
+``gist_ilc_q`` GIST-ILC with the memory shaping of :data:`SHAPED_LEARNING`
+=============  ==============================================================
+
+**PID tuning.** Triple pole at ``-w`` on each axis' nominal model ``M s^2 + Gamma s``
+(:func:`gist_controller.baselines.pole_placement_pid`), ``w = 2 pi 30 rad/s``. On the
+ideal sensor the PID only gets better with w, so w was chosen with the 1 um encoder of
+the robustness sweep (velocity = difference of quantised positions), one trial each:
+
+======  ==========  ==========  =========  ============
+f (Hz)  RMSE (m)    MaxAE (m)   tv_u (A)   peak |u| (A)
+======  ==========  ==========  =========  ============
+5       3.24e-05    5.59e-05    4.8        0.41
+10      4.72e-06    1.13e-05    12.5       0.42
+20      7.90e-07    2.83e-06    37.9       0.43
+30      3.70e-07    1.41e-06    74.0       0.44
+40      3.29e-07    1.41e-06    121.5      0.48
+60      1.02e-06    3.54e-06    466.9      0.94
+80      3.51e-05    7.64e-05    32647      10.0 (saturates)
+======  ==========  ==========  =========  ============
+
+30 Hz is within 15 % of the best RMSE at 60 % of the chattering of 40 Hz, and a factor 2
+below the bandwidth at which quantisation noise takes over. **PD-ILC.** ``lp = kp``,
+``ld = kd`` of that axis' PID (learning gain 1; 5 diverges within 10 trials), a
+one-sample lead and a zero-phase Q with a 40 Hz cutoff.
+
+**Convergence rule** (:func:`iterations_to_converge`): a run has converged at the first
+iteration i* from which every later RMSE stays within a factor 2 of the best RMSE of the
+run: ``RMSE_j <= 2 min_l RMSE_l`` for all j >= i*, held for at least 3 iterations
+(``i* <= N - 2``; in runs shorter than 3 trials, for all of them). A run whose RMSE has
+left that band again by its last iterations has not converged (reported as empty). A method that
+does not learn repeats the same trial, so it "converges" at iteration 1: at its own,
+unimproved level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from gantry_sim.interface import AXES
+from gantry_sim.spec import ConfigError
+from gist_controller.baselines import (PidAxisController, PidGains, pd_ilc_update,
+                                       pole_placement_pid)
+from ilc_manager.config import Scenario, load_scenario
+from ilc_manager.learning import LearningOptions
+from ilc_manager.memory import InvalidMemory, LearningMemory
+from ilc_manager.runner import MemoryUpdate, TrialAborted, run_offline
+from ilc_manager.trial import TrialRecord
+
+PID_BANDWIDTH = 2.0 * math.pi * 30.0
+"""Closed-loop triple pole of the PID baseline, rad/s."""
+ILC_GAIN = 1.0
+"""PD-ILC learning gains as a fraction of the PID's kp and kd."""
+ILC_LEAD = 1
+"""PD-ILC lead, samples."""
+ILC_CUTOFF = 40.0
+"""Cutoff of the PD-ILC's zero-phase Q-filter, Hz."""
+CONVERGENCE_FACTOR = 2.0
+"""The convergence band: RMSE within this factor of the run's best RMSE."""
+HOLD_ITERATIONS = 3
+"""The band must hold for at least this many iterations (fewer only in shorter runs)."""
+SHAPED_LEARNING = LearningOptions(memory_filter_cutoff=10.0, gain_decay=0.7, start_trial=3)
+"""The memory shaping of ``gist_ilc_q`` (chosen in the study of ``learning``)."""
+
+METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'gist_ilc', 'gist_ilc_q')
+LABELS = {
+    'pid': 'PID (pole placement)',
+    'st': 'Super-twisting (kc = 0), no learning',
+    'gst': 'Generalized super-twisting, no learning',
+    'pid_ilc': 'PID + PD-ILC (zero-phase Q)',
+    'gist_ilc': 'GIST-ILC (paper)',
+    'gist_ilc_q': 'GIST-ILC + memory Q-filter and gain decay',
+}
+
+
+def axis_models(scenario: Scenario) -> list[tuple[float, float]]:
+    """Return the nominal (mass, damping) of X1, X2 and Y for the PID design."""
+    p = scenario.plant
+    return [(p.mass_x1, p.gamma_1), (p.mass_x2, p.gamma_2), (p.m_e, p.gamma_e)]
+
+
+def pid_gains(scenario: Scenario, bandwidth: float = PID_BANDWIDTH) -> list[PidGains]:
+    """Return the pole-placement PID gains of every axis."""
+    return [pole_placement_pid(m, g, scenario.plant.k_f, bandwidth)
+            for m, g in axis_models(scenario)]
+
+
+def pid_controllers(scenario: Scenario,
+                    bandwidth: float = PID_BANDWIDTH) -> list[PidAxisController]:
+    """Return one PID per axis, saturated at the scenario's u_max."""
+    c = scenario.controller
+    return [PidAxisController(g, scenario.timing.sample_time, c.u_max, c.lam)
+            for g in pid_gains(scenario, bandwidth)]
+
+
+def zero_update(scenario: Scenario) -> MemoryUpdate:
+    """Return the update of a method that does not learn: m_{i+1} = 0."""
+    fingerprint = scenario.learning_fingerprint()
+
+    def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
+        return LearningMemory(record.trial + 1, np.zeros_like(memory.profile), fingerprint)
+
+    return update
+
+
+def pd_ilc_memory_update(scenario: Scenario, gain: float = ILC_GAIN, lead: int = ILC_LEAD,
+                         cutoff: float = ILC_CUTOFF) -> MemoryUpdate:
+    """Return the PD-ILC update ``f_{i+1} = Q[f_i - L e_i]`` with L from the PID gains."""
+    fingerprint = scenario.learning_fingerprint()
+    gains = pid_gains(scenario)
+    lp = np.array([gain * g.kp for g in gains])
+    ld = np.array([gain * g.kd for g in gains])
+
+    def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
+        error = record.position - record.reference[:, None]
+        rate = record.velocity - record.reference_rate[:, None]
+        profile = pd_ilc_update(memory.profile, error, rate, lp, ld, lead, cutoff,
+                                scenario.timing.sample_time)
+        return LearningMemory(record.trial + 1, profile, fingerprint)
+
+    return update
+
+
+def method_setup(method: str, scenario: Scenario) -> tuple[Scenario, Any, MemoryUpdate | None]:
+    """Return ``(scenario, controllers, update)`` of one method (None = the defaults)."""
+    c = scenario.controller
+    if method == 'pid':
+        return scenario, pid_controllers(scenario), zero_update(scenario)
+    if method == 'pid_ilc':
+        return scenario, pid_controllers(scenario), pd_ilc_memory_update(scenario)
+    if method == 'st':
+        return dataclasses.replace(
+            scenario, controller=dataclasses.replace(c, kc=0.0, q=0.0)), None, None
+    if method == 'gst':
+        return dataclasses.replace(
+            scenario, controller=dataclasses.replace(c, q=0.0)), None, None
+    if method == 'gist_ilc':
+        return scenario, None, None
+    if method == 'gist_ilc_q':
+        return dataclasses.replace(scenario, learning=SHAPED_LEARNING), None, None
+    raise ValueError(f'unknown method {method!r}; one of {", ".join(METHODS)}')
+
+
+def iteration_row(record: TrialRecord) -> dict[str, float]:
+    """Return the per-iteration numbers of the comparison for one trial."""
+    m = record.metrics()
+    u = record.diagnostic('u')
+    return {
+        'iteration': record.trial, 'rmse': m['rmse'], 'maxae': m['maxae'],
+        'rmse_ex': m['rmse_ex'], 'rmse_ey': m['rmse_ey'],
+        'tv_u': m['tv_u_x1'] + m['tv_u_x2'] + m['tv_u_y'],
+        **{f'tv_u_{a}': m[f'tv_u_{a}'] for a in AXES},
+        'peak_current': float(np.max(np.abs(u))),
+    }
+
+
+def run_method(method: str, scenario: Scenario, trials: int) -> dict[str, Any]:
+    """
+    Run one method for ``trials`` trials; return its rows, wall time and status.
+
+    A run that diverges (non-finite state or memory, or a trial tripped by the plant's
+    safety envelope) stops there with status ``diverged: ...`` and keeps the rows of the
+    trials it finished.
+    """
+    setup_scenario, controllers, update = method_setup(method, scenario)
+    rows: list[dict[str, float]] = []
+    status = 'complete'
+
+    def on_trial(record: TrialRecord, memory: LearningMemory) -> None:
+        rows.append(iteration_row(record))
+
+    start = time.perf_counter()
+    try:
+        with np.errstate(all='ignore'):
+            run_offline(setup_scenario, trials, on_trial, controllers=controllers,
+                        update=update)
+    except (TrialAborted, InvalidMemory, OverflowError, ValueError, ZeroDivisionError) as exc:
+        status = f'diverged: {exc}'.splitlines()[0][:200]
+    if rows and not all(math.isfinite(r['rmse']) for r in rows):
+        status = 'diverged: non-finite error'
+    return {'method': method, 'rows': rows, 'status': status,
+            'seconds': time.perf_counter() - start}
+
+
+def iterations_to_converge(rmse: Sequence[float],
+                           factor: float = CONVERGENCE_FACTOR) -> int | None:
+    """
+    Return i* (from 1): the first iteration after which RMSE stays <= factor * best.
+
+    None when the last iteration is outside the band (or any value is not finite).
+    """
+    values = list(rmse)
+    if not values or not all(math.isfinite(v) for v in values):
+        return None
+    bound = factor * min(values)
+    converged = None
+    for i in range(len(values), 0, -1):
+        if values[i - 1] <= bound:
+            converged = i
+        else:
+            break
+    hold = min(HOLD_ITERATIONS, len(values))
+    if converged is None or converged > len(values) - hold + 1:
+        return None
+    return converged
+
+
+def summary_row(result: dict[str, Any]) -> dict[str, Any]:
+    """Return the one-line summary of a method's run."""
+    rows = result['rows']
+    rmse = [r['rmse'] for r in rows]
+    last = rows[-1] if rows else {}
+    nan = float('nan')
+    return {
+        'method': result['method'], 'status': result['status'],
+        'iterations_to_converge': iterations_to_converge(rmse),
+        'best_rmse': min(rmse) if rmse else nan,
+        'final_rmse': last.get('rmse', nan), 'final_maxae': last.get('maxae', nan),
+        'final_tv_u': last.get('tv_u', nan),
+        'max_peak_current': max((r['peak_current'] for r in rows), default=nan),
+    }
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        return 'nan' if not math.isfinite(value) else f'{value:.4g}'
+    return str(value)
+
+
+def write_table(out: Path, name: str, header: Sequence[str],
+                rows: Sequence[Sequence[Any]], note: str = '') -> None:
+    """Write ``name.csv`` (exact repr floats) and ``name.md`` (4 significant digits)."""
+    csv_lines = [','.join(header)]
+    for row in rows:
+        csv_lines.append(','.join('' if v is None else (repr(v) if isinstance(v, float)
+                                                         else str(v)) for v in row))
+    (out / f'{name}.csv').write_text('\n'.join(csv_lines) + '\n')
+    md = ['| ' + ' | '.join(header) + ' |', '|' + ' --- |' * len(header)]
+    md += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
+    text = '\n'.join(md) + '\n'
+    if note:
+        text = note.strip() + '\n\n' + text
+    (out / f'{name}.md').write_text(text)
+
+
+def per_iteration_table(results: Sequence[dict[str, Any]], key: str) -> tuple[list[str],
+                                                                            list[list[Any]]]:
+    """Return ``(header, rows)``: one row per iteration, one column per method."""
+    trials = max((len(r['rows']) for r in results), default=0)
+    header = ['iteration'] + [r['method'] for r in results]
+    rows = []
+    for i in range(trials):
+        rows.append([i + 1] + [r['rows'][i][key] if i < len(r['rows']) else None
+                               for r in results])
+    return header, rows
+
+
+def plot_metric(out: Path, name: str, results: Sequence[dict[str, Any]],
+                keys: Sequence[tuple[str, str]], log: bool) -> None:
+    """Write ``name.png``: one panel per (key, y-label), every method as one line."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(keys), figsize=(6.0 * len(keys), 4.0), squeeze=False)
+    for ax, (key, label) in zip(axes[0], keys):
+        for result in results:
+            its = [r['iteration'] for r in result['rows']]
+            ax.plot(its, [r[key] for r in result['rows']], marker='o', markersize=3,
+                    label=LABELS.get(result['method'], result['method']))
+        if log:
+            ax.set_yscale('log')
+        ax.set_xlabel('iteration')
+        ax.set_ylabel(label)
+        ax.grid(True, which='both', alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / f'{name}.png', dpi=110)
+    plt.close(fig)
+
+
+def plot_convergence(out: Path, summaries: Sequence[dict[str, Any]]) -> None:
+    """Write ``convergence.png``: iterations to converge per method (empty bar: never)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.0, 4.0))
+    names = [s['method'] for s in summaries]
+    values = [s['iterations_to_converge'] or 0 for s in summaries]
+    ax.bar(names, values, color=['C0' if s['iterations_to_converge'] else 'C3'
+                                 for s in summaries])
+    for x, s in enumerate(summaries):
+        text = str(s['iterations_to_converge']) if s['iterations_to_converge'] else 'never'
+        ax.annotate(text, (x, values[x]), ha='center', va='bottom')
+    ax.set_ylabel('iterations to converge')
+    ax.set_title(f'first iteration after which RMSE <= {CONVERGENCE_FACTOR:g} x best RMSE')
+    fig.tight_layout()
+    fig.savefig(out / 'convergence.png', dpi=110)
+    plt.close(fig)
+
+
+def run_all(scenario: Scenario, trials: int, methods: Sequence[str] = METHODS,
+            jobs: int = 1) -> list[dict[str, Any]]:
+    """Run every method (in ``jobs`` processes); results in the order of ``methods``."""
+    if jobs <= 1:
+        return [run_method(m, scenario, trials) for m in methods]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_method, m, scenario, trials) for m in methods]
+        return [f.result() for f in futures]
+
+
+CONVERGENCE_NOTE = (
+    f'Convergence rule: iterations to converge = the first iteration i* after which every '
+    f'later RMSE stays within a factor {CONVERGENCE_FACTOR:g} of the best RMSE of the run '
+    f'(RMSE_j <= {CONVERGENCE_FACTOR:g} min RMSE for all j >= i*), held for at least '
+    f'{HOLD_ITERATIONS} iterations (fewer only in shorter runs); empty = the RMSE has left '
+    'that band again by the last iterations (not converged). Methods without learning repeat '
+    'one trial and so converge at 1, at their own level.')
+
+
+def write_comparison(out: Path, scenario: Scenario, trials: int,
+                     results: Sequence[dict[str, Any]], figures: bool = True) -> None:
+    """Write the tables (Markdown and CSV), figures and compare.json into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = [summary_row(r) for r in results]
+    for name, key, note in (
+            ('accuracy_rmse', 'rmse', 'Trajectory RMSE (m) per iteration.'),
+            ('accuracy_maxae', 'maxae', 'Trajectory MaxAE (m) per iteration.'),
+            ('chattering', 'tv_u', 'Chattering: tv_u = sum over k and the 3 axes of '
+             '|u(k) - u(k-1)| (A), per iteration.'),
+            ('peak_current', 'peak_current', 'Peak |u| over the 3 axes (A), per iteration.')):
+        header, rows = per_iteration_table(results, key)
+        write_table(out, name, header, rows, note)
+    header = list(summaries[0]) if summaries else []
+    write_table(out, 'convergence', header, [[s[h] for h in header] for s in summaries],
+                CONVERGENCE_NOTE)
+    (out / 'compare.json').write_text(json.dumps({
+        'format': 'gist-ilc-compare/1', 'trials': trials, 'config': scenario.to_dict(),
+        'convergence_rule': CONVERGENCE_NOTE,
+        'pid': {'bandwidth_rad_s': PID_BANDWIDTH,
+                'gains': [dataclasses.asdict(g) for g in pid_gains(scenario)]},
+        'pd_ilc': {'gain': ILC_GAIN, 'lead': ILC_LEAD, 'q_cutoff_hz': ILC_CUTOFF},
+        'shaped_learning': dataclasses.asdict(SHAPED_LEARNING),
+        'summary': summaries, 'results': list(results)}, indent=1) + '\n')
+    if figures:
+        plot_metric(out, 'accuracy', results, [('rmse', 'RMSE (m)'), ('maxae', 'MaxAE (m)')],
+                    True)
+        plot_metric(out, 'chattering', results, [('tv_u', 'tv_u (A)')], True)
+        plot_metric(out, 'peak_current', results, [('peak_current', 'peak |u| (A)')], False)
+        plot_convergence(out, summaries)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog='gantry-compare',
+        description='Run the baselines and GIST-ILC offline on the same scenario.')
+    parser.add_argument('--out', type=Path, required=True,
+                        help='output folder (new or empty)')
+    parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
+    parser.add_argument('--jobs', type=int, default=1, help='worker processes (default 1)')
+    parser.add_argument('--methods', default=','.join(METHODS),
+                        help='comma-separated subset of: ' + ', '.join(METHODS))
+    parser.add_argument('--config', type=Path, default=None, help='scenario YAML')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME:=VALUE', help='override one scenario parameter')
+    parser.add_argument('--no-figures', action='store_true', help='tables only')
+    return parser
+
+
+def check_new_folder(out: Path, prog: str) -> None:
+    """Raise ConfigError unless ``out`` is absent or an empty folder."""
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f'{out}: exists and is not an empty folder')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit status."""
+    args = build_parser().parse_args(argv)
+    methods = [m.strip() for m in args.methods.split(',') if m.strip()]
+    bad = [m for m in methods if m not in METHODS]
+    if args.trials < 1 or args.jobs < 1 or bad or not methods:
+        print(f'gantry-compare: need --trials >= 1, --jobs >= 1 and methods from '
+              f'{", ".join(METHODS)}', file=sys.stderr)
+        return 2
+    try:
+        scenario = load_scenario(args.config, args.overrides)
+        check_new_folder(args.out, 'gantry-compare')
+    except ConfigError as exc:
+        print(f'gantry-compare: {exc}', file=sys.stderr)
+        return 2
+    results = run_all(scenario, args.trials, methods, args.jobs)
+    write_comparison(args.out, scenario, args.trials, results, not args.no_figures)
+    for s in (summary_row(r) for r in results):
+        print(f'{s["method"]:>10}: converge {_fmt(s["iterations_to_converge"]) or "never":>5}, '
+              f'final RMSE {s["final_rmse"]:.3e} m, MaxAE {s["final_maxae"]:.3e} m, '
+              f'tv_u {s["final_tv_u"]:.1f} A, peak {s["max_peak_current"]:.2f} A '
+              f'[{s["status"]}]')
+    print(f'tables and figures: {args.out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
