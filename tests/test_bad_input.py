@@ -127,7 +127,8 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
                 assert plant.state == api.STATE_RUNNING and plant.plant.sample == 0
         else:
             runtime = controller.runtime
-            expected = (not runtime.running and runtime.announced_trial is not None
+            expected = (controller.connected() is None
+                        and not runtime.running and runtime.announced_trial is not None
                         and runtime.offered is not None
                         and runtime.offered.trial == runtime.announced_trial)
             answer = controller._on_reset(Trigger.Request(), Trigger.Response())

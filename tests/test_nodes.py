@@ -198,9 +198,7 @@ def start_controller(ros, overrides=()):
     node = harness.add(ControllerNode(api.controller_node('x1'), context=harness.context))
     probe = harness.add(Probe(context=harness.context))
     harness.spin_until(lambda: probe.memory_pub.get_subscription_count() >= 1
-                       and probe.state_pub.get_subscription_count() >= 1
-                       and node._command_pub.get_subscription_count() >= 1,
-                       what='controller and probe to match')
+                       and node.connected() is None, what='controller and probe to match')
     return harness, node, probe
 
 
@@ -211,6 +209,15 @@ def offer(harness, probe, node, memory: LearningMemory, text: str | None = None)
     harness.spin_until(lambda: node.runtime.announced_trial == memory.trial
                        and (node.runtime.offered is not None
                             or node.runtime.offer_error is not None), what='the offer')
+
+
+def test_controller_reset_refused_until_connected_to_the_plant(ros):
+    """A controller that does not yet see the plant's topics refuses reset, saying so."""
+    harness = ros(SHORT)
+    node = harness.add(ControllerNode(api.controller_node('x1'), context=harness.context))
+    answer = node._on_reset(Trigger.Request(), Trigger.Response())
+    assert not answer.success and 'not yet connected' in answer.message
+    assert api.JOINT_STATES in answer.message and api.COMMAND in answer.message
 
 
 def test_controller_reset_refusals_and_success(ros):

@@ -70,10 +70,10 @@ class ControllerNode(Node):
         self._command_layout = JointStateLayout((axis,), 0, 0, 1)
         self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
         # Raw (CDR) in and out on the hot path: see gantry_sim.cdr.
-        self.create_subscription(JointState, api.JOINT_STATES, self._on_state, sample_qos(),
-                                 raw=True)
-        self.create_subscription(JointState, api.REFERENCE, self._on_reference, sample_qos(),
-                                 raw=True)
+        self._state_sub = self.create_subscription(
+            JointState, api.JOINT_STATES, self._on_state, sample_qos(), raw=True)
+        self._reference_sub = self.create_subscription(
+            JointState, api.REFERENCE, self._on_reference, sample_qos(), raw=True)
         self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())
         self.create_subscription(String, api.MEMORY, self._on_memory, latched_qos())
         self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
@@ -110,7 +110,22 @@ class ControllerNode(Node):
             self.runtime.stop()
             self.get_logger().warning(f'trial stopped by the plant: {msg.message}')
 
+    def connected(self) -> str | None:
+        """Return what is not yet matched with the plant, or None when all is."""
+        missing = [what for what, count in (
+            (api.JOINT_STATES, self._state_sub.get_publisher_count()),
+            (api.REFERENCE, self._reference_sub.get_publisher_count()),
+            (api.COMMAND, self._command_pub.get_subscription_count())) if count < 1]
+        return ', '.join(missing) or None
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        # A (re)started controller may answer before DDS has matched it with the plant;
+        # a trial started then would lose sample 0. The manager retries a refusal.
+        missing = self.connected()
+        if missing is not None:
+            response.success = False
+            response.message = f'not yet connected to the plant on {missing}; retry'
+            return response
         response.success, response.message = self.runtime.reset()
         return response
 

@@ -83,22 +83,30 @@ class LearningMemory:
                                 '(gains, Ts or N differ)')
 
 
-def _payload(memory: LearningMemory) -> dict:
-    return {
+def _payload(memory: LearningMemory, learned_under: dict | None) -> dict:
+    payload = {
         'trial': memory.trial,
         'fingerprint': memory.fingerprint,
         'samples': memory.samples,
         'axes': {name: memory.axis(name).tolist() for name in AXES},
     }
+    if learned_under is not None:
+        payload['learned_under'] = learned_under
+    return payload
 
 
 def _digest(payload: dict) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def encode_memory(memory: LearningMemory) -> str:
-    """Return the JSON document of a memory, with its checksum."""
-    payload = _payload(memory)
+def encode_memory(memory: LearningMemory, learned_under: dict | None = None) -> str:
+    """
+    Return the JSON document of a memory, with its checksum.
+
+    ``learned_under`` (gains, Ts, N in plain words) is stored beside the fingerprint so a
+    reader can see which configuration a file belongs to.
+    """
+    payload = _payload(memory, learned_under)
     return json.dumps({'format': FORMAT, 'sha256': _digest(payload), **payload})
 
 
@@ -117,6 +125,8 @@ def decode_memory(text: str, source: str) -> LearningMemory:
         raise InvalidMemory(f'{source}: not a {FORMAT} document')
     try:
         payload = {key: document[key] for key in ('trial', 'fingerprint', 'samples', 'axes')}
+        if 'learned_under' in document:
+            payload['learned_under'] = document['learned_under']
         stored = document['sha256']
     except KeyError as exc:
         raise InvalidMemory(f'{source}: missing field {exc}') from None

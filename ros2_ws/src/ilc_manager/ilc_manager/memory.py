@@ -47,10 +47,11 @@ def atomic_write_text(path: Path, text: str) -> None:
         os.close(dir_fd)
 
 
-def save_memory(memory: LearningMemory, folder: Path) -> Path:
+def save_memory(memory: LearningMemory, folder: Path,
+                learned_under: dict | None = None) -> Path:
     """Store a memory atomically in ``folder``; return its path."""
     path = Path(folder) / memory_file_name(memory.trial)
-    atomic_write_text(path, encode_memory(memory))
+    atomic_write_text(path, encode_memory(memory, learned_under))
     return path
 
 

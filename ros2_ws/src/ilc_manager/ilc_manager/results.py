@@ -173,7 +173,11 @@ class ResultsFolder:
                   entry: dict[str, Any]) -> dict[str, Any]:
         """Persist one finished trial: series, next memory, then summary and metrics."""
         write_series(record, self.root / SERIES_DIR / series_file_name(record.trial))
-        save_memory(next_memory, self.memory_dir)
+        config = self.summary['config']
+        save_memory(next_memory, self.memory_dir, {
+            'sample_time': config.get('sample_time'),
+            'samples_per_trial': config.get('samples_per_trial'),
+            'controller': config.get('controller')})
         self.summary['iterations'].append(entry)
         self._write_summary()
         self._write_metrics()
