@@ -27,6 +27,7 @@ from std_msgs.msg import UInt32
 from gantry_sim import interface as api
 from gantry_sim.qos import latched_qos, sample_qos
 from ilc_manager import cli
+from ilc_manager.bag import bag_info
 from ilc_manager.config import default_scenario_path
 from ilc_manager.graph import graph_environment, graph_nodes, run_graph, run_processes
 
@@ -39,10 +40,10 @@ KILL_AT_SAMPLE = 400
 class GraphRun:
     """The five-node graph in a background thread, with its processes at hand."""
 
-    def __init__(self, out: Path, domain: int, respawn: bool, resume: bool = False) -> None:
+    def __init__(self, out: Path, domain: int, respawn: bool, bags: str = 'none') -> None:
         """Start the graph for TRIALS trials into ``out``."""
         args = ['-p', f'trials:={TRIALS}', '-p', f'output_dir:={out}',
-                '-p', f'resume:={str(resume).lower()}', '-p', 'bag_storage:=none']
+                '-p', f'bag_storage:={bags}']
         self.nodes = graph_nodes(default_scenario_path(), [], 'events', args)
         self.procs = {}
         self.status = None
@@ -153,7 +154,7 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
     """SIGKILL the manager; a restart with resume completes the run with the same numbers."""
     watcher = Watcher(ros())
     out = tmp_path / 'run'
-    run = GraphRun(out, domain_id, respawn=False)
+    run = GraphRun(out, domain_id, respawn=False, bags='mcap')
     if moment == 'during':
         watcher.wait_mid_trial(2)
     else:
@@ -164,12 +165,20 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
     assert run.join() != 0
     done = len(summary_of(out)['iterations'])
     assert summary_of(out)['status'] == 'running'  # killed: no chance to write anything
+    # Every completed trial's bag is readable (the open trial's, if any, is removed on
+    # resume: a bag is written just before its trial's commit).
+    for trial in range(1, done + 1):
+        assert bag_info(out / 'bags' / f'trial_{trial:04d}')['message_count'] > 0
     assert run_graph(default_scenario_path(), [], TRIALS, out, 'one_process', domain_id=domain_id,
-                     bag_storage='none', resume=True) == 0
+                     bag_storage='mcap', resume=True) == 0
     summary = summary_of(out)
     assert summary['status'] == 'complete'
     assert summary['resumed_at'] == [done + 1]
     assert summary['iterations'] == uninterrupted
+    for trial in range(1, TRIALS + 1):
+        assert bag_info(out / 'bags' / f'trial_{trial:04d}')['topics'][api.JOINT_STATES][
+            'count'] == 1500
+    assert not list((out / 'bags').glob('*.partial'))
 
 
 def test_killed_plant_is_detected_within_two_seconds(ros, domain_id, tmp_path):

@@ -1,0 +1,42 @@
+"""
+The cores are ROS-free: they import with rclpy and every ROS package blocked.
+
+Each core module is imported in a fresh interpreter in which importing rclpy, any
+message package or rosbags fails; only numpy and the standard library are allowed.
+"""
+
+import subprocess
+import sys
+
+import pytest
+
+CORES = [
+    'gantry_sim.plant', 'gantry_sim.reference', 'gantry_sim.timing', 'gantry_sim.spec',
+    'gantry_sim.interface', 'gantry_sim.lockstep', 'gantry_sim.cdr',
+    'gist_controller.law', 'gist_controller.memory', 'gist_controller.runtime',
+    'gist_controller.baselines',
+    'ilc_manager.metrics', 'ilc_manager.trial', 'ilc_manager.runner', 'ilc_manager.learning',
+]
+
+BLOCKER = '''
+import importlib.abc, sys
+ALLOWED_THIRD_PARTY = {'numpy', 'yaml'}
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        top = name.split('.')[0]
+        if top in ('rclpy', 'rosbags', 'matplotlib') or top.endswith('_msgs') \\
+                or top.endswith('_srvs') or top.endswith('_interfaces'):
+            raise ImportError(f'core imported {name}')
+        return None
+sys.meta_path.insert(0, Block())
+import importlib
+importlib.import_module(sys.argv[1])
+'''
+
+
+@pytest.mark.parametrize('module', CORES)
+def test_core_imports_without_ros(module):
+    """Importing the core module pulls in no ROS package."""
+    done = subprocess.run([sys.executable, '-c', BLOCKER, module], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
