@@ -128,7 +128,7 @@ def summary_of(out: Path) -> dict:
 
 
 def test_killed_controller_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_path,
-                                                             uninterrupted):
+                                                            uninterrupted):
     """SIGKILL a controller in trial 2: abort, no memory stored, rerun, same numbers."""
     watcher = Watcher(ros())
     out = tmp_path / 'run'

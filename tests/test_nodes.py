@@ -62,6 +62,7 @@ class Probe(Node):
                                  latched_qos())
         self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
         self.plant_start = self.create_client(Trigger, api.START_TRIAL)
+        self.plant_status = self.create_client(Trigger, api.PLANT_STATUS)
         self.x1_reset = self.create_client(Trigger,
                                            api.reset_service(api.controller_node('x1')))
 
@@ -108,6 +109,8 @@ def test_plant_reset_and_start_refusals(ros):
     answer = harness.call(probe.plant_start)
     assert answer.success, answer.message
     harness.spin_until(lambda: len(probe.states) >= 1, what='state of sample 0')
+    status = json.loads(harness.call(probe.plant_status).message)  # read-only service
+    assert status['state'] == api.STATE_RUNNING and status['trial'] == 1
     answer = harness.call(probe.plant_start)
     assert not answer.success and 'running' in answer.message
     answer = harness.call(probe.plant_reset)

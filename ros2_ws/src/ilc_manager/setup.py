@@ -11,7 +11,8 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/ament_index/resource_index/packages',
+            ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
@@ -20,7 +21,7 @@ setup(
     zip_safe=True,
     maintainer='GIST-ILC maintainers',
     maintainer_email='maintainers@users.noreply.gistilcon.example',
-    description='ILC manager node: learning memory, trials, Table II metrics, offline runner, rosbags.',
+    description='ILC manager node: memory, trials, Table II metrics, offline runner, bags.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -51,6 +51,8 @@ def reset_service(node: str) -> str:
 
 START_TRIAL = f'/{PLANT_NODE}/start_trial'
 """std_srvs/Trigger: start the trial the plant was reset for."""
+PLANT_STATUS = f'/{PLANT_NODE}/status'
+"""std_srvs/Trigger: read-only; the trial status as JSON in the answer's message."""
 
 # Trial states reported on TRIAL_STATUS (DiagnosticStatus.values['state']).
 STATE_IDLE = 'idle'

@@ -30,7 +30,7 @@ from gantry_sim.spec import ConfigError
 
 
 SECURITY_MESSAGE = (
-    'ROS_SECURITY_ENABLE is set, but the pip route\'s Fast DDS is built without '
+    "ROS_SECURITY_ENABLE is set, but the pip route's Fast DDS is built without "
     'DDS-Security, so the graph cannot run secured here. Unset ROS_SECURITY_ENABLE, or '
     'use the Docker image (stock ROS 2 Jazzy) for SROS2.')
 
@@ -95,8 +95,21 @@ def init_without_signal_handlers(args: list[str] | None = None, **kwargs) -> Non
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Create a node with ``factory``, spin it, and shut down cleanly; return exit status."""
+def spin_until_stopped(node: Node, executor, stop: StopSignals) -> int:
+    """Spin until SIGINT or SIGTERM (the default body of :func:`run_node`); return 0."""
+    executor.spin_until_future_complete(stop.future, timeout_sec=SPIN_TIMEOUT)
+    return 0
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             body: Callable[[Node, object, StopSignals], int] = spin_until_stopped) -> int:
+    """
+    Create a node with ``factory``, run ``body`` on it, and shut down cleanly.
+
+    Returns ``body``'s status, 2 for a configuration error and 130 for an interrupt
+    outside the body. ``body(node, executor, stop)`` runs once the node is on its
+    executor and the signal handlers are in place.
+    """
     try:
         check_security_environment()
     except ConfigError as exc:
@@ -111,14 +124,13 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         executor = make_executor(node.get_parameter('executor').value)
         executor.add_node(node)
         stop.install()
-        executor.spin_until_future_complete(stop.future, timeout_sec=SPIN_TIMEOUT)
+        return body(node, executor, stop)
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return 130
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0

@@ -11,6 +11,7 @@ completes.
 
 from __future__ import annotations
 
+import json
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -82,6 +83,7 @@ class PlantNode(Node):
         self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/start_trial', self._on_start)
+        self.create_service(Trigger, '~/status', self._on_status_request)
         self.create_timer(min(0.05, self.watchdog_timeout / 5.0), self._on_watchdog)
         self._publish_status()
 
@@ -125,6 +127,12 @@ class PlantNode(Node):
         self._begin_sample(0)
         response.success = True
         response.message = f'trial {self.trial} started'
+        return response
+
+    def _on_status_request(self, request: Trigger.Request, response: Trigger.Response):
+        # Read-only: the trial status as JSON, for a caller that cannot wait for the topic.
+        response.success = True
+        response.message = json.dumps({**self._status_values(), 'reason': self.reason})
         return response
 
     def _on_command(self, data: bytes) -> None:
@@ -199,13 +207,17 @@ class PlantNode(Node):
         self._clock_pub.publish(encode_clock(stamp))
         self._last_progress = time.monotonic()
 
-    def _publish_status(self) -> None:
+    def _status_values(self) -> dict[str, object]:
         values = {'state': self.state, 'trial': self.trial or 0,
                   'samples_done': self.plant.sample,
                   'rejected_commands': sum(self.gate.rejected.values())}
         values.update({f'rejected.{r}': self.gate.rejected[r] for r in REJECTION_REASONS})
+        return values
+
+    def _publish_status(self) -> None:
         self._status_pub.publish(status_message(api.PLANT_NODE, LEVELS[self.state],
-                                                self.reason or self.state, values))
+                                                self.reason or self.state,
+                                                self._status_values()))
 
 
 def main(args: list[str] | None = None) -> int:

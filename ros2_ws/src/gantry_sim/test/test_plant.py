@@ -176,8 +176,8 @@ def test_y_acceleration_square_arm(state):
     d = disturbance(yy, vy, 2, PLANT)
     expected = (force + d) / PLANT.m_e - PLANT.gamma_e / PLANT.m_e * vy
     # Same formula, different operation order: agreement to ~1e-15; 1e-12 is round-off.
-    assert derivatives(state, (0.0, 0.0, force), PLANT)[5] == pytest.approx(expected,
-                                                                           rel=1e-12)
+    actual = derivatives(state, (0.0, 0.0, force), PLANT)[5]
+    assert actual == pytest.approx(expected, rel=1e-12)
 
 
 @pytest.mark.parametrize('y1, y2', [(0.05, -0.07), (-0.02, 0.1), (0.001, 0.0)])

@@ -48,8 +48,10 @@ import numpy as np
 from gist_controller.law import AxisOutput
 
 
-def butterworth2(cutoff: float, sample_time: float) -> tuple[tuple[float, float, float],
-                                                            tuple[float, float]]:
+Coefficients = tuple[tuple[float, float, float], tuple[float, float]]
+
+
+def butterworth2(cutoff: float, sample_time: float) -> Coefficients:
     """
     Return ``((b0, b1, b2), (a1, a2))`` of a 2nd-order Butterworth low-pass (bilinear).
 

@@ -51,7 +51,7 @@ class ControllerGains:
 
 
 def sgn(x: float) -> float:
-    """Return the signum of x, with sgn(0) = 0."""
+    """Return the signum of x, 0 for x = 0."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 

@@ -63,7 +63,7 @@ class LearningMemory:
         return int(self.profile.shape[0])
 
     def axis(self, name: str) -> np.ndarray:
-        """Return the profile of one axis ('x1', 'x2' or 'y')."""
+        """Return the profile of one axis: x1, x2 or y."""
         return self.profile[:, AXES.index(name)]
 
     def check_for(self, trial: int, samples: int, fingerprint: str | None,

@@ -260,8 +260,9 @@ def write_table(out: Path, name: str, header: Sequence[str],
     """Write ``name.csv`` (exact repr floats) and ``name.md`` (4 significant digits)."""
     csv_lines = [','.join(header)]
     for row in rows:
-        csv_lines.append(','.join('' if v is None else (repr(v) if isinstance(v, float)
-                                                         else str(v)) for v in row))
+        cells = ('' if v is None else repr(v) if isinstance(v, float) else str(v)
+                 for v in row)
+        csv_lines.append(','.join(cells))
     (out / f'{name}.csv').write_text('\n'.join(csv_lines) + '\n')
     md = ['| ' + ' | '.join(header) + ' |', '|' + ' --- |' * len(header)]
     md += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
@@ -271,8 +272,8 @@ def write_table(out: Path, name: str, header: Sequence[str],
     (out / f'{name}.md').write_text(text)
 
 
-def per_iteration_table(results: Sequence[dict[str, Any]], key: str) -> tuple[list[str],
-                                                                            list[list[Any]]]:
+def per_iteration_table(results: Sequence[dict[str, Any]],
+                        key: str) -> tuple[list[str], list[list[Any]]]:
     """Return ``(header, rows)``: one row per iteration, one column per method."""
     trials = max((len(r['rows']) for r in results), default=0)
     header = ['iteration'] + [r['method'] for r in results]

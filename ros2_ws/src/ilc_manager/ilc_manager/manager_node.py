@@ -17,10 +17,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
@@ -31,8 +29,7 @@ from std_srvs.srv import Trigger
 from gantry_sim import interface as api
 from gantry_sim.cdr import CdrError, JointStateLayout, stamp_of
 from gantry_sim.messages import status_values
-from gantry_sim.node_main import (StopSignals, check_security_environment,
-                                  init_without_signal_handlers, make_executor)
+from gantry_sim.node_main import run_node
 from gantry_sim.plant import PlantParams
 from gantry_sim.plant_node import declare_node_options
 from gantry_sim.qos import latched_qos, sample_qos
@@ -63,6 +60,8 @@ BAG_TOPICS = (
 
 POLL_PERIOD = 0.1
 """Longest spin slice of the driver between two checks of what it waits for [s]."""
+PLANT_ANSWER_TIMEOUT = 0.5
+"""How long a silent plant has to answer its status service before it counts as gone [s]."""
 RETRY_PERIOD = 0.02
 """Pause before retrying a refused reset while latched data travels [s]."""
 
@@ -89,8 +88,8 @@ class ManagerNode(Node):
             'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
             'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
             'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
-            'plant_timeout': (1.5, 'No new sample and no abort for this long during a trial '
-                              'means the plant is gone [s, wall clock]'),
+            'plant_timeout': (1.0, 'No new sample and no abort for this long during a trial: '
+                              'ask the plant; no answer means it is gone [s, wall clock]'),
             'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
             'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
                                  'whole again [s]'),
@@ -124,6 +123,7 @@ class ManagerNode(Node):
         self.summary_pub = self.create_publisher(String, api.TRIAL_SUMMARY, latched_qos())
         self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
         self.plant_start = self.create_client(Trigger, api.START_TRIAL)
+        self.plant_status_client = self.create_client(Trigger, api.PLANT_STATUS)
         self.controller_resets = [
             self.create_client(Trigger, api.reset_service(api.controller_node(a)))
             for a in api.AXES]
@@ -256,7 +256,8 @@ class ExperimentDriver:
     def wait_for_graph(self) -> None:
         """Wait for every service and for every node to subscribe to the manager's topics."""
         timeout = float(self.node.options['startup_timeout'])
-        clients = [self.node.plant_reset, self.node.plant_start, *self.node.controller_resets]
+        clients = [self.node.plant_reset, self.node.plant_start, self.node.plant_status_client,
+                   *self.node.controller_resets]
         self.spin_until(lambda: all(c.service_is_ready() for c in clients), timeout,
                         'the reset and start services of the plant and the controllers')
         node = self.node
@@ -301,6 +302,23 @@ class ExperimentDriver:
             self.spin_until(lambda: False if time.monotonic() < retry_at else True,
                             timeout, 'a reset retry', poll=RETRY_PERIOD)
 
+    def ask_plant(self, trial: int, silent_for: float) -> dict:
+        """Return the plant's status from its status service; TrialFailed if it is gone."""
+        timeout = PLANT_ANSWER_TIMEOUT
+        future = self.node.plant_status_client.call_async(Trigger.Request())
+        future.add_done_callback(lambda _: self.node.wake())
+        try:
+            self.spin_until(future.done, timeout, 'the plant status')
+        except TrialFailed:
+            raise TrialFailed(
+                f'trial {trial}: the plant {api.PLANT_NODE} stopped (no sample for '
+                f'{silent_for} s, no abort reported, no answer within {timeout} s); nothing '
+                'of this trial is stored') from None
+        try:
+            return json.loads(future.result().message)
+        except (ValueError, AttributeError):
+            return {}
+
     def run_trial(self, memory: LearningMemory, reset_timeout: float | None = None
                   ) -> TrialRecord:
         """Run trial ``memory.trial`` with feedforward m_i; return its record."""
@@ -310,6 +328,15 @@ class ExperimentDriver:
         node.trial_pub.publish(UInt32(data=trial))
         node.memory_pub.publish(String(data=encode_memory(memory)))
         self.reset_all(trial, reset_timeout)
+
+        def plant_ready() -> bool:
+            values = status_values(node.plant_status) if node.plant_status else {}
+            return values.get('trial') == str(trial) and values.get('state') == api.STATE_READY
+
+        # The status topic is ordered: once READY of this reset is in, no status of an
+        # earlier attempt can still arrive and be taken for this one.
+        self.spin_until(plant_ready, float(node.options['service_timeout']),
+                        f'the plant to report ready for trial {trial}')
         node.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
         node.bag_buffer = []
         response = self.call(node.plant_start, 'plant start_trial')
@@ -330,9 +357,13 @@ class ExperimentDriver:
             if node.samples_seen != progress[0]:
                 progress[:] = [node.samples_seen, now]
             elif now - progress[1] > plant_timeout:
-                raise TrialFailed(
-                    f'trial {trial}: the plant {api.PLANT_NODE} stopped (no sample for '
-                    f'{plant_timeout} s and no abort reported); nothing of this trial is stored')
+                # Silent: the status topic can lag when a dead reader is still matched, so
+                # ask the plant itself; only no answer means it is gone.
+                state = self.ask_plant(trial, plant_timeout)
+                if state.get('state') == api.STATE_ABORTED:
+                    raise TrialAbortedByPlant(
+                        f'trial {trial} aborted by the plant: {state.get("reason")}')
+                progress[:] = [node.samples_seen, time.monotonic()]
             return False
 
         self.spin_until(finished, float(node.options['trial_timeout']),
@@ -433,32 +464,8 @@ def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print,
 
 def main(args: list[str] | None = None) -> int:
     """Run the manager node: the experiment, then exit 0, or non-zero with a reason."""
-    try:
-        check_security_environment()
-    except ConfigError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
-    init_without_signal_handlers(args)
-    node = None
-    status = 0
-    stop = StopSignals()
-    try:
-        node = ManagerNode()
-        stop.attach(node)
-        executor = make_executor(node.get_parameter('executor').value)
-        executor.add_node(node)
-        stop.install()
-        status = run_manager(node, executor, stop_requested=lambda: stop.requested)
-    except ConfigError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        status = 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(ManagerNode, args, lambda node, executor, stop: run_manager(
+        node, executor, stop_requested=lambda: stop.requested))
 
 
 if __name__ == '__main__':

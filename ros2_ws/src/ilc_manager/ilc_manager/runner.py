@@ -21,9 +21,7 @@ from ilc_manager.trial import TrialRecord, TrialRecorder
 
 
 class AxisController(Protocol):
-    """
-    What the loop needs of one axis' controller (the GIST law or a baseline).
-    """
+    """What the loop needs of one axis' controller (the GIST law or a baseline)."""
 
     def reset(self) -> None:
         """Start a trial."""
