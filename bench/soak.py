@@ -108,7 +108,9 @@ def main() -> int:
           f'{report["summary_status"]}, {report["elapsed_s"]:.1f} s')
     print(f'  trials with missed or duplicated samples: {report["bad_entries"] or "none"}')
     print(f'  incomplete bags: {report["incomplete_bags"] or "none"}')
-    print(f'  aborted attempts: {len(report["aborted_attempts"])}')
+    print(f'  aborted attempts (each run again): {len(report["aborted_attempts"])}')
+    for attempt in report['aborted_attempts']:
+        print(f'    trial {attempt["trial"]}: {attempt["reason"]}')
     print(f'  resident memory after trial 1 -> peak (growth), bound {RSS_GROWTH_BOUND_MB} MB:')
     for name, (first, peak, growth) in sorted(report['rss_mb'].items()):
         print(f'    {name:20s} {first:6.1f} -> {peak:6.1f} MB ({growth:+5.1f} MB)')

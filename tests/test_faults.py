@@ -135,10 +135,12 @@ def test_killed_controller_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_
     run = GraphRun(out, domain_id, respawn=True)
     trial = watcher.wait_mid_trial(2)
     run.kill(api.controller_node('x2'))
-    watcher.harness.spin_until(lambda: summary_of(out)['aborted_attempts'], 10.0,
-                               'the abort to be recorded')
-    aborted = summary_of(out)['aborted_attempts']
-    assert aborted[0]['trial'] == trial and 'no command from x2' in aborted[0]['reason']
+    watcher.harness.spin_until(
+        lambda: any(a['trial'] == trial for a in summary_of(out)['aborted_attempts']), 10.0,
+        'the abort to be recorded')
+    # The kill's abort (a spurious, recovered abort elsewhere would not fail the test).
+    aborted = [a for a in summary_of(out)['aborted_attempts'] if a['trial'] == trial]
+    assert aborted and 'no command from x2' in aborted[0]['reason']
     assert 'zero force' in aborted[0]['reason']
     assert len(summary_of(out)['iterations']) == trial - 1  # the trial is not stored...
     assert not (out / 'memory' / f'memory_for_trial_{trial + 1:04d}.json').exists()  # nor m

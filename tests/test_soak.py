@@ -5,10 +5,13 @@ The full soak (100 default trials) is ``python bench/soak.py``; this runs the sa
 on 20 short trials and asserts its guarantees.
 """
 
+import json
 import sys
 from pathlib import Path
 
 import pytest
+
+from ilc_manager import cli
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 import soak  # noqa: E402
@@ -18,11 +21,18 @@ pytestmark = pytest.mark.graph
 
 def test_short_soak_loses_nothing_and_stays_bounded(tmp_path, domain_id):
     """20 trials: no missed or duplicated sample, every bag complete, memory bounded."""
-    report = soak.soak(20, tmp_path / 'soak', ['samples_per_trial:=300'], domain_id)
+    overrides = ['samples_per_trial:=300']
+    report = soak.soak(20, tmp_path / 'soak', overrides, domain_id)
     assert report['status'] == 0 and report['summary_status'] == 'complete'
     assert report['completed'] == 20
     assert report['bad_entries'] == [] and report['incomplete_bags'] == []
-    assert report['aborted_attempts'] == []
+    # A trial the watchdog aborted is run again; the numbers must not show it.
+    offline = tmp_path / 'offline'
+    assert cli.main(['--backend', 'offline', '--trials', '20', '--out', str(offline),
+                     '--quiet', '--set', overrides[0]]) == 0
+    expected = json.loads((offline / 'summary.json').read_text())['iterations']
+    got = json.loads((tmp_path / 'soak' / 'summary.json').read_text())['iterations']
+    assert got == expected
     assert set(report['rss_mb']) == {'gantry_sim', 'gist_controller_x1', 'gist_controller_x2',
                                      'gist_controller_y', 'ilc_manager'}
     for name, (_, _, growth) in report['rss_mb'].items():
