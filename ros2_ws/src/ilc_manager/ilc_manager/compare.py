@@ -290,6 +290,7 @@ def plot_metric(out: Path, name: str, results: Sequence[dict[str, Any]],
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, len(keys), figsize=(6.0 * len(keys), 4.0), squeeze=False)
     for ax, (key, label) in zip(axes[0], keys):
@@ -300,6 +301,7 @@ def plot_metric(out: Path, name: str, results: Sequence[dict[str, Any]],
         if log:
             ax.set_yscale('log')
         ax.set_xlabel('iteration')
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel(label)
         ax.grid(True, which='both', alpha=0.3)
     axes[0][0].legend(fontsize=7)
