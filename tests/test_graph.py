@@ -140,3 +140,22 @@ def test_cli_refuses_a_used_output_folder(tmp_path):
     out.mkdir()
     (out / 'summary.json').write_text('{}')
     assert cli.main(['--trials', '1', '--out', str(out)]) == 2
+
+
+def test_learning_options_act_the_same_on_the_graph(tmp_path, domain_id):
+    """With memory shaping on, the manager node and the offline runner agree bit for bit."""
+    overrides = ['samples_per_trial:=300', 'learning.memory_filter_cutoff:=10.0',
+                 'learning.gain_decay:=0.7', 'learning.start_trial:=2']
+    offline = tmp_path / 'offline'
+    args = ['--backend', 'offline', '--trials', '4', '--out', str(offline), '--quiet']
+    assert cli.main(args + [x for o in overrides for x in ('--set', o)]) == 0
+    paper = tmp_path / 'paper'
+    assert cli.main(['--backend', 'offline', '--trials', '4', '--out', str(paper), '--quiet',
+                     '--set', overrides[0]]) == 0
+    assert iterations(offline)[3] != iterations(paper)[3]  # the options do change trial 4
+    graph = tmp_path / 'graph'
+    assert run_graph(default_scenario_path(), overrides, 4, graph, 'one_process',
+                     domain_id=domain_id, bag_storage='none') == 0
+    assert iterations(graph) == iterations(offline)
+    summary = json.loads((graph / 'summary.json').read_text())
+    assert summary['config']['learning']['gain_decay'] == 0.7
