@@ -11,7 +11,6 @@ Example::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -23,8 +22,8 @@ from ilc_manager.config import Scenario, default_scenario_path, load_scenario
 from ilc_manager.graph import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
                                run_graph)
 from ilc_manager.memory import InvalidMemory, LearningMemory
-from ilc_manager.results import (ResultsError, ResultsFolder, check_output_folder, open_results,
-                                 progress_line, trial_entry)
+from ilc_manager.results import (SUMMARY, ResultsError, ResultsFolder, check_output_folder,
+                                 load_summary, open_results, progress_line, trial_entry)
 from ilc_manager.runner import TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
@@ -109,10 +108,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn)
             if status != 0:
-                summary = args.out / 'summary.json'
                 reason = ''
-                if summary.is_file():
-                    reason = json.loads(summary.read_text()).get('reason', '')
+                if (args.out / SUMMARY).is_file():
+                    reason = load_summary(args.out).get('reason', '')
                 print(f'gantry-experiment: the graph failed (status {status}) {reason}; '
                       f'node logs: {args.out / LOG_DIR}', file=sys.stderr)
                 return status
@@ -122,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print('gantry-experiment: interrupted', file=sys.stderr)
         return 130
-    print(f'results: {args.out / "summary.json"}')
+    print(f'results: {args.out / SUMMARY}')
     return 0
 
 

@@ -145,10 +145,6 @@ class Scenario:
         out['learning'] = to_mapping(self.learning)
         return out
 
-    def to_parameters(self) -> dict[str, Any]:
-        """Return the scenario as flat dotted names, as the nodes declare them."""
-        return flatten(self.to_dict())
-
     def learning_fingerprint(self) -> str:
         """
         Return a digest of everything a stored memory depends on.
