@@ -661,100 +661,73 @@ def test_manifest_covers_imports(package):
 
 
 class Opaque:
-    """A call in the launch file that is not evaluated (LaunchConfiguration(...) and such)."""
+    """A call of a launch or launch_ros class, recorded by the stub modules."""
 
-    def __init__(self, call: ast.Call, values: list) -> None:
-        """Keep the called name and its evaluated positional and keyword arguments."""
-        self.name = call.func.id if isinstance(call.func, ast.Name) else ast.unparse(call.func)
-        self.args = values
-        self.call = call
+    def __init__(self, called: str, *args, **kwargs) -> None:
+        """Keep the called name and its positional and keyword arguments."""
+        self.name = called
+        self.args = list(args) + list(kwargs.items())
+        self.kwargs = kwargs
 
     def __repr__(self) -> str:
-        """Return the call as written."""
-        return ast.unparse(self.call)
+        """Return the call as it was made."""
+        return f'{self.name}({", ".join(map(repr, self.args))})'
+
+
+LAUNCH_NAMES = {
+    'launch': ['LaunchDescription'],
+    'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'RegisterEventHandler'],
+    'launch.event_handlers': ['OnProcessExit'],
+    'launch.events': ['Shutdown'],
+    'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
+    'launch_ros.actions': ['Node'],
+    'launch_ros.parameter_descriptions': ['ParameterValue'],
+    'launch_ros.substitutions': ['FindPackageShare'],
+}
+"""What the launch file imports from launch and launch_ros (absent on the pip route)."""
 
 
 class LaunchFile:
-    """The launch file's syntax tree, with a small evaluator for its Node(...) calls."""
+    """The launch file, run against stub launch modules that record every call."""
 
     def __init__(self, path: Path) -> None:
-        """Parse the file and collect module constants and the assignments in functions."""
-        self.tree = ast.parse(path.read_text(), str(path))
-        self.constants = {}
-        self.assigned = {}
-        for node in self.tree.body:
-            if isinstance(node, ast.Assign) and len(node.targets) == 1 \
-                    and isinstance(node.targets[0], ast.Name):
-                try:
-                    self.constants[node.targets[0].id] = ast.literal_eval(node.value)
-                except ValueError:
-                    pass
-        for node in ast.walk(self.tree):
-            if isinstance(node, ast.FunctionDef):
-                for stmt in ast.walk(node):
-                    if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 \
-                            and isinstance(stmt.targets[0], ast.Name):
-                        self.assigned[stmt.targets[0].id] = stmt.value
+        """Import the file with stubs in place and call generate_launch_description()."""
+        import importlib.util
+        import types
+        stubs = {}
+        for module, names in LAUNCH_NAMES.items():
+            stub = types.ModuleType(module)
+            for name in names:
+                setattr(stub, name, lambda *a, _name=name, **k: Opaque(_name, *a, **k))
+            stubs[module] = stub
+        stubs['launch_ros'] = types.ModuleType('launch_ros')
+        saved = {name: sys.modules.get(name) for name in stubs}
+        sys.modules.update(stubs)
+        try:
+            spec = importlib.util.spec_from_file_location('experiment_launch', path)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            self.description = module.generate_launch_description()
+        finally:
+            for name, old in saved.items():
+                if old is None:
+                    sys.modules.pop(name, None)
+                else:
+                    sys.modules[name] = old
+        assert self.description.name == 'LaunchDescription'
+        self.actions = self.description.args[0]
 
-    def evaluate(self, node: ast.AST, env: dict):
-        """Evaluate a constant-ish expression; calls become :class:`Opaque`."""
-        if isinstance(node, ast.Constant):
-            return node.value
-        if isinstance(node, ast.Name):
-            if node.id in env:
-                return env[node.id]
-            if node.id in self.constants:
-                return self.constants[node.id]
-            if node.id in self.assigned:
-                return self.evaluate(self.assigned[node.id], env)
-            if node.id in ('int', 'float', 'str', 'bool'):
-                return node.id
-            raise AssertionError(f'launch: cannot resolve {node.id}')
-        if isinstance(node, ast.JoinedStr):
-            return ''.join(str(self.evaluate(v.value if isinstance(v, ast.FormattedValue)
-                                             else v, env)) for v in node.values)
-        if isinstance(node, (ast.List, ast.Tuple)):
-            return [self.evaluate(e, env) for e in node.elts]
-        if isinstance(node, ast.Dict):
-            return {self.evaluate(k, env): self.evaluate(v, env)
-                    for k, v in zip(node.keys, node.values)}
-        if isinstance(node, ast.Call):
-            values = [self.evaluate(a, env) for a in node.args]
-            values += [(k.arg, self.evaluate(k.value, env)) for k in node.keywords]
-            return Opaque(node, values)
-        raise AssertionError(f'launch: cannot evaluate {ast.unparse(node)}')
-
-    def calls(self, name: str) -> list[tuple[ast.Call, dict]]:
-        """Return every call of ``name``, each with the comprehension variables it sees."""
-        found = []
-
-        def visit(node: ast.AST, env: dict) -> None:
-            if isinstance(node, (ast.ListComp, ast.GeneratorExp)):
-                generator = node.generators[0]
-                assert isinstance(generator.target, ast.Name)
-                for value in self.evaluate(generator.iter, env):
-                    visit(node.elt, {**env, generator.target.id: value})
-                return
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
-                    and node.func.id == name:
-                found.append((node, env))
-            for child in ast.iter_child_nodes(node):
-                visit(child, env)
-
-        visit(self.tree, {})
-        return found
-
-    def keywords(self, call: ast.Call, env: dict) -> dict:
-        """Return a call's keyword arguments, evaluated."""
-        return {k.arg: self.evaluate(k.value, env) for k in call.keywords}
+    def calls(self, name: str) -> list[Opaque]:
+        """Return every top-level action made by ``name``."""
+        return [a for a in self.actions if isinstance(a, Opaque) and a.name == name]
 
     def nodes(self) -> list[dict]:
         """Return the keyword arguments of every launch_ros Node(...)."""
-        return [self.keywords(call, env) for call, env in self.calls('Node')]
+        return [call.kwargs for call in self.calls('Node')]
 
 
 def opaque_calls(value, name: str) -> list[Opaque]:
-    """Return every :class:`Opaque` call of ``name`` inside an evaluated value."""
+    """Return every :class:`Opaque` call of ``name`` inside a recorded value."""
     found = []
     if isinstance(value, Opaque):
         if value.name == name:
@@ -785,10 +758,8 @@ def test_launch_file_starts_the_graph_nodes():
 def test_launch_file_parameters_match_the_nodes():
     """Node parameters are declared by the node; each LaunchConfiguration is an argument."""
     launch = LaunchFile(LAUNCH)
-    arguments = {}
-    for call, env in launch.calls('DeclareLaunchArgument'):
-        name = launch.evaluate(call.args[0], env)
-        arguments[name] = launch.keywords(call, env).get('default_value')
+    arguments = {call.args[0]: call.kwargs.get('default_value')
+                 for call in launch.calls('DeclareLaunchArgument')}
     used = set()
     for node in launch.nodes():
         declared = node_parameters(node['package'])
@@ -815,4 +786,4 @@ def test_launch_file_parameters_match_the_nodes():
     trials = [p['trials'] for p in manager['parameters'] if isinstance(p, dict)
               and 'trials' in p]
     assert trials and isinstance(trials[0], Opaque) and trials[0].name == 'ParameterValue'
-    assert ('value_type', 'int') in trials[0].args, 'trials is an integer parameter'
+    assert trials[0].kwargs.get('value_type') is int, 'trials is an integer parameter'

@@ -149,33 +149,76 @@ def test_plant_steps_in_lock_step_and_matches_the_core(ros):
     assert tuple(plant.plant.state) == core.state
 
 
-def test_plant_rejects_bad_commands_and_counts_them(ros):
-    """NaN, unknown axis, bad stamps, duplicates and malformed arrays are refused."""
+def running_plant(ros):
+    """Return (harness, plant, probe, Ts in ns) with trial 1 running at sample 0."""
     harness, plant, probe = start_plant(ros)
     announce(harness, probe, 1, plant)
     assert harness.call(probe.plant_reset).success
     assert harness.call(probe.plant_start).success
     harness.spin_until(lambda: len(probe.states) == 1, what='state 0')
-    ts = load_scenario(overrides=SHORT).timing.sample_time_ns
-    probe.command(0, ['x1'], [math.nan])
-    probe.command(0, ['x2'], [math.inf])
-    probe.command(0, ['z'], [0.0])
-    probe.command(ts, ['x1'], [0.0])          # future
-    probe.command(1, ['x1'], [0.0])           # between samples
-    probe.command(0, ['x1', 'x2'], [0.0, 0.0])
-    probe.command(0, ['x1'], [0.5])           # valid
-    probe.command(0, ['x1'], [0.7])           # duplicate
-    expected = {'non_finite': 2, 'unknown_axis': 1, 'future_stamp': 1,
-                'off_grid_stamp': 1, 'malformed': 1, 'duplicate': 1}
-    harness.spin_until(lambda: sum(plant.gate.rejected.values()) == sum(expected.values()),
-                       what='the rejections')
-    assert {k: v for k, v in plant.gate.rejected.items() if v} == expected
-    assert len(probe.states) == 1 and plant.plant.sample == 0
-    probe.command(0, ['x2'], [0.0])
-    probe.command(0, ['y'], [0.0])
-    harness.spin_until(lambda: len(probe.states) == 2, what='state 1')
-    probe.command(0, ['x1'], [0.0])           # stale now
-    harness.spin_until(lambda: plant.gate.rejected['stale_stamp'] == 1, what='stale')
+    return harness, plant, probe, load_scenario(overrides=SHORT).timing.sample_time_ns
+
+
+@pytest.mark.parametrize('stamp_in_ts, names, efforts, reason', [
+    (0, ['x1'], [math.nan], 'non_finite'),
+    (0, ['x2'], [math.inf], 'non_finite'),
+    (0, ['z'], [0.0], 'unknown_axis'),
+    (1.0, ['x1'], [0.0], 'future_stamp'),
+    (0.5, ['x1'], [0.0], 'off_grid_stamp'),
+    (0, ['x1', 'x2'], [0.0, 0.0], 'malformed'),
+])
+def test_a_refused_command_aborts_the_trial_with_zero_force(ros, stamp_in_ts, names, efforts,
+                                                            reason):
+    """NaN, unknown axis, bad stamps, malformed arrays: refused, counted, trial aborted."""
+    harness, plant, probe, ts = running_plant(ros)
+    probe.command(int(stamp_in_ts * ts), names, efforts)
+    harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
+    assert {k: v for k, v in plant.gate.rejected.items() if v} == {reason: 1}
+    values = status_values(probe.status)
+    assert values['rejected_commands'] == '1' and values[f'rejected.{reason}'] == '1'
+    assert 'command rejected' in probe.status.message
+    assert plant.plant.applied_force == (0.0, 0.0, 0.0) and plant.plant.sample == 0
+
+
+def test_a_conflicting_command_aborts_and_a_redelivery_is_dropped(ros):
+    """The same command twice is a counted redelivery; another value for it aborts."""
+    harness, plant, probe, ts = running_plant(ros)
+    probe.command(0, ['x1'], [0.5])
+    probe.command(0, ['x1'], [0.5])
+    harness.spin_until(lambda: plant.gate.redeliveries == 1, what='the redelivery')
+    assert probe.state() == api.STATE_RUNNING and sum(plant.gate.rejected.values()) == 0
+    probe.command(0, ['x1'], [0.7])
+    harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
+    assert plant.gate.rejected['conflict'] == 1
+    assert 'conflicting command for sample 0: 0.7 after 0.5' in probe.status.message
+
+
+def test_an_abort_request_stops_the_running_trial_only(ros):
+    """A request on /gantry/abort_request aborts a running trial, with its reason."""
+    harness, plant, probe = start_plant(ros)
+    abort_pub = probe.create_publisher(String, api.ABORT_REQUEST, sample_qos())
+    harness.spin_until(lambda: abort_pub.get_subscription_count() >= 1, what='abort topic')
+    abort_pub.publish(String(data='probe: not running yet'))
+    announce(harness, probe, 1, plant)
+    assert harness.call(probe.plant_reset).success
+    harness.spin_until(lambda: probe.state() == api.STATE_READY, what='ready')
+    assert harness.call(probe.plant_start).success
+    abort_pub.publish(String(data='probe: corrupt data'))
+    harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
+    assert 'abort requested: probe: corrupt data' in probe.status.message
+
+
+def test_the_plant_reports_an_instance_id_of_its_own(ros):
+    """Two plant nodes report different instance ids (a restart is told apart)."""
+    harness, plant, probe = start_plant(ros)
+    harness.spin_until(lambda: probe.status is not None, what='the status')
+    first = status_values(probe.status)[api.STATE_KEY_INSTANCE]
+    assert first == plant.instance and len(first) == 12
+    other = PlantNode(context=harness.context)
+    try:
+        assert other.instance != first
+    finally:
+        other.destroy_node()
 
 
 def test_plant_watchdog_aborts_with_zero_force(ros):

@@ -5,6 +5,10 @@ ROS-free, so the cores, the tools and the tests use the same names as the nodes.
 See the README's API section for types, QoS and units.
 """
 
+from __future__ import annotations
+
+from dataclasses import dataclass
+
 AXES = ('x1', 'x2', 'y')
 """Carriage (joint) names, in state, message and file order."""
 
@@ -25,6 +29,8 @@ TRIAL_STATUS = f'{NAMESPACE}/trial_status'
 TRIAL_SUMMARY = f'{NAMESPACE}/trial_summary'
 """std_msgs/String: JSON summary of each finished trial (latched)."""
 CLOCK = '/clock'
+ABORT_REQUEST = f'{NAMESPACE}/abort_request'
+"""std_msgs/String: a controller or the manager asks the plant to abort the running trial."""
 
 PLANT_NODE = 'gantry_sim'
 MANAGER_NODE = 'ilc_manager'
@@ -61,5 +67,49 @@ STATE_RUNNING = 'running'
 STATE_DONE = 'done'
 STATE_ABORTED = 'aborted'
 
+STATE_KEY_INSTANCE = 'instance'
+"""Status key: an id the plant draws at start-up, so a restarted plant is told apart."""
+
+MANAGER_FAILURE_PREFIX = f'{MANAGER_NODE} failed: '
+"""The manager's last stdout line when it fails; gantry-experiment repeats the reason."""
+
 EXECUTORS = ('single_threaded', 'events')
 """rclpy executors a node can spin on (its ``executor`` parameter)."""
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One node of the expected graph: where ``ros2 run`` finds it and what it publishes."""
+
+    name: str
+    package: str
+    executable: str
+    publishes: tuple[str, ...]
+    axis: str | None = None
+
+
+def expected_graph() -> tuple[GraphNode, ...]:
+    """
+    Return the five nodes of the graph, in start order, with the topics each publishes.
+
+    The one list that the process runner, the launch file and the integrity guard read:
+    a publisher on one of these topics that is not listed here is foreign.
+    """
+    plant = GraphNode(PLANT_NODE, 'gantry_sim', 'plant',
+                      (JOINT_STATES, REFERENCE, CLOCK, TRIAL_STATUS))
+    controllers = tuple(
+        GraphNode(controller_node(axis), 'gist_controller', 'controller',
+                  (COMMAND, diagnostics_topic(axis), ABORT_REQUEST), axis)
+        for axis in AXES)
+    manager = GraphNode(MANAGER_NODE, 'ilc_manager', 'manager',
+                        (TRIAL, MEMORY, TRIAL_SUMMARY, ABORT_REQUEST))
+    return (plant, *controllers, manager)
+
+
+def expected_publishers() -> dict[str, frozenset[str]]:
+    """Return, per guarded topic, the names of the nodes that may publish on it."""
+    publishers: dict[str, set[str]] = {}
+    for node in expected_graph():
+        for topic in node.publishes:
+            publishers.setdefault(topic, set()).add(node.name)
+    return {topic: frozenset(names) for topic, names in publishers.items()}

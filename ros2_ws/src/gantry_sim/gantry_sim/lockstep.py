@@ -3,7 +3,9 @@ The plant's side of the lock-step protocol, free of ROS.
 
 The plant integrates sample k only once it holds one valid command per axis stamped
 exactly t_k. :class:`CommandGate` checks every incoming command against that rule and
-says why it refuses one, so the node only translates messages and logs.
+says why it refuses one, so the node only translates messages and logs. It remembers
+every command it accepted in the trial: the same command again (a redelivery) is dropped
+and counted, another value for a sample already commanded is a conflict.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 from collections import Counter
 from typing import Sequence
 
+from gantry_sim.integrity import REDELIVERY, SampleLedger
 from gantry_sim.interface import AXES
 from gantry_sim.timing import Timing
 
@@ -22,10 +25,10 @@ NON_FINITE = 'non_finite'
 STALE_STAMP = 'stale_stamp'
 FUTURE_STAMP = 'future_stamp'
 OFF_GRID_STAMP = 'off_grid_stamp'
-DUPLICATE = 'duplicate'
+CONFLICT = 'conflict'
 NOT_RUNNING = 'not_running'
 REJECTION_REASONS = (UNKNOWN_AXIS, MALFORMED, NON_FINITE, STALE_STAMP, FUTURE_STAMP,
-                     OFF_GRID_STAMP, DUPLICATE, NOT_RUNNING)
+                     OFF_GRID_STAMP, CONFLICT, NOT_RUNNING)
 
 
 class CommandGate:
@@ -37,12 +40,19 @@ class CommandGate:
         self.axes = tuple(axes)
         self.sample = 0
         self._currents: list[float | None] = [None] * len(self.axes)
+        self._ledger = SampleLedger()
         self.rejected: Counter[str] = Counter()
 
+    @property
+    def redeliveries(self) -> int:
+        """Return how many identical repeats of accepted commands were dropped."""
+        return self._ledger.redeliveries
+
     def begin(self, k: int) -> None:
-        """Wait for the commands of sample k."""
+        """Wait for the commands of sample k (forgetting any of k or later)."""
         self.sample = k
         self._currents = [None] * len(self.axes)
+        self._ledger.forget_from(k)
 
     def reject(self, reason: str) -> None:
         """Count a command refused for a reason found outside the gate."""
@@ -54,7 +64,9 @@ class CommandGate:
         Offer one command message; return None if accepted, else a readable reason.
 
         The message must name exactly one known axis, carry one finite effort (A),
-        and be stamped with the current sample's time.
+        and be stamped with the current sample's time. A repeat of a command already
+        accepted in this trial, bit for bit, is dropped and counted (None); a different
+        value for a sample already commanded is refused as a conflict.
         """
         if len(names) != 1 or len(efforts) != 1:
             return self._refuse(MALFORMED, f'expected one name and one effort, got '
@@ -69,16 +81,20 @@ class CommandGate:
         if k is None:
             return self._refuse(OFF_GRID_STAMP,
                                 f'{name}: stamp {stamp_ns} ns is not a sample time')
+        if self._ledger.seen(name, k):
+            if self._ledger.offer(name, k, value.hex()) == REDELIVERY:
+                return None
+            first = float.fromhex(self._ledger.content(name, k))  # type: ignore[arg-type]
+            return self._refuse(CONFLICT, f'{name}: conflicting command for sample {k}: '
+                                f'{value!r} after {first!r}')
         if k < self.sample:
             return self._refuse(STALE_STAMP,
                                 f'{name}: stale command for sample {k}, at {self.sample}')
         if k > self.sample:
             return self._refuse(FUTURE_STAMP,
                                 f'{name}: future command for sample {k}, at {self.sample}')
-        index = self.axes.index(name)
-        if self._currents[index] is not None:
-            return self._refuse(DUPLICATE, f'{name}: second command for sample {k}')
-        self._currents[index] = value
+        self._ledger.offer(name, k, value.hex())
+        self._currents[self.axes.index(name)] = value
         return None
 
     def complete(self) -> bool:

@@ -57,11 +57,14 @@ SPIN_TIMEOUT = 1e9
 
 class StopSignals:
     """
-    SIGINT and SIGTERM, turned into a future that the executor can wait on.
+    SIGINT, SIGTERM and SIGHUP, turned into a future that the executor can wait on.
 
     :meth:`attach` adds the 20 Hz check timer to a node (before the node is added to an
     executor); :meth:`install` replaces the signal handlers (after the executor exists).
     """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    """Ctrl-C; kill, docker stop, systemd and CI time-outs; a closed terminal."""
 
     def __init__(self) -> None:
         """Start with no signal received."""
@@ -70,7 +73,7 @@ class StopSignals:
 
     @property
     def requested(self) -> bool:
-        """Return True once SIGINT or SIGTERM has arrived."""
+        """Return True once one of :attr:`SIGNALS` has arrived."""
         return bool(self.received)
 
     def attach(self, node: Node) -> None:
@@ -78,8 +81,8 @@ class StopSignals:
         node.create_timer(0.05, self._check)
 
     def install(self) -> None:
-        """Handle SIGINT and SIGTERM by recording them."""
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        """Handle :attr:`SIGNALS` by recording them."""
+        for sig in self.SIGNALS:
             signal.signal(sig, self._on_signal)
 
     def _on_signal(self, signum: int, frame: object) -> None:

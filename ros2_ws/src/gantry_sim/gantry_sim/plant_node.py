@@ -6,20 +6,24 @@ t_k; it integrates one period only once it holds a valid command of every axis s
 t_k. The trial is announced on /gantry/trial, prepared by ``~/reset`` and started by
 ``~/start_trial``; its state is reported on /gantry/trial_status. A wall-clock watchdog
 aborts a trial whose commands stop coming; it never changes the numbers of a trial that
-completes.
+completes. A refused command during a trial (non-finite, mis-stamped, conflicting) aborts
+it at once: a trial that saw one is never stored, so running it on would be wasted. A
+controller or the manager that finds the trial's data corrupt asks for the same abort on
+/gantry/abort_request.
 """
 
 from __future__ import annotations
 
 import json
 import time
+import uuid
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt32
+from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
 from gantry_sim import interface as api
@@ -67,6 +71,8 @@ class PlantNode(Node):
         self.announced_trial: int | None = None
         self.trial: int | None = None
         self.reason = ''
+        # Not part of any result: only tells a restarted plant from the one it replaced.
+        self.instance = uuid.uuid4().hex[:12]
         self._last_progress = time.monotonic()
 
         self._state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
@@ -81,6 +87,8 @@ class PlantNode(Node):
         self.create_subscription(JointState, api.COMMAND, self._on_command, sample_qos(),
                                  raw=True)
         self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())
+        self.create_subscription(String, api.ABORT_REQUEST, self._on_abort_request,
+                                 sample_qos())
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/start_trial', self._on_start)
         self.create_service(Trigger, '~/status', self._on_status_request)
@@ -91,6 +99,10 @@ class PlantNode(Node):
 
     def _on_trial(self, msg: UInt32) -> None:
         self.announced_trial = int(msg.data)
+
+    def _on_abort_request(self, msg: String) -> None:
+        if self.state == api.STATE_RUNNING:
+            self.abort(f'abort requested: {msg.data}; zero force applied')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         if self.state == api.STATE_RUNNING:
@@ -149,13 +161,11 @@ class PlantNode(Node):
                 stamp_ns, names, _, _, effort = decode_joint_state(data)
             except CdrError as exc:
                 self.gate.reject(MALFORMED)
-                self.get_logger().warning(f'command rejected: {exc}',
-                                          throttle_duration_sec=1.0)
+                self.abort(f'command rejected: {exc}; zero force applied')
                 return
         reason = self.gate.offer(stamp_ns, names, effort)
         if reason is not None:
-            self.get_logger().warning(f'command rejected: {reason}',
-                                      throttle_duration_sec=1.0)
+            self.abort(f'command rejected: {reason}; zero force applied')
             return
         if not self.gate.complete():
             return
@@ -210,7 +220,9 @@ class PlantNode(Node):
     def _status_values(self) -> dict[str, object]:
         values = {'state': self.state, 'trial': self.trial or 0,
                   'samples_done': self.plant.sample,
-                  'rejected_commands': sum(self.gate.rejected.values())}
+                  api.STATE_KEY_INSTANCE: self.instance,
+                  'rejected_commands': sum(self.gate.rejected.values()),
+                  'redelivered_commands': self.gate.redeliveries}
         values.update({f'rejected.{r}': self.gate.rejected[r] for r in REJECTION_REASONS})
         return values
 

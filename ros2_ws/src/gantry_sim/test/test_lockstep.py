@@ -10,7 +10,7 @@ import math
 import pytest
 
 from gantry_sim.lockstep import (
-    CommandGate, DUPLICATE, FUTURE_STAMP, MALFORMED, NON_FINITE, NOT_RUNNING,
+    CommandGate, CONFLICT, FUTURE_STAMP, MALFORMED, NON_FINITE, NOT_RUNNING,
     OFF_GRID_STAMP, REJECTION_REASONS, STALE_STAMP, UNKNOWN_AXIS)
 from gantry_sim.timing import Timing
 from ilc_manager.config import load_scenario
@@ -50,7 +50,7 @@ def test_reason_constants_are_distinct():
     """
     assert len(set(REJECTION_REASONS)) == len(REJECTION_REASONS) == 8
     assert set(REJECTION_REASONS) == {UNKNOWN_AXIS, MALFORMED, NON_FINITE, STALE_STAMP,
-                                      FUTURE_STAMP, OFF_GRID_STAMP, DUPLICATE, NOT_RUNNING}
+                                      FUTURE_STAMP, OFF_GRID_STAMP, CONFLICT, NOT_RUNNING}
 
 
 def test_new_gate_waits_for_sample_zero_in_axis_order():
@@ -166,19 +166,19 @@ def test_reason_text_says_what_is_wrong(gate, stamp_ns, names, efforts, words):
         assert word in text
 
 
-def test_duplicate_axis_is_refused_and_the_first_value_kept(gate):
+def test_conflicting_command_is_refused_and_the_first_value_kept(gate):
     """
-    A second command for an axis in the same sample is refused; the first one stands.
+    Another value for an axis in the same sample is a conflict; the first one stands.
     """
     assert gate.offer(stamp(K), ['x2'], [1.0]) is None
     text = gate.offer(stamp(K), ['x2'], [9.0])
     assert isinstance(text, str) and 'x2' in text
-    assert gate.rejected[DUPLICATE] == 1
+    assert gate.rejected[CONFLICT] == 1
     assert sum(gate.rejected.values()) == 1
     gate.offer(stamp(K), ['x1'], [2.0])
     gate.offer(stamp(K), ['y'], [3.0])
     assert gate.offer(stamp(K), ['y'], [4.0]) is not None
-    assert gate.rejected[DUPLICATE] == 2
+    assert gate.rejected[CONFLICT] == 2
     assert gate.currents() == (2.0, 1.0, 3.0)
 
 
@@ -212,9 +212,11 @@ def test_begin_clears_the_accepted_commands(gate):
     assert gate.missing() == ['x1', 'x2', 'y']
     with pytest.raises(RuntimeError):
         gate.currents()
-    # The previous sample's stamp is now stale, the new one is accepted once per axis.
-    assert gate.offer(stamp(K), ['x1'], [2.0]) is not None
-    assert gate.rejected[STALE_STAMP] == 1
+    # Another value for the previous sample is a conflict; the same value a redelivery.
+    assert 'conflicting' in gate.offer(stamp(K), ['x1'], [2.0])
+    assert gate.rejected[CONFLICT] == 1
+    assert gate.offer(stamp(K), ['x1'], [1.0]) is None
+    assert gate.redeliveries == 1 and gate.missing() == ['x1', 'x2', 'y']
     for axis, value in (('y', 6.0), ('x1', 4.0), ('x2', 5.0)):
         assert gate.offer(stamp(K + 1), [axis], [value]) is None
     assert gate.currents() == (4.0, 5.0, 6.0)
@@ -238,7 +240,7 @@ def test_begin_mid_sample_discards_a_partial_set(gate):
     gate.begin(K)
     assert gate.missing() == ['x1', 'x2', 'y']
     assert gate.offer(stamp(K), ['x1'], [2.0]) is None
-    assert gate.rejected[DUPLICATE] == 0
+    assert gate.rejected[CONFLICT] == 0
 
 
 def test_other_sample_period_and_axes():
@@ -246,7 +248,7 @@ def test_other_sample_period_and_axes():
     The gate uses its own Timing and axis list: Ts = 250 us, axes ('a', 'b').
     """
     g = CommandGate(Timing(sample_time=0.00025, samples_per_trial=10), axes=('a', 'b'))
-    g.begin(4)
+    g.begin(4)  # straight to sample 4: nothing is known of 0..3, so 3 is merely stale
     assert g.offer(1_000_000, ['x1'], [1.0]) is not None  # not one of these axes
     assert g.rejected[UNKNOWN_AXIS] == 1
     assert g.offer(1_000_000 - 250_000, ['a'], [1.0]) is not None
@@ -258,3 +260,31 @@ def test_other_sample_period_and_axes():
     assert g.offer(1_000_000, ['a'], [1.0]) is None
     assert g.complete()
     assert g.currents() == (1.0, 2.0)
+
+
+def test_identical_repeat_is_a_redelivery_not_a_rejection(gate):
+    """
+    The same command again, bit for bit, is dropped and counted; -0.0 is not 0.0.
+    """
+    assert gate.offer(stamp(K), ['x1'], [0.25]) is None
+    assert gate.offer(stamp(K), ['x1'], [0.25]) is None
+    assert gate.redeliveries == 1
+    assert sum(gate.rejected.values()) == 0
+    assert gate.missing() == ['x2', 'y']
+    assert gate.offer(stamp(K), ['x2'], [0.0]) is None
+    assert gate.offer(stamp(K), ['x2'], [-0.0]) is not None
+    assert gate.rejected[CONFLICT] == 1
+
+
+def test_begin_again_forgets_that_sample_and_later(gate):
+    """
+    Beginning sample k again forgets the commands of k on, not those before.
+    """
+    for axis in ('x1', 'x2', 'y'):
+        gate.offer(stamp(K), [axis], [1.0])
+    gate.begin(K + 1)
+    gate.offer(stamp(K + 1), ['x1'], [2.0])
+    gate.begin(K + 1)
+    assert gate.offer(stamp(K + 1), ['x1'], [3.0]) is None  # forgotten: no conflict
+    assert gate.offer(stamp(K), ['y'], [5.0]) is not None    # remembered: a conflict
+    assert gate.rejected[CONFLICT] == 1

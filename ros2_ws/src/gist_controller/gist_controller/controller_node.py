@@ -5,7 +5,9 @@ It takes its carriage's state and the reference of each sample, and publishes th
 stamped command u (A) and the diagnostics (s, phi, rho, v, u_st, u_ilc, u) of that
 sample. ``~/reset`` starts the announced trial with the memory received on
 /gantry/memory and refuses, with the reason, if that memory is not valid for it.
-Gain changes are accepted at any time but take effect at the next reset.
+Gain changes are accepted at any time but take effect at the next reset. When the
+runtime finds the trial's data corrupt (a conflicting or unexpected sample), the node
+asks the plant to abort the trial on /gantry/abort_request, with the reason.
 """
 
 from __future__ import annotations
@@ -61,10 +63,12 @@ class ControllerNode(Node):
         self.timing = timing
         self.axis = axis
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._reported_fault: str | None = None
 
         self._command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
         self._diag_pub = self.create_publisher(JointState, api.diagnostics_topic(axis),
                                                sample_qos())
+        self._abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
         self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
         self._reference_layout = JointStateLayout(api.AXES, 3, 3)
         self._command_layout = JointStateLayout((axis,), 0, 0, 1)
@@ -106,9 +110,11 @@ class ControllerNode(Node):
             self.get_logger().error(f'memory refused: {self.runtime.offer_error}')
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
-        if status_values(msg).get('state') == api.STATE_ABORTED and self.runtime.running:
-            self.runtime.stop()
-            self.get_logger().warning(f'trial stopped by the plant: {msg.message}')
+        values = status_values(msg)
+        why = self.runtime.on_plant_status(values.get('state', ''),
+                                           values.get(api.STATE_KEY_INSTANCE, ''))
+        if why is not None:
+            self.get_logger().warning(f'trial stopped: {why}: {msg.message}')
 
     def connected(self) -> str | None:
         """Return what is not yet matched with the plant, or None when all is."""
@@ -147,17 +153,24 @@ class ControllerNode(Node):
         if decoded is not None:
             stamp_ns, position, velocity, _ = decoded
             j = self.runtime.index
-            self._publish(stamp_ns, self.runtime.on_state(stamp_ns, position[j], velocity[j]))
+            self._publish(stamp_ns, self.runtime.on_state(stamp_ns, position[j], velocity[j],
+                                                          bytes(data)))
 
     def _on_reference(self, data: bytes) -> None:
         decoded = self._decode(data, self._reference_layout, 'reference')
         if decoded is not None:
             stamp_ns, r, r_dot, _ = decoded
             j = self.runtime.index
-            self._publish(stamp_ns, self.runtime.on_reference(stamp_ns, r[j], r_dot[j]))
+            self._publish(stamp_ns, self.runtime.on_reference(stamp_ns, r[j], r_dot[j],
+                                                              bytes(data)))
 
     def _publish(self, stamp_ns: int, out) -> None:
         if out is None:
+            fault = self.runtime.fault
+            if fault is not None and fault != self._reported_fault:
+                self._reported_fault = fault
+                self.get_logger().error(fault)
+                self._abort_pub.publish(String(data=f'{self.get_name()}: {fault}'))
             return
         self._command_pub.publish(self._command_layout.encode(stamp_ns, effort=(out.u,)))
         self._diag_pub.publish(self._diag_layout.encode(stamp_ns, out))

@@ -337,30 +337,82 @@ def test_first_sample_by_the_formulas():
         assert out.u == pytest.approx(u, rel=1e-14)
 
 
-def test_wrong_k_messages_are_ignored_and_counted():
+def test_messages_outside_the_trial_are_ignored_and_counted():
     """
-    Messages of another sample, off the sample grid, or late are ignored and counted.
+    Messages off the sample grid or beyond the trial are ignored and counted.
     """
     samples = signals(7)
     rt, prof = ready('x1', 1)
     expected = expected_outputs('x1', GAINS, prof, samples)
     got = run(rt, samples[:5])
-    # At k = 5: a state for 5, then messages that do not belong to sample 5.
     y, y_dot, r, r_dot = samples[5]
     assert rt.on_state(stamp(5), y, y_dot) is None
-    assert rt.on_state(stamp(6), 1.0, 1.0) is None            # future state
-    assert rt.on_reference(stamp(6), 1.0, 1.0) is None        # future reference
-    assert rt.on_reference(stamp(4), 1.0, 1.0) is None        # late reference
-    assert rt.on_state(stamp(4), 1.0, 1.0) is None            # late state
     assert rt.on_reference(stamp(5) + 1, 1.0, 1.0) is None    # between samples
     assert rt.on_reference(stamp(N + 3), 1.0, 1.0) is None    # beyond the trial
-    assert rt.ignored == 6
-    # The kept state of sample 5 pairs with its reference, untouched by the others.
-    out = rt.on_reference(stamp(5), r, r_dot)
-    got.append(out)
+    assert rt.ignored == 2 and rt.fault is None
+    got.append(rt.on_reference(stamp(5), r, r_dot))
     got += run(rt, samples, start=6)
     assert got == expected
-    assert rt.ignored == 6
+
+
+def test_identical_repeats_are_dropped_and_the_outputs_unchanged():
+    """
+    A sample seen again with the same content, current or past, is a redelivery.
+    """
+    samples = signals(7)
+    rt, prof = ready('x1', 1)
+    expected = expected_outputs('x1', GAINS, prof, samples)
+    got = run(rt, samples[:5])
+    y4, y4_dot, r4, r4_dot = samples[4]
+    y, y_dot, r, r_dot = samples[5]
+    assert rt.on_state(stamp(5), y, y_dot) is None
+    assert rt.on_state(stamp(5), y, y_dot) is None             # the same again
+    assert rt.on_state(stamp(4), y4, y4_dot) is None           # a late repeat of 4
+    assert rt.on_reference(stamp(4), r4, r4_dot) is None
+    assert rt.redeliveries == 3 and rt.fault is None and rt.running
+    got.append(rt.on_reference(stamp(5), r, r_dot))
+    got += run(rt, samples, start=6)
+    assert got == expected
+
+
+@pytest.mark.parametrize('message, words', [
+    (lambda rt, s: rt.on_state(stamp(4), 1.0, 1.0), ['conflicting', 'joint_states', '4']),
+    (lambda rt, s: rt.on_reference(stamp(3), 1.0, 1.0), ['conflicting', 'reference', '3']),
+    (lambda rt, s: rt.on_state(stamp(6), 1.0, 1.0), ['sample 6', 'at sample 5']),
+    (lambda rt, s: rt.on_reference(stamp(9), 1.0, 1.0), ['sample 9', 'at sample 5']),
+    (lambda rt, s: rt.on_state(stamp(5), math.nan, 0.0), ['non-finite', 'sample 5']),
+    (lambda rt, s: rt.on_reference(stamp(5), 0.0, math.inf), ['non-finite', 'sample 5']),
+])
+def test_conflicting_unexpected_or_non_finite_samples_stop_the_trial(message, words):
+    """
+    Other content for a sample seen, a sample not yet due, or a non-finite value: a fault.
+    """
+    samples = signals(7)
+    rt, _ = ready('x1', 1)
+    run(rt, samples[:5])
+    assert message(rt, samples) is None
+    assert not rt.running
+    assert rt.fault is not None and 'x1 controller stopped trial 1' in rt.fault
+    for word in words:
+        assert word in rt.fault
+    # Nothing more is computed; the next reset clears the fault.
+    y, y_dot, r, r_dot = samples[5]
+    assert rt.on_reference(stamp(5), r, r_dot) is None and rt.on_state(stamp(5), y, y_dot) is None
+    rt.announce(1)
+    assert rt.reset()[0] and rt.fault is None
+
+
+def test_a_restarted_plant_stops_the_running_trial():
+    """
+    A status from another plant instance ends the trial; the first one only registers.
+    """
+    rt, _ = ready('y', 1)
+    assert rt.on_plant_status('running', 'a') is None
+    assert rt.on_plant_status('running', 'a') is None and rt.running
+    why = rt.on_plant_status('idle', 'b')
+    assert why is not None and 'a -> b' in why and not rt.running
+    rt2, _ = ready('y', 1)
+    assert 'aborted' in rt2.on_plant_status('aborted', 'a') and not rt2.running
 
 
 def test_trial_ends_after_n_samples():

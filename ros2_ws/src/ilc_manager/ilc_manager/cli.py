@@ -11,16 +11,19 @@ Example::
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 from gantry_sim.spec import ConfigError
 from gantry_sim.interface import EXECUTORS
 from ilc_manager.config import Scenario, default_scenario_path, load_scenario
 from ilc_manager.graph import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
-                               run_graph)
+                               RunReport, run_graph)
 from ilc_manager.memory import InvalidMemory, LearningMemory
 from ilc_manager.results import (SUMMARY, ResultsError, ResultsFolder, check_output_folder,
                                  load_summary, open_results, progress_line, trial_entry)
@@ -28,6 +31,40 @@ from ilc_manager.runner import TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
 BACKENDS = ('graph', 'offline')
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived: stop as on Ctrl-C (every node the run started)."""
+
+    def __init__(self, signum: int) -> None:
+        """Remember which signal ended the run."""
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """
+    Turn the first SIGTERM or SIGHUP into :class:`Terminated`, as SIGINT is turned into
+    KeyboardInterrupt; later ones are ignored so that the clean-up is not cut short.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach only the main thread; its caller handles them
+        return
+    received: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        if not received:
+            received.append(signum)
+            raise Terminated(signum)
+
+    signals = (signal.SIGTERM, signal.SIGHUP)
+    previous = {sig: signal.signal(sig, handler) for sig in signals}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,6 +133,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         print('gantry-experiment: --domain-id must be in 0..101', file=sys.stderr)
         return 2
+    with terminate_as_interrupt():
+        return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the experiment that ``args`` asks for; return the exit status."""
     try:
         scenario = load_scenario(args.config, args.overrides)
         if args.backend == 'offline':
@@ -103,20 +146,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             if not args.resume:
                 check_output_folder(args.out)
+            report = RunReport()
             status = run_graph(args.config or default_scenario_path(), args.overrides,
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
-                               respawn=args.respawn)
+                               respawn=args.respawn, report=report)
             if status != 0:
-                reason = ''
-                if (args.out / SUMMARY).is_file():
+                reason = report.failure
+                if not reason and (args.out / SUMMARY).is_file():
                     reason = load_summary(args.out).get('reason', '')
-                print(f'gantry-experiment: the graph failed (status {status}) {reason}; '
-                      f'node logs: {args.out / LOG_DIR}', file=sys.stderr)
+                print(f'gantry-experiment: the graph failed (status {status}): '
+                      f'{reason or "no reason given"}; node logs: {args.out / LOG_DIR}',
+                      file=sys.stderr)
                 return status
     except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialAborted) as exc:
         print(f'gantry-experiment: {exc}', file=sys.stderr)
         return 2
+    except Terminated as exc:
+        print(f'gantry-experiment: stopped by {exc}', file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print('gantry-experiment: interrupted', file=sys.stderr)
         return 130

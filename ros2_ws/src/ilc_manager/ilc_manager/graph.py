@@ -15,10 +15,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 from gantry_sim import interface as api
 
@@ -33,6 +34,14 @@ LOG_DIR = 'logs'
 
 class GraphError(RuntimeError):
     """The graph could not be started or did not finish cleanly."""
+
+
+@dataclass
+class RunReport:
+    """What a graph run leaves for its caller beside the exit status."""
+
+    failure: str = ''
+    """The manager's reason when it failed (its ``ilc_manager failed:`` line)."""
 
 
 def default_domain_id() -> int:
@@ -79,17 +88,18 @@ class NodeSpec:
 
 def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
                 manager_args: Sequence[str]) -> list[NodeSpec]:
-    """Return the five nodes with their ``--ros-args``."""
+    """Return the five nodes of :func:`gantry_sim.interface.expected_graph` with arguments."""
     common = ['--params-file', str(params_file), '-p', f'executor:={executor}']
     for text in overrides:
         common += ['-p', text]
-    nodes = [NodeSpec('gantry_sim', 'plant', api.PLANT_NODE, list(common))]
-    for axis in api.AXES:
-        name = api.controller_node(axis)
-        nodes.append(NodeSpec('gist_controller', 'controller', name,
-                              common + ['-r', f'__node:={name}', '-p', f"axis:='{axis}'"]))
-    nodes.append(NodeSpec('ilc_manager', 'manager', api.MANAGER_NODE,
-                          common + list(manager_args)))
+    nodes = []
+    for node in api.expected_graph():
+        args = list(common)
+        if node.axis is not None:
+            args += ['-r', f'__node:={node.name}', '-p', f"axis:='{node.axis}'"]
+        if node.name == api.MANAGER_NODE:
+            args += list(manager_args)
+        nodes.append(NodeSpec(node.package, node.executable, node.name, args))
     return nodes
 
 
@@ -111,9 +121,25 @@ def stop_processes(procs: dict[str, subprocess.Popen], grace: float = STOP_GRACE
         proc.wait()
 
 
+def relay_manager_output(stream, console, report: RunReport) -> threading.Thread:
+    """Copy the manager's stdout to ``console`` line by line, noting its failure line."""
+    def relay() -> None:
+        for line in iter(stream.readline, ''):
+            if line.startswith(api.MANAGER_FAILURE_PREFIX):
+                report.failure = line[len(api.MANAGER_FAILURE_PREFIX):].strip()
+            console.write(line)
+            console.flush()
+        stream.close()
+
+    thread = threading.Thread(target=relay, name='manager-output', daemon=True)
+    thread.start()
+    return thread
+
+
 def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
                   timeout: float, procs: dict[str, subprocess.Popen] | None = None,
-                  console=None, respawn: bool = False) -> int:
+                  console=None, respawn: bool = False, report: RunReport | None = None,
+                  should_stop: Callable[[], bool] = lambda: False) -> int:
     """
     Start every node as its own process group; return the manager's exit status.
 
@@ -122,11 +148,16 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
     started again (at most MAX_RESPAWNS times each), as launch's ``respawn=True`` would,
     and the manager runs the aborted trial again. ``procs``, if given, receives the
     processes (so a caller can watch or check them). The manager's progress lines go to
-    ``console`` (a file), by default to this process's stdout.
+    ``console`` (a file), by default to this process's stdout; ``report`` receives its
+    failure reason. Once ``should_stop()`` is true every process is stopped and a
+    GraphError says so. Every process is stopped on every way out, exceptions included.
     """
     log_dir.mkdir(mode=0o750, parents=True, exist_ok=True)
     procs = {} if procs is None else procs
+    report = RunReport() if report is None else report
+    console = sys.stdout if console is None else console
     logs = {}
+    relays = []
     specs = {spec.node: spec for spec in nodes}
     respawns = {spec.node: 0 for spec in nodes}
 
@@ -135,10 +166,13 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
         log = logs.get(spec.node) or open(log_dir / f'{spec.node}.log', 'a')
         logs[spec.node] = log
         # The manager's progress lines go to the console; all ROS logs to the files.
-        stdout = console if spec.node == api.MANAGER_NODE else log
+        is_manager = spec.node == api.MANAGER_NODE
         procs[spec.node] = subprocess.Popen(
-            [str(exe), '--ros-args', *spec.ros_args], env=env, stdout=stdout,
-            stderr=log, stdin=subprocess.DEVNULL, start_new_session=True)
+            [str(exe), '--ros-args', *spec.ros_args], env=env,
+            stdout=subprocess.PIPE if is_manager else log, stderr=log,
+            stdin=subprocess.DEVNULL, start_new_session=True, text=is_manager or None)
+        if is_manager:
+            relays.append(relay_manager_output(procs[spec.node].stdout, console, report))
 
     try:
         for spec in nodes:
@@ -146,6 +180,8 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
         manager = procs[api.MANAGER_NODE]
         deadline = time.monotonic() + timeout
         while manager.poll() is None:
+            if should_stop():
+                raise GraphError('the run was stopped')
             for name, proc in list(procs.items()):
                 if name == api.MANAGER_NODE or proc.poll() is None:
                     continue
@@ -166,12 +202,15 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
         return manager.returncode
     finally:
         stop_processes(procs)
+        for relay in relays:
+            relay.join(STOP_GRACE)
         for log in logs.values():
             log.close()
 
 
 def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: str,
-                    manager_args: Sequence[str], domain_id: int) -> int:
+                    manager_args: Sequence[str], domain_id: int,
+                    report: RunReport | None = None) -> int:
     """Run all five nodes in this process on one executor; return the manager's status."""
     import rclpy
     from rclpy.context import Context
@@ -191,19 +230,24 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     init_without_signal_handlers(args, context=context, domain_id=domain_id)
     nodes = []
     stop = StopSignals()
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.getsignal(sig) for sig in StopSignals.SIGNALS}
     try:
         executor = make_executor(executor_kind, context)
-        nodes.append(PlantNode(context=context))
-        for axis in api.AXES:
-            nodes.append(ControllerNode(api.controller_node(axis), context=context))
+        for spec in api.expected_graph():
+            if spec.name == api.PLANT_NODE:
+                nodes.append(PlantNode(context=context))
+            elif spec.axis is not None:
+                nodes.append(ControllerNode(spec.name, context=context))
         manager = ManagerNode(context=context, cli_args=['--ros-args', *manager_args])
         nodes.append(manager)
         stop.attach(manager)
         for node in nodes:
             executor.add_node(node)
         stop.install()
-        return run_manager(manager, executor, stop_requested=lambda: stop.requested)
+        status = run_manager(manager, executor, stop_requested=lambda: stop.requested)
+        if report is not None:
+            report.failure = manager.failure
+        return status
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -215,7 +259,8 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
 def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Path,
               layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
               domain_id: int | None = None, bag_storage: str = 'mcap',
-              timeout: float = 3600.0, resume: bool = False, respawn: bool = False) -> int:
+              timeout: float = 3600.0, resume: bool = False, respawn: bool = False,
+              report: RunReport | None = None) -> int:
     """Run the experiment on the node graph; return the manager's exit status."""
     if layout not in LAYOUTS:
         raise GraphError(f'layout {layout!r}: must be one of {", ".join(LAYOUTS)}')
@@ -223,11 +268,12 @@ def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Pat
     manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={Path(out).resolve()}',
                     '-p', f'bag_storage:={bag_storage}', '-p', f'resume:={str(resume).lower()}']
     if layout == 'one_process':
-        return run_one_process(params_file, overrides, executor, manager_args, domain_id)
+        return run_one_process(params_file, overrides, executor, manager_args, domain_id,
+                               report)
     nodes = graph_nodes(params_file, overrides, executor, manager_args)
     log_dir = Path(out).resolve() / LOG_DIR
     return run_processes(nodes, graph_environment(domain_id), log_dir, timeout,
-                         respawn=respawn)
+                         respawn=respawn, report=report)
 
 
 if __name__ == '__main__':

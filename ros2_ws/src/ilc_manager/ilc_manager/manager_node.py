@@ -7,12 +7,18 @@ controllers, starts the trial, records every sample, and afterwards stores m_{i+
 scores the trial (Table II), writes the results folder and a rosbag, and publishes the
 summary. The sequence is driven from outside the callbacks (:class:`ExperimentDriver`):
 callbacks only record, and every service call is ``call_async`` with a deadline.
+
+Integrity: before each attempt the graph is checked for foreign publishers on the
+guarded topics; during it every sample is checked against what was recorded (a
+redelivery is dropped, a conflict stops the attempt); after it the record must be
+complete, finite and consistent, the plant must have refused no command, and the graph
+must still be clean. An attempt that fails any of these is aborted, listed in
+summary.json and run again from the same m_i; nothing of it is stored.
 """
 
 from __future__ import annotations
 
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -27,7 +33,8 @@ from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
 from gantry_sim import interface as api
-from gantry_sim.cdr import CdrError, JointStateLayout, stamp_of
+from gantry_sim.cdr import JointStateLayout
+from gantry_sim.integrity import CONFLICT, NEW, SampleLedger, foreign_publishers
 from gantry_sim.messages import status_values
 from gantry_sim.node_main import run_node
 from gantry_sim.plant import PlantParams
@@ -70,8 +77,18 @@ class TrialFailed(RuntimeError):
     """A trial could not be run or completed; the message says why."""
 
 
-class TrialAbortedByPlant(TrialFailed):
-    """The plant aborted the trial (watchdog, safety envelope); it may be run again."""
+class AttemptAborted(TrialFailed):
+    """
+    One attempt of a trial was aborted or found unfit to keep; it may be run again.
+
+    The plant aborted it (watchdog, safety envelope, a refused command, an abort
+    request), the plant stopped or was restarted, or its data failed the integrity
+    checks.
+    """
+
+
+class ForeignPublishers(TrialFailed):
+    """Nodes outside the expected graph publish on its topics; no trial may run."""
 
 
 class ManagerNode(Node):
@@ -93,6 +110,8 @@ class ManagerNode(Node):
             'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
             'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
                                  'whole again [s]'),
+            'foreign_timeout': (5.0, 'Before an attempt, wait this long for foreign '
+                                'publishers to leave the graph, then fail [s]'),
             'resume': (False, 'Complete an unfinished run in output_dir'),
         }
         for name, (default, text) in options.items():
@@ -121,6 +140,7 @@ class ManagerNode(Node):
         self.trial_pub = self.create_publisher(UInt32, api.TRIAL, latched_qos())
         self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
         self.summary_pub = self.create_publisher(String, api.TRIAL_SUMMARY, latched_qos())
+        self.abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
         self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
         self.plant_start = self.create_client(Trigger, api.START_TRIAL)
         self.plant_status_client = self.create_client(Trigger, api.PLANT_STATUS)
@@ -128,12 +148,16 @@ class ManagerNode(Node):
             self.create_client(Trigger, api.reset_service(api.controller_node(a)))
             for a in api.AXES]
         self.plant_status: DiagnosticStatus | None = None
+        self.failure = ''
+        """Why the experiment failed, once it has (empty while it has not)."""
         self.wakeup: Future | None = None
         self.samples_seen = 0
         self.recorder: TrialRecorder | None = None
+        self.ledger = SampleLedger()
         self.bag_buffer: list[tuple[str, int, bytes]] = []
         self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
         self._reference_layout = JointStateLayout(api.AXES, 3, 3)
+        self._command_layouts = [JointStateLayout((a,), 0, 0, 1) for a in api.AXES]
         self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
         self.create_subscription(JointState, api.JOINT_STATES, self._on_state, sample_qos(),
                                  raw=True)
@@ -152,49 +176,83 @@ class ManagerNode(Node):
     # Recording callbacks: they only store, never call a service ------------------------
     # Samples arrive raw (CDR): decoded with fixed layouts, kept as bytes for the bag.
 
-    def _accept(self, topic: str, data: bytes, layout: JointStateLayout):
+    def begin_recording(self, trial: int) -> None:
+        """Record a new attempt of ``trial`` from its first sample, with nothing seen."""
+        self.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
+        self.recorder.expect_commands()
+        self.ledger = SampleLedger()
+        self.bag_buffer = []
+
+    def _fault(self, reason: str) -> None:
+        """Note corrupt data and ask the plant to stop the attempt (once per reason)."""
+        if self.recorder is None:
+            return
+        first = not self.recorder.conflicts
+        self.recorder.add_conflict(reason)
+        if first:
+            self.get_logger().error(f'trial {self.recorder.trial}: {reason}')
+            self.abort_pub.publish(String(data=f'{api.MANAGER_NODE}: {reason}'))
+            self.wake()
+
+    def _accept(self, topic: str, key: object, data: bytes, layout: JointStateLayout):
+        """Return (k, decoded) for a sample seen the first time, else None."""
         if self.recorder is None:
             return None
         decoded = layout.decode(data)
         if decoded is None:
+            self._fault(f'malformed message on {topic}')
             return None
         k = self.scenario.timing.sample_of(decoded[0])
         if k is None or not 0 <= k < self.recorder.samples:
+            return None
+        verdict = self.ledger.offer(key, k, bytes(data))
+        if verdict == CONFLICT:
+            self._fault(f'conflicting {topic} for sample {k}')
+        if verdict != NEW:
             return None
         self.bag_buffer.append((topic, decoded[0], data))
         return k, decoded
 
     def _on_state(self, data: bytes) -> None:
-        accepted = self._accept(api.JOINT_STATES, data, self._state_layout)
+        accepted = self._accept(api.JOINT_STATES, api.JOINT_STATES, data, self._state_layout)
         if accepted is not None:
             k, (_, position, velocity, _) = accepted
             self.samples_seen += 1
             self.recorder.add_state(k, self.scenario.timing.time_of(k), position, velocity)
 
     def _on_reference(self, data: bytes) -> None:
-        accepted = self._accept(api.REFERENCE, data, self._reference_layout)
+        accepted = self._accept(api.REFERENCE, api.REFERENCE, data, self._reference_layout)
         if accepted is not None:
             # Every axis has the same reference; take the first.
             k, (_, r, r_dot, _) = accepted
+            if not r[0] == r[1] == r[2] or not r_dot[0] == r_dot[1] == r_dot[2]:
+                self._fault(f'reference of sample {k} differs between the axes')
             self.recorder.add_reference(k, r[0], r_dot[0])
 
     def _on_command(self, data: bytes) -> None:
-        # Kept for the bag only; the plant checks commands, the record uses diagnostics.
         if self.recorder is None:
             return
-        try:
-            stamp_ns = stamp_of(data)
-        except CdrError:
-            return
-        k = self.scenario.timing.sample_of(stamp_ns)
-        if k is not None and 0 <= k < self.recorder.samples:
-            self.bag_buffer.append((api.COMMAND, stamp_ns, data))
+        for j, layout in enumerate(self._command_layouts):
+            if layout.decode(data) is not None:
+                accepted = self._accept(api.COMMAND, (api.COMMAND, j), data, layout)
+                if accepted is not None:
+                    k, (_, _, _, effort) = accepted
+                    self.recorder.add_command(k, j, effort[0])
+                return
+        self._fault(f'malformed message on {api.COMMAND}')
 
     def _on_diag(self, axis: int, topic: str, data: bytes) -> None:
-        accepted = self._accept(topic, data, self._diag_layout)
+        accepted = self._accept(topic, topic, data, self._diag_layout)
         if accepted is not None:
             k, (_, values, _, _) = accepted
             self.recorder.add_output(k, axis, AxisOutput(*values))
+
+    def foreign(self) -> list[str]:
+        """Return the foreign publishers on the guarded topics (graph introspection)."""
+        observed = {topic: [(i.node_name, i.node_namespace)
+                            for i in self.get_publishers_info_by_topic(topic)]
+                    for topic in api.expected_publishers()}
+        return foreign_publishers(observed)
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         self.plant_status = msg
@@ -278,7 +336,7 @@ class ExperimentDriver:
         Reset plant and controllers for ``trial``; retry until ``timeout``.
 
         A refusal is retried while the latched trial and memory may still be in flight,
-        and an unanswered call while a restarted node may still be coming up.
+        and a missing or unanswered server while a restarted node may still be coming up.
         """
         if timeout is None:
             timeout = float(self.node.options['service_timeout'])
@@ -287,41 +345,62 @@ class ExperimentDriver:
         deadline = time.monotonic() + timeout
         while pending:
             name, client = pending[0]
-            try:
-                response = self.call(client, f'{name} reset')
-                why = response.message
-            except TrialFailed as exc:  # no answer: the server may be restarting
-                response, why = None, str(exc)
+            response, why = None, 'its reset service is not available'
+            if client.service_is_ready():
+                try:
+                    response = self.call(client, f'{name} reset')
+                    why = response.message
+                except TrialFailed as exc:  # no answer: the server may be restarting
+                    why = str(exc)
             retry_at = time.monotonic() + RETRY_PERIOD
             if response is not None and response.success:
                 pending.pop(0)
                 continue
             if time.monotonic() > deadline:
                 raise TrialFailed(f'{name} refused reset for trial {trial}: {why}')
-            # The trial and memory are latched topics; they may still be on their way.
-            self.spin_until(lambda: False if time.monotonic() < retry_at else True,
-                            timeout, 'a reset retry', poll=RETRY_PERIOD)
+            self.spin_until(lambda: time.monotonic() >= retry_at, timeout, 'a reset retry',
+                            poll=RETRY_PERIOD)
 
     def ask_plant(self, trial: int, silent_for: float) -> dict:
-        """Return the plant's status from its status service; TrialFailed if it is gone."""
+        """Return the plant's status from its status service; AttemptAborted if it is gone."""
         timeout = PLANT_ANSWER_TIMEOUT
         future = self.node.plant_status_client.call_async(Trigger.Request())
         future.add_done_callback(lambda _: self.node.wake())
         try:
             self.spin_until(future.done, timeout, 'the plant status')
         except TrialFailed:
-            raise TrialFailed(
+            raise AttemptAborted(
                 f'trial {trial}: the plant {api.PLANT_NODE} stopped (no sample for '
                 f'{silent_for} s, no abort reported, no answer within {timeout} s); nothing '
-                'of this trial is stored') from None
+                'of this attempt is stored') from None
         try:
-            return json.loads(future.result().message)
+            return {k: str(v) for k, v in json.loads(future.result().message).items()}
         except (ValueError, AttributeError):
             return {}
 
+    def guard(self, trial: int, wait: float) -> None:
+        """Raise ForeignPublishers unless the graph is clean within ``wait`` seconds."""
+        found: list[str] = []
+
+        def clean() -> bool:
+            found[:] = self.node.foreign()
+            return not found
+
+        try:
+            self.spin_until(clean, wait, 'foreign publishers to leave')
+        except TrialFailed:
+            raise ForeignPublishers(
+                f'trial {trial} not started: nodes outside the expected graph publish on '
+                f'its topics (for {wait} s): ' + '; '.join(found)) from None
+
     def run_trial(self, memory: LearningMemory, reset_timeout: float | None = None
-                  ) -> TrialRecord:
-        """Run trial ``memory.trial`` with feedforward m_i; return its record."""
+                  ) -> tuple[TrialRecord, dict[str, str]]:
+        """
+        Run one attempt of trial ``memory.trial`` with feedforward m_i.
+
+        Return its record and the plant's final status values; raise AttemptAborted if
+        the attempt was aborted or its data is unfit to keep.
+        """
         node = self.node
         trial = memory.trial
         node.recorder = None
@@ -337,51 +416,73 @@ class ExperimentDriver:
         # earlier attempt can still arrive and be taken for this one.
         self.spin_until(plant_ready, float(node.options['service_timeout']),
                         f'the plant to report ready for trial {trial}')
-        node.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
-        node.bag_buffer = []
+        instance = status_values(node.plant_status).get(api.STATE_KEY_INSTANCE)
+        node.begin_recording(trial)
         response = self.call(node.plant_start, 'plant start_trial')
         if not response.success:
             raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
 
         plant_timeout = float(node.options['plant_timeout'])
         progress = [node.samples_seen, time.monotonic()]
+        final: dict[str, str] = {}
+
+        def ended(values: dict[str, str]) -> bool:
+            if values.get(api.STATE_KEY_INSTANCE) != instance:
+                raise AttemptAborted(
+                    f'trial {trial}: the plant was restarted during the trial (instance '
+                    f'{instance} -> {values.get(api.STATE_KEY_INSTANCE)}); nothing of this '
+                    'attempt is stored')
+            if values.get('trial') != str(trial):
+                return False
+            if values.get('state') == api.STATE_ABORTED:
+                raise AttemptAborted(f'trial {trial} aborted by the plant: '
+                                     f'{values.get("reason", "")}')
+            if values.get('state') == api.STATE_DONE:
+                final.update(values)
+                return True
+            return False
 
         def finished() -> bool:
-            status = node.plant_status
-            if status is not None:
-                values = status_values(status)
-                if values.get('trial') == str(trial) and values.get('state') in (
-                        api.STATE_DONE, api.STATE_ABORTED):
+            if node.recorder.conflicts:
+                raise AttemptAborted(f'trial {trial}: ' + '; '.join(node.recorder.problems()))
+            if node.plant_status is not None:
+                values = status_values(node.plant_status)
+                if ended({**values, 'reason': node.plant_status.message}):
                     return True
             now = time.monotonic()
             if node.samples_seen != progress[0]:
                 progress[:] = [node.samples_seen, now]
             elif now - progress[1] > plant_timeout:
                 # Silent: the status topic can lag when a dead reader is still matched, so
-                # ask the plant itself; only no answer means it is gone.
-                state = self.ask_plant(trial, plant_timeout)
-                if state.get('state') == api.STATE_ABORTED:
-                    raise TrialAbortedByPlant(
-                        f'trial {trial} aborted by the plant: {state.get("reason")}')
+                # ask the plant itself. No answer, another instance, or a plant that is not
+                # running this trial all end the attempt; it is never waited out.
+                values = self.ask_plant(trial, plant_timeout)
+                if ended(values):
+                    return True
+                if values.get('trial') != str(trial) or values.get('state') != api.STATE_RUNNING:
+                    raise AttemptAborted(
+                        f'trial {trial}: the plant is not running it (it reports '
+                        f'{values.get("state")} for trial {values.get("trial")})')
                 progress[:] = [node.samples_seen, time.monotonic()]
             return False
 
         self.spin_until(finished, float(node.options['trial_timeout']),
                         f'trial {trial} to finish')
-        values = status_values(node.plant_status)
-        if values['state'] == api.STATE_ABORTED:
-            raise TrialAbortedByPlant(
-                f'trial {trial} aborted by the plant: {node.plant_status.message}')
         # The manager is not part of the lock-step: let its queues drain.
         try:
-            self.spin_until(lambda: node.recorder.missing() == 0, 5.0,
+            self.spin_until(lambda: node.recorder.missing() == 0, max(plant_timeout, 1.0),
                             f'the last samples of trial {trial}')
         except TrialFailed:
             pass
-        missing = node.recorder.missing()
-        if missing:
-            raise TrialFailed(f'trial {trial}: {missing} samples were not recorded')
-        return node.recorder.finish()
+        problems = node.recorder.problems()
+        refused = (int(final.get('rejected_commands', 0))
+                   - int(final.get('rejected.not_running', 0)))
+        if refused:
+            problems.append(f'the plant refused {refused} commands')
+        problems += node.foreign()
+        if problems:
+            raise AttemptAborted(f'trial {trial}: not kept: ' + '; '.join(problems))
+        return node.recorder.finish(), final
 
     def write_bag(self, record: TrialRecord, summary_msg: String) -> None:
         """Write the trial's rosbag from the recorded messages, stamped in sim time."""
@@ -411,23 +512,25 @@ class ExperimentDriver:
         while self.folder.trials_done < self.trials:
             trial = memory.trial
             for attempt in range(1, attempts + 1):
+                # After an abort a node may be restarting, or a foreign one leaving.
+                self.guard(trial, float(self.node.options['foreign_timeout']))
                 try:
-                    # After an abort a node may be restarting: allow the recovery time.
-                    record = self.run_trial(memory, None if attempt == 1 else
-                                            float(self.node.options['recovery_timeout']))
+                    record, final = self.run_trial(
+                        memory, None if attempt == 1 else
+                        float(self.node.options['recovery_timeout']))
                     break
-                except TrialAbortedByPlant as exc:
+                except AttemptAborted as exc:
                     self.folder.note_abort(trial, attempt, str(exc))
                     self.log(f'{exc} (attempt {attempt} of {attempts})')
                     if attempt == attempts:
                         raise TrialFailed(f'{exc}; gave up after {attempts} attempts') from None
             next_memory = shape_next_memory(record, memory, self.scenario.learning,
                                             self.scenario.timing, self.fingerprint)
-            values = status_values(self.node.plant_status)
             entry = trial_entry(record, {
                 'missed_samples': self.node.recorder.missing(),
-                'duplicated_samples': self.node.recorder.duplicates,
-                'rejected_commands': int(values.get('rejected_commands', 0)),
+                'duplicated_samples': (self.node.recorder.duplicates
+                                       + self.node.ledger.redeliveries),
+                'rejected_commands': int(final.get('rejected_commands', 0)),
             })
             summary_msg = String(data=json.dumps(entry))
             self.write_bag(record, summary_msg)
@@ -440,21 +543,30 @@ class ExperimentDriver:
 
 def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print,
                 stop_requested: Callable[[], bool] = lambda: False) -> int:
-    """Drive the experiment on an executor that holds ``node``; return the exit status."""
+    """
+    Drive the experiment on an executor that holds ``node``; return the exit status.
+
+    A failure is logged and printed as one line, ``ilc_manager failed: <reason>``, on
+    stdout, where gantry-experiment relays it to its console; ``node.failure`` keeps it.
+    """
     driver = None
+
+    def fail(status: int, reason: str) -> int:
+        node.failure = reason
+        node.get_logger().error(reason)
+        log(f'{api.MANAGER_FAILURE_PREFIX}{reason}')
+        return status
+
     try:
         driver = ExperimentDriver(node, executor, Path(node.options['output_dir']), log,
                                   stop_requested)
         driver.run()
     except (ResultsError, InvalidMemory) as exc:
-        node.get_logger().error(str(exc))
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+        return fail(2, str(exc))
     except TrialFailed as exc:
-        node.get_logger().error(str(exc))
         if driver is not None:
             driver.folder.finish('failed', str(exc))
-        return 1
+        return fail(1, str(exc))
     except KeyboardInterrupt:
         if driver is not None:
             driver.folder.finish('interrupted', 'interrupted')

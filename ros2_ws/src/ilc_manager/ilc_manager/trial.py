@@ -3,7 +3,10 @@ One trial's record: what every layout collects per sample, and what follows from
 
 The offline runner and the manager node both fill a :class:`TrialRecorder` sample by
 sample; the finished :class:`TrialRecord` gives the Table II metrics and the next
-memory, so both layouts derive their results through the same code.
+memory, so both layouts derive their results through the same code. Before a record is
+scored, :meth:`TrialRecorder.problems` lists whatever makes it unfit to keep: missing or
+conflicting samples, non-finite values, commands that differ from what the controllers
+say they sent.
 """
 
 from __future__ import annotations
@@ -72,7 +75,22 @@ class TrialRecorder:
         self._ref: list[tuple[float, float] | None] = [None] * samples
         self._state: list[tuple[Sequence[float], Sequence[float]] | None] = [None] * samples
         self._diag: list[list[AxisOutput | None]] = [[None] * len(AXES) for _ in range(samples)]
+        self._commands: list[list[float | None]] | None = None
         self.duplicates = 0
+        self.conflicts: list[str] = []
+
+    def expect_commands(self) -> None:
+        """Also check every axis's command of every sample against its output u."""
+        self._commands = [[None] * len(AXES) for _ in range(self.samples)]
+
+    def add_command(self, k: int, axis: int, u: float) -> None:
+        """Record the command of one axis at sample k (as the plant received it)."""
+        if self._commands is not None:
+            self._commands[k][axis] = u
+
+    def add_conflict(self, reason: str) -> None:
+        """Note data that contradicts what was recorded (the record cannot be kept)."""
+        self.conflicts.append(reason)
 
     def add_state(self, k: int, t: float, position: Sequence[float],
                   velocity: Sequence[float]) -> None:
@@ -102,6 +120,42 @@ class TrialRecorder:
         return sum(1 for k in range(self.samples)
                    if self._state[k] is None or self._ref[k] is None
                    or any(d is None for d in self._diag[k]))
+
+    def problems(self, limit: int = 3) -> list[str]:
+        """
+        Return why this trial must not be scored or learned from; empty when it may be.
+
+        At most ``limit`` lines per kind, with the count of the rest.
+        """
+        found = list(self.conflicts[:limit])
+        if len(self.conflicts) > limit:
+            found.append(f'{len(self.conflicts) - limit} more conflicts')
+        missing = self.missing()
+        if missing:
+            found.append(f'{missing} of {self.samples} samples incomplete')
+            return found
+        record = self.finish()
+        for name, values in (('position', record.position), ('velocity', record.velocity),
+                             ('reference', record.reference),
+                             ('reference rate', record.reference_rate),
+                             ('controller output', record.diagnostics)):
+            bad = ~np.isfinite(values)
+            if bad.any():
+                k = int(np.argwhere(bad)[0][0])
+                found.append(f'non-finite {name} at sample {k} ({int(bad.sum())} values)')
+        if self._commands is not None:
+            u = record.diagnostic('u')
+            wrong = [(k, j) for k in range(self.samples) for j in range(len(AXES))
+                     if self._commands[k][j] is None
+                     or self._commands[k][j] != u[k, j]]
+            for k, j in wrong[:limit]:
+                got = self._commands[k][j]
+                found.append(f'command of {AXES[j]} at sample {k} is '
+                             f'{"missing" if got is None else repr(got)}, its controller '
+                             f'sent u = {u[k, j]!r}')
+            if len(wrong) > limit:
+                found.append(f'{len(wrong) - limit} more commands differ')
+        return found
 
     def finish(self) -> TrialRecord:
         """Return the record; raises ValueError if any sample is missing."""

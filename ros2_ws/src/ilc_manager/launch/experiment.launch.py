@@ -17,27 +17,27 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-AXES = ('x1', 'x2', 'y')
+from gantry_sim.interface import MANAGER_NODE, expected_graph
 
 
 def generate_launch_description():
-    """Return the plant, three controllers and the manager."""
+    """Return the nodes of the expected graph: plant, three controllers, manager."""
     scenario = PathJoinSubstitution([FindPackageShare('ilc_manager'), 'config',
                                      'experiment.yaml'])
     executor = {'executor': LaunchConfiguration('executor')}
-    plant = Node(package='gantry_sim', executable='plant', name='gantry_sim',
-                 parameters=[scenario, executor], output='screen')
-    controllers = [
-        Node(package='gist_controller', executable='controller',
-             name=f'gist_controller_{axis}',
-             parameters=[scenario, executor, {'axis': axis}], output='screen')
-        for axis in AXES]
-    manager = Node(package='ilc_manager', executable='manager', name='ilc_manager',
-                   parameters=[scenario, executor, {
-                       'trials': ParameterValue(LaunchConfiguration('trials'), value_type=int),
-                       'output_dir': LaunchConfiguration('output_dir'),
-                       'bag_storage': LaunchConfiguration('bag_storage')}],
-                   output='screen')
+    run_options = {
+        'trials': ParameterValue(LaunchConfiguration('trials'), value_type=int),
+        'output_dir': LaunchConfiguration('output_dir'),
+        'bag_storage': LaunchConfiguration('bag_storage')}
+    nodes = {}
+    for spec in expected_graph():
+        parameters = [scenario, executor]
+        if spec.axis is not None:
+            parameters.append({'axis': spec.axis})
+        if spec.name == MANAGER_NODE:
+            parameters.append(run_options)
+        nodes[spec.name] = Node(package=spec.package, executable=spec.executable,
+                                name=spec.name, parameters=parameters, output='screen')
     return LaunchDescription([
         DeclareLaunchArgument('output_dir', description='Results folder (new or empty)'),
         DeclareLaunchArgument('trials', default_value='8'),
@@ -45,7 +45,7 @@ def generate_launch_description():
                               description='mcap, sqlite3 or none'),
         DeclareLaunchArgument('executor', default_value='events',
                               description='events or single_threaded'),
-        plant, *controllers, manager,
-        RegisterEventHandler(OnProcessExit(target_action=manager,
+        *nodes.values(),
+        RegisterEventHandler(OnProcessExit(target_action=nodes[MANAGER_NODE],
                                            on_exit=[EmitEvent(event=Shutdown())])),
     ])

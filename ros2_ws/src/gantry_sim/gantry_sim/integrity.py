@@ -1,0 +1,88 @@
+"""
+Integrity of a trial's data, free of ROS: who may publish, and what one sample may say.
+
+- :func:`foreign_publishers` compares the publishers that graph introspection reports
+  on the guarded topics with the expected graph of :mod:`gantry_sim.interface`.
+  rclpy's MessageInfo carries no publisher GID on the pip wheels, so a message cannot be
+  traced to its sender; the graph is checked before and after each trial instead.
+- :class:`SampleLedger` keeps the content of every sample seen on a topic during one
+  trial. The same content again is a redelivery (dropped and counted); other content
+  for a sample already seen is a conflict, and the trial it belongs to cannot be kept.
+"""
+
+from __future__ import annotations
+
+from typing import Hashable, Mapping, Sequence
+
+from gantry_sim.interface import expected_publishers
+
+NEW = 'new'
+REDELIVERY = 'redelivery'
+CONFLICT = 'conflict'
+
+ROOT_NAMESPACE = '/'
+"""The graph's nodes live in the root namespace; a namesake elsewhere is foreign."""
+
+
+def foreign_publishers(observed: Mapping[str, Sequence[tuple[str, str]]],
+                       expected: Mapping[str, frozenset[str]] | None = None) -> list[str]:
+    """
+    Return one readable line per unexpected publisher; an empty list means clean.
+
+    ``observed`` maps each guarded topic to the ``(node_name, node_namespace)`` of every
+    publisher on it. A publisher is unexpected when its node is not listed for the topic,
+    lives in another namespace, or when a listed node publishes the topic twice (a
+    second node that took the same name).
+    """
+    expected = expected_publishers() if expected is None else expected
+    problems = []
+    for topic in sorted(expected):
+        seen: dict[str, int] = {}
+        for name, namespace in observed.get(topic, ()):
+            full = (namespace.rstrip('/') + '/' + name) if namespace else name
+            if name not in expected[topic] or namespace != ROOT_NAMESPACE:
+                problems.append(f'{topic}: foreign publisher {full} (node {name!r}, '
+                                f'namespace {namespace!r})')
+                continue
+            seen[name] = seen.get(name, 0) + 1
+            if seen[name] == 2:
+                problems.append(f'{topic}: two publishers are named {full}; one is foreign')
+    return problems
+
+
+class SampleLedger:
+    """The content of every sample of one trial, per topic (or per topic and axis)."""
+
+    def __init__(self) -> None:
+        """Start a trial with nothing seen."""
+        self._seen: dict[tuple[Hashable, int], object] = {}
+        self.redeliveries = 0
+
+    def offer(self, key: Hashable, k: int, content: object) -> str:
+        """
+        Note sample k of ``key``; return :data:`NEW`, :data:`REDELIVERY` or :data:`CONFLICT`.
+
+        Contents are compared with ``==``: pass the raw message bytes, or a tuple of
+        values (NaN never equals itself, so a non-finite sample seen twice conflicts).
+        """
+        slot = (key, k)
+        if slot not in self._seen:
+            self._seen[slot] = content
+            return NEW
+        if self._seen[slot] == content:
+            self.redeliveries += 1
+            return REDELIVERY
+        return CONFLICT
+
+    def seen(self, key: Hashable, k: int) -> bool:
+        """Return True if sample k of ``key`` has arrived."""
+        return (key, k) in self._seen
+
+    def content(self, key: Hashable, k: int) -> object:
+        """Return what sample k of ``key`` said first (KeyError if it never came)."""
+        return self._seen[(key, k)]
+
+    def forget_from(self, k: int) -> None:
+        """Forget every sample from k on (a sample that is begun again)."""
+        for slot in [s for s in self._seen if s[1] >= k]:
+            del self._seen[slot]
