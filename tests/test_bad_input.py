@@ -34,7 +34,8 @@ pytestmark = pytest.mark.graph
 
 SHORT = ['samples_per_trial:=5']
 FUZZ = settings(max_examples=150, deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])
+                suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                       HealthCheck.too_slow])
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 names = st.lists(st.sampled_from(['x1', 'x2', 'y', 'z', '', 'x1 ', 's', 'u']), max_size=4)

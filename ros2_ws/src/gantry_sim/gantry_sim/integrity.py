@@ -22,6 +22,8 @@ CONFLICT = 'conflict'
 
 ROOT_NAMESPACE = '/'
 """The graph's nodes live in the root namespace; a namesake elsewhere is foreign."""
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+"""rmw's name for an endpoint whose node is not known (yet, or at all: a non-ROS writer)."""
 
 
 def foreign_publishers(observed: Mapping[str, Sequence[tuple[str, str]]],
@@ -30,23 +32,23 @@ def foreign_publishers(observed: Mapping[str, Sequence[tuple[str, str]]],
     Return one readable line per unexpected publisher; an empty list means clean.
 
     ``observed`` maps each guarded topic to the ``(node_name, node_namespace)`` of every
-    publisher on it. A publisher is unexpected when its node is not listed for the topic,
-    lives in another namespace, or when a listed node publishes the topic twice (a
-    second node that took the same name).
+    publisher on it. A publisher is unexpected when its node is not listed for the topic
+    or lives in another namespace. Two publishers of one listed name pass: that is what
+    a restarted node looks like until the DDS lease of the killed one expires (seconds
+    to tens of seconds). A foreign node that takes a listed name is therefore not seen
+    here; the samples it sends still meet the :class:`SampleLedger` checks.
     """
     expected = expected_publishers() if expected is None else expected
     problems = []
     for topic in sorted(expected):
-        seen: dict[str, int] = {}
         for name, namespace in observed.get(topic, ()):
-            full = (namespace.rstrip('/') + '/' + name) if namespace else name
-            if name not in expected[topic] or namespace != ROOT_NAMESPACE:
+            if name == UNKNOWN_NODE:
+                problems.append(f'{topic}: a publisher of no known node (a DDS writer '
+                                'without ROS node information, or one just discovered)')
+            elif name not in expected[topic] or namespace != ROOT_NAMESPACE:
+                full = namespace.rstrip('/') + '/' + name
                 problems.append(f'{topic}: foreign publisher {full} (node {name!r}, '
                                 f'namespace {namespace!r})')
-                continue
-            seen[name] = seen.get(name, 0) + 1
-            if seen[name] == 2:
-                problems.append(f'{topic}: two publishers are named {full}; one is foreign')
     return problems
 
 

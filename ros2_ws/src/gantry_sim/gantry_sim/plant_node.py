@@ -42,6 +42,10 @@ LEVELS = {api.STATE_IDLE: DiagnosticStatus.OK, api.STATE_READY: DiagnosticStatus
           api.STATE_ABORTED: DiagnosticStatus.ERROR}
 
 
+WATCHDOG_TIMEOUT = 0.5
+"""Default of ``watchdog_timeout``: a command missing this long aborts the trial [s]."""
+
+
 def declare_node_options(node: Node) -> None:
     """Declare the options every graph node has (not part of the scenario)."""
     node.declare_parameter('executor', 'events', ParameterDescriptor(
@@ -56,7 +60,7 @@ class PlantNode(Node):
         """Declare parameters, build the plant, and open topics and services."""
         super().__init__(api.PLANT_NODE, **kwargs)
         declare_node_options(self)
-        self.declare_parameter('watchdog_timeout', 0.5, ParameterDescriptor(
+        self.declare_parameter('watchdog_timeout', WATCHDOG_TIMEOUT, ParameterDescriptor(
             description='Abort a trial when a command is missing this long [s, wall clock]',
             read_only=True))
         declare_record(self, Timing, '')

@@ -133,6 +133,8 @@ class ControllerNode(Node):
             response.message = f'not yet connected to the plant on {missing}; retry'
             return response
         response.success, response.message = self.runtime.reset()
+        if response.success:
+            self._reported_fault = None
         return response
 
     def _decode(self, data: bytes, layout: JointStateLayout, what: str):

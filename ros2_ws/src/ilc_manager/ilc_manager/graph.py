@@ -42,6 +42,8 @@ class RunReport:
 
     failure: str = ''
     """The manager's reason when it failed (its ``ilc_manager failed:`` line)."""
+    node_exit_seen_at: float | None = None
+    """When (time.monotonic) the supervisor saw a node exit before the manager."""
 
 
 def default_domain_id() -> int:
@@ -185,6 +187,7 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
             for name, proc in list(procs.items()):
                 if name == api.MANAGER_NODE or proc.poll() is None:
                     continue
+                report.node_exit_seen_at = time.monotonic()
                 if respawn and respawns[name] < MAX_RESPAWNS:
                     respawns[name] += 1
                     logs[name].write(f'\n--- exited with status {proc.returncode}; respawn '

@@ -73,6 +73,29 @@ RETRY_PERIOD = 0.02
 """Pause before retrying a refused reset while latched data travels [s]."""
 
 
+MANAGER_OPTIONS = {
+    'trials': (8, 'Number of trials to run, then exit'),
+    'output_dir': ('', 'Results folder (new or empty); required'),
+    'bag_storage': ('mcap', 'Rosbag per trial: ' + ', '.join(BAG_STORAGES)),
+    'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
+    'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
+    'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
+    'plant_timeout': (1.0, 'No new sample and no abort for this long during a trial: '
+                      'ask the plant; no answer means it is gone [s, wall clock]'),
+    'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
+    'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
+                         'whole again [s]'),
+    'foreign_timeout': (5.0, 'Before an attempt, wait this long for foreign '
+                        'publishers to leave the graph, then fail [s]'),
+    'discovery_settle': (3.0, 'Give DDS discovery this long to reveal every publisher '
+                         'before the first attempt (counted from start-up) and after an '
+                         'aborted one: a participant that was there first can take one '
+                         'announcement period (3 s in Fast DDS) to be seen [s]'),
+    'resume': (False, 'Complete an unfinished run in output_dir'),
+}
+"""The manager's run options: name -> (default, description); all read-only."""
+
+
 class TrialFailed(RuntimeError):
     """A trial could not be run or completed; the message says why."""
 
@@ -98,23 +121,7 @@ class ManagerNode(Node):
         """Declare parameters (the whole scenario and the run options) and open the API."""
         super().__init__(api.MANAGER_NODE, **kwargs)
         declare_node_options(self)
-        options = {
-            'trials': (8, 'Number of trials to run, then exit'),
-            'output_dir': ('', 'Results folder (new or empty); required'),
-            'bag_storage': ('mcap', 'Rosbag per trial: ' + ', '.join(BAG_STORAGES)),
-            'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
-            'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
-            'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
-            'plant_timeout': (1.0, 'No new sample and no abort for this long during a trial: '
-                              'ask the plant; no answer means it is gone [s, wall clock]'),
-            'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
-            'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
-                                 'whole again [s]'),
-            'foreign_timeout': (5.0, 'Before an attempt, wait this long for foreign '
-                                'publishers to leave the graph, then fail [s]'),
-            'resume': (False, 'Complete an unfinished run in output_dir'),
-        }
-        for name, (default, text) in options.items():
+        for name, (default, text) in MANAGER_OPTIONS.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=text,
                                                                       read_only=True))
         declare_record(self, Timing, '')
@@ -128,7 +135,7 @@ class ManagerNode(Node):
             plant=read_record(self, PlantParams, 'plant'),
             controller=read_record(self, ControllerGains, 'controller'),
             learning=read_record(self, LearningOptions, 'learning'))
-        self.options = {name: self.get_parameter(name).value for name in options}
+        self.options = {name: self.get_parameter(name).value for name in MANAGER_OPTIONS}
         if self.options['bag_storage'] not in BAG_STORAGES:
             raise ConfigError(f'bag_storage = {self.options["bag_storage"]!r}: must be one '
                               f'of {", ".join(BAG_STORAGES)}')
@@ -147,6 +154,7 @@ class ManagerNode(Node):
         self.controller_resets = [
             self.create_client(Trigger, api.reset_service(api.controller_node(a)))
             for a in api.AXES]
+        self.started = time.monotonic()
         self.plant_status: DiagnosticStatus | None = None
         self.failure = ''
         """Why the experiment failed, once it has (empty while it has not)."""
@@ -378,6 +386,12 @@ class ExperimentDriver:
         except (ValueError, AttributeError):
             return {}
 
+    def settle(self, since: float) -> None:
+        """Spin until ``discovery_settle`` seconds have passed since ``since``."""
+        until = since + float(self.node.options['discovery_settle'])
+        self.spin_until(lambda: time.monotonic() >= until, until - time.monotonic() + 1.0,
+                        'discovery to settle')
+
     def guard(self, trial: int, wait: float) -> None:
         """Raise ForeignPublishers unless the graph is clean within ``wait`` seconds."""
         found: list[str] = []
@@ -506,6 +520,7 @@ class ExperimentDriver:
     def run(self) -> None:
         """Run every trial, persisting each; raise TrialFailed when a trial cannot be done."""
         self.wait_for_graph()
+        self.settle(self.node.started)
         memory = self.first_memory
         attempts = int(self.node.options['max_attempts'])
         start = time.perf_counter()
@@ -524,6 +539,7 @@ class ExperimentDriver:
                     self.log(f'{exc} (attempt {attempt} of {attempts})')
                     if attempt == attempts:
                         raise TrialFailed(f'{exc}; gave up after {attempts} attempts') from None
+                    self.settle(time.monotonic())
             next_memory = shape_next_memory(record, memory, self.scenario.learning,
                                             self.scenario.timing, self.fingerprint)
             entry = trial_entry(record, {
