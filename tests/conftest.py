@@ -9,6 +9,26 @@ import itertools
 import os
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Hypothesis failures must replay: 'ci' draws the same examples on every run, and both
+# profiles print the blob that @reproduce_failure replays. No deadline: a 2-core machine
+# under load is slow, not wrong. Loaded here, before any test module builds its settings.
+# The parent is explicit: hypothesis itself loads its own 'ci' when CI is set at all (even
+# CI=false), and a profile without a parent would inherit that.
+_DEFAULT = settings.get_profile('default')
+settings.register_profile('ci', _DEFAULT, derandomize=True, print_blob=True, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile('dev', _DEFAULT, print_blob=True, deadline=None)
+
+
+def hypothesis_profile() -> str:
+    """Return $HYPOTHESIS_PROFILE if set, else 'ci' under CI (CI=true) and 'dev' otherwise."""
+    in_ci = os.environ.get('CI', '').lower() not in ('', '0', 'false')
+    return os.environ.get('HYPOTHESIS_PROFILE') or ('ci' if in_ci else 'dev')
+
+
+settings.load_profile(hypothesis_profile())
 
 _DOMAINS = itertools.count(20 + (os.getpid() % 30) * 2)
 

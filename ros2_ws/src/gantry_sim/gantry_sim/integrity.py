@@ -64,8 +64,8 @@ class SampleLedger:
         """
         Note sample k of ``key``; return :data:`NEW`, :data:`REDELIVERY` or :data:`CONFLICT`.
 
-        Contents are compared with ``==``: pass the raw message bytes, or a tuple of
-        values (NaN never equals itself, so a non-finite sample seen twice conflicts).
+        Contents are compared with ``==``: pass the raw message bytes where they exist
+        (a tuple of floats would take -0.0 for 0.0).
         """
         slot = (key, k)
         if slot not in self._seen:

@@ -5,8 +5,9 @@ m_i is the feedforward current (A) of every axis for trial i, shape (N, 3) in ax
 order (x1, x2, y). A memory document is JSON: its trial number, the fingerprint of the
 configuration it was learned under, the sample count and one list per axis, plus a
 SHA-256 checksum of that payload. Floats are written with ``repr``, which round-trips
-exactly. The controller accepts only a document that passes every check; the manager
-stores the same document on disk.
+exactly. JSON has no NaN or infinity, so neither is ever written nor read (Python's json
+would otherwise do both). The controller accepts only a document that passes every check;
+the manager stores the same document on disk.
 """
 
 from __future__ import annotations
@@ -104,10 +105,33 @@ def encode_memory(memory: LearningMemory, learned_under: dict | None = None) -> 
     Return the JSON document of a memory, with its checksum.
 
     ``learned_under`` (gains, Ts, N in plain words) is stored beside the fingerprint so a
-    reader can see which configuration a file belongs to.
+    reader can see which configuration a file belongs to. Raises :class:`InvalidMemory`
+    if any value is NaN or infinite.
     """
+    # Checked here too, not only in LearningMemory: a subclass or a replaced profile must
+    # not reach the disk or the wire with a value no reader accepts.
+    if not np.all(np.isfinite(np.asarray(memory.profile, dtype=float))):
+        raise InvalidMemory(f'memory for trial {memory.trial}: non-finite values, not encoded')
     payload = _payload(memory, learned_under)
-    return json.dumps({'format': FORMAT, 'sha256': _digest(payload), **payload})
+    try:
+        return json.dumps({'format': FORMAT, 'sha256': _digest(payload), **payload},
+                          allow_nan=False)
+    except ValueError as exc:
+        # A non-finite value elsewhere, e.g. in learned_under.
+        raise InvalidMemory(f'memory for trial {memory.trial}: {exc}, not encoded') from None
+
+
+def _refuse_constant(token: str) -> float:
+    """Refuse the NaN, Infinity and -Infinity tokens that json.loads would accept."""
+    raise InvalidMemory(f'non-finite value {token} (a memory holds finite floats only)')
+
+
+def _finite_float(token: str) -> float:
+    """Parse a JSON number as float, refusing one that overflows to infinity (1e999)."""
+    value = float(token)
+    if not math.isfinite(value):
+        raise InvalidMemory(f'non-finite value {token} (a memory holds finite floats only)')
+    return value
 
 
 def decode_memory(text: str, source: str) -> LearningMemory:
@@ -118,7 +142,10 @@ def decode_memory(text: str, source: str) -> LearningMemory:
     float. Raises :class:`InvalidMemory` on any failure.
     """
     try:
-        document = json.loads(text)
+        document = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except InvalidMemory as exc:
+        # Before the checksum: a stale checksum must not hide that the values are unusable.
+        raise InvalidMemory(f'{source}: {exc}') from None
     except ValueError as exc:
         raise InvalidMemory(f'{source}: not a JSON memory document: {exc}') from None
     if not isinstance(document, dict) or document.get('format') != FORMAT:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -48,6 +49,36 @@ def default_scenario_path() -> Path:
                       + ', '.join(str(p) for p in candidates))
 
 
+# The doubles of rcl's parameter parser: strtod of the whole scalar, plus YAML's .inf/.nan.
+# A '.' or an exponent is required, so a bare integer stays int (rcl tries strtol first).
+_FLOAT_TAG = 'tag:yaml.org,2002:float'
+_FLOAT = re.compile(r'''^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?
+                        |[-+]?[0-9]+[eE][-+]?[0-9]+
+                        |[-+]?\.(?:inf|Inf|INF)
+                        |\.(?:nan|NaN|NAN))$''', re.VERBOSE)
+
+
+class ParameterLoader(yaml.SafeLoader):
+    """
+    A SafeLoader that reads floats as rcl does: ``1e-6``, ``1E3``, ``.5``, ``5.`` are doubles.
+
+    PyYAML follows YAML 1.1, where ``1e-6`` is a string; rcl reads it as a double, so the
+    offline runner and the nodes would disagree about the same file.
+    """
+
+
+# Swap the YAML 1.1 float resolver for _FLOAT in place (resolvers are tried in order). Its
+# underscore and base-60 forms are gone too: rcl reads those as strings.
+ParameterLoader.yaml_implicit_resolvers = {
+    first: [(tag, _FLOAT if tag == _FLOAT_TAG else regexp) for tag, regexp in resolvers]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+
+def load_yaml(text: str) -> Any:
+    """Parse YAML text with :class:`ParameterLoader` (floats as rcl reads them)."""
+    return yaml.load(text, Loader=ParameterLoader)
+
+
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     """Flatten nested parameter dicts into ROS-style dotted names."""
     out: dict[str, Any] = {}
@@ -63,7 +94,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
 def read_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
     """Return ``{node_key: {dotted_name: value}}`` from a ROS 2 parameter YAML."""
     try:
-        tree = yaml.safe_load(Path(path).read_text())
+        tree = load_yaml(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f'{path}: cannot read parameter file: {exc}') from exc
     if not isinstance(tree, Mapping):
@@ -91,7 +122,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not name:
         raise ConfigError(f'override {text!r}: empty parameter name')
     try:
-        value = yaml.safe_load(raw)
+        value = load_yaml(raw)
     except yaml.YAMLError as exc:
         raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
     return name, value

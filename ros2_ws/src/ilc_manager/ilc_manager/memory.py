@@ -49,9 +49,18 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def save_memory(memory: LearningMemory, folder: Path,
                 learned_under: dict | None = None) -> Path:
-    """Store a memory atomically in ``folder``; return its path."""
+    """
+    Store a memory atomically in ``folder``; return its path.
+
+    Raises :class:`InvalidMemory` naming the file, and writes nothing, if the memory
+    cannot be encoded (a NaN or infinite value).
+    """
     path = Path(folder) / memory_file_name(memory.trial)
-    atomic_write_text(path, encode_memory(memory, learned_under))
+    try:
+        text = encode_memory(memory, learned_under)
+    except InvalidMemory as exc:
+        raise InvalidMemory(f'{path}: {exc}') from None
+    atomic_write_text(path, text)
     return path
 
 

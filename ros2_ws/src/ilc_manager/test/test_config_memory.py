@@ -11,7 +11,9 @@ import pytest
 import yaml
 
 from gantry_sim.spec import ConfigError
-from ilc_manager.config import default_scenario_path, load_scenario, SHARED_BLOCK
+from gist_controller.memory import encode_memory
+from ilc_manager.config import (default_scenario_path, load_scenario, parse_override,
+                                read_parameter_file, SHARED_BLOCK)
 from ilc_manager.memory import (
     atomic_write_text, InvalidMemory, LearningMemory, load_memory, memory_file_name,
     save_memory)
@@ -152,6 +154,85 @@ def test_bad_yaml_file(tmp_path):
         load_scenario(no_shared)
     with pytest.raises(ConfigError, match='absent.yaml'):
         load_scenario(tmp_path / 'absent.yaml')
+
+
+# Scalars rcl reads as doubles but YAML 1.1 (PyYAML's safe_load) reads as strings.
+RCL_FLOATS = [('1e-6', 1e-6), ('1E3', 1000.0), ('.5', 0.5), ('-2e-3', -2e-3)]
+
+
+@pytest.mark.parametrize('text, value', RCL_FLOATS + [
+    ('+1.5', 1.5), ('5.', 5.0), ('-.5', -0.5), ('1.0e+06', 1e6), ('2.5E-3', 2.5e-3)])
+def test_override_reads_floats_as_rcl(text, value):
+    """
+    An override value in any form rcl takes as a double is a float.
+    """
+    name, parsed = parse_override(f'plant.encoder_resolution:={text}')
+    assert name == 'plant.encoder_resolution'
+    assert type(parsed) is float and parsed == value
+
+
+@pytest.mark.parametrize('text, value', [('.inf', math.inf), ('-.inf', -math.inf),
+                                         ('+.Inf', math.inf)])
+def test_override_reads_yaml_infinity(text, value):
+    """
+    The YAML infinity and NaN forms are still floats.
+    """
+    assert parse_override(f'controller.q:={text}')[1] == value
+    assert math.isnan(parse_override('controller.q:=.nan')[1])
+
+
+@pytest.mark.parametrize('text, value', [('200', 200), ('-3', -3), ('+7', 7), ('0', 0)])
+def test_override_integers_stay_int(text, value):
+    """
+    A plain integer stays int (rcl reads it as an integer before trying a double).
+    """
+    parsed = parse_override(f'samples_per_trial:={text}')[1]
+    assert type(parsed) is int and parsed == value
+
+
+@pytest.mark.parametrize('text', ["'1e-6'", '"1E3"', '1e', 'e3', '1_000.5'])
+def test_override_non_doubles_stay_strings(text):
+    """
+    Quoted numbers, bare exponents and YAML 1.1 underscores are strings, as in rcl.
+    """
+    assert isinstance(parse_override(f'plant.flexure_sign:={text}')[1], str)
+
+
+def scenario_with(tmp_path, name, text):
+    """
+    Write the packaged scenario's text with the value of ``name: 0.0`` (its only one) replaced.
+    """
+    source = default_scenario_path().read_text()
+    old = f' {name}: 0.0 '
+    assert source.count(old) == 1, name
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(source.replace(old, f' {name}: {text} '))
+    return path
+
+
+@pytest.mark.parametrize('text, value', RCL_FLOATS)
+def test_scenario_file_reads_floats_as_rcl(tmp_path, text, value):
+    """
+    A value in the scenario file in a form rcl takes as a double is a float.
+    """
+    path = scenario_with(tmp_path, 'encoder_resolution', text)
+    params = read_parameter_file(path)[SHARED_BLOCK]
+    parsed = params['plant.encoder_resolution']
+    assert type(parsed) is float and parsed == value
+    # Integers in the same file stay int.
+    assert type(params['samples_per_trial']) is int and params['samples_per_trial'] == 1500
+    assert type(params['plant.substeps']) is int
+    if value > 0.0:
+        assert load_scenario(path).plant.encoder_resolution == value
+
+
+def test_exponent_override_loads():
+    """
+    ``--set plant.encoder_resolution:=1e-6`` loads (it was refused as a string).
+    """
+    scenario = load_scenario(None, ['plant.encoder_resolution:=1e-6'])
+    assert scenario.plant.encoder_resolution == 1e-6
+    assert load_scenario(None, ['plant.k_v:=8.6937E3']).plant.k_v == 8693.7
 
 
 FINGERPRINT = load_scenario().learning_fingerprint()
@@ -388,3 +469,86 @@ def test_invalid_trial_in_file_names_the_file(tmp_path, trial):
     document['trial'] = trial
     path.write_text(json.dumps(reseal(document)))
     assert_refused(path, 'trial')
+
+
+NON_FINITE = [math.nan, math.inf, -math.inf]
+
+
+def bypassed_memory(bad, trial=3):
+    """
+    Return a memory whose profile was replaced after its checks, holding ``bad``.
+    """
+    memory = LearningMemory(trial, np.zeros((6, 3)), FINGERPRINT)
+    profile = np.zeros((6, 3))
+    profile[4, 1] = bad
+    object.__setattr__(memory, 'profile', profile)
+    return memory
+
+
+class UncheckedMemory(LearningMemory):
+    """
+    A LearningMemory whose construction skips every check.
+    """
+
+    def __post_init__(self) -> None:
+        """
+        Keep the profile as given.
+        """
+        object.__setattr__(self, 'profile', np.array(self.profile, dtype=float))
+
+
+@pytest.mark.parametrize('bad', NON_FINITE)
+def test_encode_refuses_non_finite_on_its_own(bad):
+    """
+    encode_memory refuses NaN or inf itself, however the memory got past its checks.
+    """
+    with pytest.raises(InvalidMemory, match='trial 3: non-finite'):
+        encode_memory(bypassed_memory(bad))
+    with pytest.raises(InvalidMemory, match='trial 5: non-finite'):
+        encode_memory(UncheckedMemory(5, np.full((4, 3), bad), FINGERPRINT))
+    # Nor elsewhere in the document: json.dumps is called with allow_nan=False.
+    with pytest.raises(InvalidMemory, match='trial 2'):
+        encode_memory(LearningMemory(2, np.zeros((4, 3)), FINGERPRINT), {'beta': bad})
+
+
+@pytest.mark.parametrize('bad', NON_FINITE)
+def test_save_refuses_non_finite_and_keeps_the_old_file(tmp_path, bad):
+    """
+    save_memory of a non-finite memory names the file and the trial and writes nothing.
+    """
+    good = save_memory(sample_memory(), tmp_path)
+    before = good.read_bytes()
+    with pytest.raises(InvalidMemory) as info:
+        save_memory(bypassed_memory(bad), tmp_path)
+    assert str(good) in str(info.value) and 'trial 3' in str(info.value)
+    assert good.read_bytes() == before
+    with pytest.raises(InvalidMemory, match=memory_file_name(4)):
+        save_memory(UncheckedMemory(4, np.full((4, 3), bad), FINGERPRINT), tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [good.name]
+
+
+@pytest.mark.parametrize('token', ['NaN', 'Infinity', '-Infinity', '1e999', '-1e999'])
+@pytest.mark.parametrize('resealed', [True, False])
+def test_load_refuses_non_finite_tokens(tmp_path, token, resealed):
+    """
+    A hand-edited file with a NaN or infinite value is refused naming the file.
+
+    With the checksum recomputed over the edit only the value is wrong; with it stale the
+    value is still what is reported.
+    """
+    path, document = stored_document(tmp_path)
+    if resealed:
+        document['axes']['x1'][5] = float(token)
+        reseal(document)
+    document['axes']['x1'][5] = 'PLACEHOLDER'
+    path.write_text(json.dumps(document).replace('"PLACEHOLDER"', token))
+    text = path.read_text()
+    assert f', {token},' in text
+    # Read leniently (as json.loads does by default), the checksum holds or is stale.
+    lenient = json.loads(text)
+    assert (reseal(dict(lenient))['sha256'] == lenient['sha256']) is resealed
+    with pytest.raises(InvalidMemory) as info:
+        load_memory(path)
+    message = str(info.value)
+    assert str(path) in message
+    assert f'non-finite value {token}' in message

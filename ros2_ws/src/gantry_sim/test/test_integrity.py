@@ -1,0 +1,77 @@
+"""The integrity rules, free of ROS: foreign publishers and the sample ledger."""
+
+from gantry_sim import interface as api
+from gantry_sim.integrity import (CONFLICT, NEW, REDELIVERY, UNKNOWN_NODE, SampleLedger,
+                                  foreign_publishers)
+
+
+def clean_graph() -> dict:
+    """Return what introspection shows of the expected graph, and nothing else."""
+    observed = {}
+    for node in api.expected_graph():
+        for topic in node.publishes:
+            observed.setdefault(topic, []).append((node.name, '/'))
+    return observed
+
+
+def test_the_expected_graph_is_clean():
+    """Exactly the listed publishers: nothing to report."""
+    assert foreign_publishers(clean_graph()) == []
+
+
+def test_the_expected_graph_lists_every_guarded_topic_once_per_node():
+    """Plant, three controllers and the manager; states only from the plant."""
+    names = [n.name for n in api.expected_graph()]
+    assert names == [api.PLANT_NODE, *map(api.controller_node, api.AXES), api.MANAGER_NODE]
+    expected = api.expected_publishers()
+    assert expected[api.JOINT_STATES] == {api.PLANT_NODE}
+    assert expected[api.COMMAND] == set(map(api.controller_node, api.AXES))
+    assert expected[api.MEMORY] == {api.MANAGER_NODE}
+    assert expected[api.diagnostics_topic('y')] == {api.controller_node('y')}
+
+
+def test_a_foreign_node_is_named_with_its_topic():
+    """An unlisted node, a listed name elsewhere, a listed node on another's topic."""
+    observed = clean_graph()
+    observed[api.JOINT_STATES].append(('intruder', '/'))
+    observed[api.COMMAND].append(('gist_controller_x1', '/other'))
+    observed[api.MEMORY].append((api.PLANT_NODE, '/'))
+    problems = foreign_publishers(observed)
+    assert len(problems) == 3
+    assert any(api.JOINT_STATES in p and '/intruder' in p for p in problems)
+    assert any(api.COMMAND in p and '/other/gist_controller_x1' in p for p in problems)
+    assert any(api.MEMORY in p and '/gantry_sim' in p for p in problems)
+
+
+def test_a_restarted_node_is_not_foreign_but_an_unknown_writer_is():
+    """Two endpoints of one listed name pass (a killed node's ghost); no name does not."""
+    observed = clean_graph()
+    observed[api.COMMAND].append(('gist_controller_y', '/'))
+    assert foreign_publishers(observed) == []
+    observed[api.REFERENCE].append((UNKNOWN_NODE, '_NODE_NAMESPACE_UNKNOWN_'))
+    (problem,) = foreign_publishers(observed)
+    assert api.REFERENCE in problem and 'no known node' in problem
+
+
+def test_the_ledger_tells_redeliveries_from_conflicts():
+    """Same content again: a counted redelivery; other content: a conflict."""
+    ledger = SampleLedger()
+    assert ledger.offer('a', 0, b'one') == NEW
+    assert ledger.offer('a', 0, b'one') == REDELIVERY
+    assert ledger.offer('a', 0, b'two') == CONFLICT
+    assert ledger.offer('b', 0, b'two') == NEW     # another key
+    assert ledger.offer('a', 1, b'two') == NEW     # another sample
+    assert ledger.redeliveries == 1
+    assert ledger.content('a', 0) == b'one'        # the first content stands
+    assert ledger.offer('c', 0, (0.0,)) == NEW
+    assert ledger.offer('c', 0, (-0.0,)) == REDELIVERY  # values compare by ==: pass bytes
+
+
+def test_the_ledger_forgets_from_a_sample_on():
+    """forget_from(k) drops samples k and later, keeps the earlier ones."""
+    ledger = SampleLedger()
+    for k in range(4):
+        ledger.offer('a', k, k)
+    ledger.forget_from(2)
+    assert [ledger.seen('a', k) for k in range(4)] == [True, True, False, False]
+    assert ledger.offer('a', 2, 'other') == NEW
