@@ -12,9 +12,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from ilc_manager.cli import run_offline_experiment
-from ilc_manager.config import load_scenario
-from ilc_manager.runner import run_offline
+from gantry_experiments.cli import run_offline_experiment
+from gantry_experiments.scenario_file import load_scenario
+from gantry_experiments.offline import run_offline
 
 REPEATS = 5
 TRIALS = 8

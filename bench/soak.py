@@ -20,8 +20,8 @@ import time
 from pathlib import Path
 
 from ilc_manager.bag import bag_info
-from ilc_manager.config import default_scenario_path, load_scenario
-from ilc_manager.graph import graph_environment, graph_nodes, run_processes
+from gantry_experiments.scenario_file import default_scenario_path, load_scenario
+from gantry_experiments.supervisor import graph_environment, graph_nodes, run_processes
 
 RSS_GROWTH_BOUND_MB = 30.0
 

@@ -2,7 +2,7 @@
 #
 #   docker build -f docker/Dockerfile -t gantry-ilc:jazzy .     (from the repository root)
 #
-# Then `ros2 run gantry_sim plant`, `ros2 launch ilc_manager experiment.launch.py` and
+# Then `ros2 run gantry_sim plant`, `ros2 launch gantry_experiments experiment.launch.py` and
 # `ros2 bag info` work in the container; docker/compose.yaml runs one node per container.
 FROM ros:jazzy-ros-base
 

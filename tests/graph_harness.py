@@ -19,11 +19,11 @@ from pathlib import Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
-from gantry_sim import interface as api
+from gantry_common import interface as api
 from gantry_sim.plant_node import WATCHDOG_TIMEOUT
-from gantry_sim.qos import latched_qos, sample_qos
-from ilc_manager.config import default_scenario_path
-from ilc_manager.graph import (STOP_GRACE, RunReport, graph_environment, graph_nodes,
+from gantry_common.qos import latched_qos, sample_qos
+from gantry_experiments.scenario_file import default_scenario_path
+from gantry_experiments.supervisor import (STOP_GRACE, RunReport, graph_environment, graph_nodes,
                                run_processes, stop_processes)
 from ilc_manager.manager_node import MANAGER_OPTIONS
 

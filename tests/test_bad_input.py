@@ -21,13 +21,13 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import encode_joint_state
+from gantry_common import interface as api
+from gantry_common.cdr import encode_joint_state
 from gantry_sim.plant_node import PlantNode
 from gist_controller.controller_node import ControllerNode
 from gist_controller.memory import LearningMemory, encode_memory
-from ilc_manager import cli
-from ilc_manager.config import load_scenario
+from gantry_experiments import cli
+from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.manager_node import ManagerNode
 
 pytestmark = pytest.mark.graph

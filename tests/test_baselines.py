@@ -13,11 +13,11 @@ import pytest
 
 from gist_controller.baselines import (PidAxisController, butterworth2, lead, pd_ilc_update,
                                        pole_placement_pid, zero_phase_lowpass)
-from ilc_manager import compare, sweep
-from ilc_manager.config import load_scenario
+from gantry_experiments import compare, sweep
+from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.learning import LearningOptions, PAPER_LEARNING
 from ilc_manager.memory import LearningMemory
-from ilc_manager.runner import run_offline
+from gantry_experiments.offline import run_offline
 
 TS = 1e-3
 TINY = ['samples_per_trial:=300']
@@ -267,7 +267,7 @@ def test_baseline_memory_shapes():
 
 def test_learning_options_are_validated():
     """gain_decay must be in (0, 1]; start_trial >= 1."""
-    from gantry_sim.spec import ConfigError
+    from gantry_common.spec import ConfigError
     with pytest.raises(ConfigError):
         LearningOptions(memory_filter_cutoff=0.0, gain_decay=1.5, start_trial=1)
     with pytest.raises(ConfigError):

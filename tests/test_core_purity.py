@@ -11,11 +11,11 @@ import sys
 import pytest
 
 CORES = [
-    'gantry_sim.plant', 'gantry_sim.reference', 'gantry_sim.timing', 'gantry_sim.spec',
-    'gantry_sim.interface', 'gantry_sim.lockstep', 'gantry_sim.cdr',
+    'gantry_sim.plant', 'gantry_sim.reference', 'gantry_common.timing', 'gantry_common.spec',
+    'gantry_common.interface', 'gantry_sim.lockstep', 'gantry_common.cdr',
     'gist_controller.law', 'gist_controller.memory', 'gist_controller.runtime',
     'gist_controller.baselines',
-    'ilc_manager.metrics', 'ilc_manager.trial', 'ilc_manager.runner', 'ilc_manager.learning',
+    'ilc_manager.metrics', 'ilc_manager.trial', 'gantry_experiments.offline', 'ilc_manager.learning',
 ]
 
 BLOCKER = '''

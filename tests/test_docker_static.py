@@ -3,7 +3,7 @@ Static checks of the Docker route (docker/), the package manifests and the launc
 
 There is no Docker engine (nor rosdep) where the suite runs, so the image is never built
 here. Instead: the compose file runs only executables that colcon installs, with the node
-names and parameters of ``ilc_manager.graph``; every package.xml dependency is a rosdep key
+names and parameters of ``gantry_experiments.supervisor``; every package.xml dependency is a rosdep key
 of Jazzy, a workspace package, or installed by the Dockerfile's pip line; each package.xml
 covers what its modules import; the launch file names only existing executables, nodes and
 parameters; and the Dockerfile starts from ros:jazzy-ros-base, runs rosdep and colcon, and
@@ -25,8 +25,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gantry_sim import interface as api
-from ilc_manager.graph import BAG_STORAGES, graph_nodes
+from gantry_common import interface as api
+from gantry_experiments.supervisor import BAG_STORAGES, graph_nodes
 
 ROOT = Path(__file__).resolve().parents[1]
 WS = ROOT / 'ros2_ws'
@@ -35,9 +35,10 @@ DOCKER = ROOT / 'docker'
 COMPOSE = DOCKER / 'compose.yaml'
 DOCKERFILE = DOCKER / 'Dockerfile'
 ENTRYPOINT = DOCKER / 'entrypoint.sh'
-LAUNCH = SRC / 'ilc_manager' / 'launch' / 'experiment.launch.py'
+LAUNCH = SRC / 'gantry_experiments' / 'launch' / 'experiment.launch.py'
 LOCK = ROOT / 'requirements' / 'lock-py312.txt'
-PACKAGES = ('gantry_sim', 'gist_controller', 'ilc_manager')
+PACKAGES = ('gantry_common', 'gantry_sim', 'gist_controller', 'ilc_manager',
+            'gantry_experiments')
 
 CONTAINER_WS = '/ws'
 """The workspace in the image (WORKDIR of the Dockerfile); its install is /ws/install."""
@@ -103,7 +104,7 @@ def install_prefix(package: str) -> Path:
     """
     Return the colcon install prefix of a workspace package: ``install/<package>``.
 
-    Found next to the imported package, as ``ilc_manager.graph.executable_path`` does:
+    Found next to the imported package, as ``gantry_experiments.supervisor.executable_path`` does:
     <prefix>/lib/pythonX.Y/site-packages/<package>/__init__.py.
     """
     module = importlib.import_module(package)
@@ -182,11 +183,11 @@ def _declared_in(tree: ast.AST) -> set[str]:
 
 def common_parameters() -> set[str]:
     """Return the options every graph node declares (``declare_node_options``)."""
-    tree = ast.parse((SRC / 'gantry_sim' / 'gantry_sim' / 'plant_node.py').read_text())
+    tree = ast.parse((SRC / 'gantry_common' / 'gantry_common' / 'node_main.py').read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.FunctionDef) and node.name == 'declare_node_options':
             return _declared_in(node)
-    raise AssertionError('gantry_sim.plant_node.declare_node_options not found')
+    raise AssertionError('gantry_common.node_main.declare_node_options not found')
 
 
 def node_parameters(package: str) -> set[str]:
@@ -326,8 +327,8 @@ def main_run(service: Service) -> RosRun:
 
 
 def graph_specs():
-    """Return ilc_manager.graph's five nodes, keyed by node name."""
-    params = installed_share(CONTAINER_WS + '/install/ilc_manager/share/ilc_manager/config/'
+    """Return gantry_experiments.supervisor's five nodes, keyed by node name."""
+    params = installed_share(CONTAINER_WS + '/install/gantry_experiments/share/gantry_experiments/config/'
                              'experiment.yaml')
     return {spec.node: spec for spec in graph_nodes(params, [], 'events', [])}
 
@@ -395,7 +396,7 @@ def test_compose_params_file_is_the_installed_scenario():
         assert len(files) == 1, f'service {name}: expected one --params-file, got {files}'
         local = installed_share(files[0])
         assert local.is_file(), f'service {name}: {files[0]} -> {local} does not exist'
-        assert local.read_bytes() == (SRC / 'ilc_manager' / 'config' /
+        assert local.read_bytes() == (SRC / 'gantry_experiments' / 'config' /
                                       'experiment.yaml').read_bytes()
     assert re.search(rf'^WORKDIR\s+{CONTAINER_WS}\s*$', DOCKERFILE.read_text(), re.M), \
         f'the Dockerfile must build the workspace in {CONTAINER_WS}'
@@ -413,7 +414,7 @@ def test_compose_manager_writes_results_and_report_to_the_volume():
     assert isinstance(out, str) and out.startswith('/results/'), out
     assert svc.runs[0] is run, 'the manager must be the first step of the command'
     reports = [r for r in svc.runs if r.executable == 'gantry-report']
-    assert len(reports) == 1 and reports[0].package == 'ilc_manager'
+    assert len(reports) == 1 and reports[0].package == 'gantry_experiments'
     assert reports[0].optional, 'the report step must not fail the run: add || true'
     assert reports[0].args == [out], "the report must read the manager's output_dir"
     # `manager && { report || true; }`: the manager's failure is the service's status.
@@ -770,7 +771,7 @@ def test_launch_file_parameters_match_the_nodes():
                 if 'axis' in item:
                     assert node['name'] == api.controller_node(item['axis'])
             else:
-                # The scenario file: FindPackageShare('ilc_manager')/config/experiment.yaml.
+                # The scenario file: FindPackageShare('gantry_experiments')/config/...yaml.
                 assert isinstance(item, Opaque) and item.name == 'PathJoinSubstitution', item
                 share, *parts = item.args[0]
                 assert isinstance(share, Opaque) and share.name == 'FindPackageShare'

@@ -25,14 +25,14 @@ from pathlib import Path
 
 import pytest
 
-from gantry_sim import interface as api
+from gantry_common import interface as api
 from gantry_sim.plant_node import WATCHDOG_TIMEOUT
 from graph_harness import (GraphRun, Watcher, deadline, option, run_deadline,
                            run_processes_of)
-from ilc_manager import cli
+from gantry_experiments import cli
 from ilc_manager.bag import bag_info
-from ilc_manager.config import default_scenario_path
-from ilc_manager.graph import STOP_GRACE, GraphError, run_graph
+from gantry_experiments.scenario_file import default_scenario_path
+from gantry_experiments.supervisor import STOP_GRACE, GraphError, run_graph
 
 pytestmark = pytest.mark.graph
 

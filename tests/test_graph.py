@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gantry_sim import interface as api
-from ilc_manager import cli
+from gantry_common import interface as api
+from gantry_experiments import cli
 from ilc_manager.bag import bag_info, read_topic
-from ilc_manager.config import default_scenario_path
-from ilc_manager.graph import GraphError, graph_environment, graph_nodes, run_graph, \
+from gantry_experiments.scenario_file import default_scenario_path
+from gantry_experiments.supervisor import GraphError, graph_environment, graph_nodes, run_graph, \
     run_processes
 from ilc_manager.metrics import METRIC_KEYS
 from ilc_manager.results import read_series

@@ -16,11 +16,11 @@ import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import encode_joint_state
-from gantry_sim.qos import sample_qos
+from gantry_common import interface as api
+from gantry_common.cdr import encode_joint_state
+from gantry_common.qos import sample_qos
 from graph_harness import GraphRun, Watcher, deadline, option, run_deadline
-from ilc_manager import cli
+from gantry_experiments import cli
 
 pytestmark = pytest.mark.graph
 

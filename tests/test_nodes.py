@@ -17,17 +17,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import JointStateLayout, encode_joint_state
-from gantry_sim.messages import status_values
+from gantry_common import interface as api
+from gantry_common.cdr import JointStateLayout, encode_joint_state
+from gantry_common.messages import status_values
 from gantry_sim.plant import GantryPlant
 from gantry_sim.plant_node import PlantNode
-from gantry_sim.qos import latched_qos, sample_qos
+from gantry_common.qos import latched_qos, sample_qos
 from gantry_sim.reference import reference_sample
 from gist_controller.controller_node import ControllerNode
 from gist_controller.law import GistAxisController
 from gist_controller.memory import LearningMemory, encode_memory
-from ilc_manager.config import load_scenario
+from gantry_experiments.scenario_file import load_scenario
 
 pytestmark = pytest.mark.graph
 
@@ -349,7 +349,7 @@ def test_controller_stops_when_the_plant_aborts(ros):
 
 def test_controller_refuses_a_boolean_axis(ros):
     """An unquoted y reaches the node as a boolean; the error says how to quote it."""
-    from gantry_sim.spec import ConfigError
+    from gantry_common.spec import ConfigError
     harness = ros(SHORT)
     with pytest.raises(ConfigError, match='quote'):
         ControllerNode('gist_controller_bad', context=harness.context,

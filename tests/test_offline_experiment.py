@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from gantry_sim.interface import AXES
+from gantry_common.interface import AXES
 from gantry_sim.reference import reference_profile
-from ilc_manager.cli import main
-from ilc_manager.config import load_scenario
+from gantry_experiments.cli import main
+from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.memory import load_memory, memory_file_name
 from ilc_manager.metrics import METRIC_KEYS
 from ilc_manager.results import load_summary, read_series, series_file_name

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gantry_sim.cdr import JointStateLayout
-from gantry_sim.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
+from gantry_common.cdr import JointStateLayout
+from gantry_common.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
                                   TRIAL_SUMMARY, diagnostics_topic)
-from ilc_manager import report
-from ilc_manager.cli import main as experiment_main
+from gantry_experiments import report
+from gantry_experiments.cli import main as experiment_main
 from ilc_manager.metrics import METRIC_KEYS
 from ilc_manager.results import load_summary, read_series, series_file_name
 

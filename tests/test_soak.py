@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from ilc_manager import cli
+from gantry_experiments import cli
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 import soak  # noqa: E402

@@ -3,20 +3,19 @@
 <package format="3">
   <name>gantry_sim</name>
   <version>0.1.0</version>
-  <description>Flexure-joint dual-drive H-gantry simulator node: plant model, reference, sample clock.</description>
+  <description>Flexure-joint dual-drive H-gantry simulator node: plant model, reference, trial session.</description>
   <maintainer email="maintainers@users.noreply.gistilcon.example">GIST-ILC maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>gantry_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

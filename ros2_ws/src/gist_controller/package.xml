@@ -3,11 +3,11 @@
 <package format="3">
   <name>gist_controller</name>
   <version>0.1.0</version>
-  <description>Per-axis generalized iterative super-twisting sliding mode controller node.</description>
+  <description>Model-free GIST law per carriage (and the baseline laws), with its trial runtime and memory document.</description>
   <maintainer email="maintainers@users.noreply.gistilcon.example">GIST-ILC maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>gantry_sim</exec_depend>
+  <exec_depend>gantry_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -15,7 +15,6 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

@@ -3,23 +3,20 @@
 <package format="3">
   <name>ilc_manager</name>
   <version>0.1.0</version>
-  <description>ILC manager node: learning memory, trials, Table II metrics, offline runner, rosbags.</description>
+  <description>ILC manager node: learned memory between trials, the experiment loop, trial record, scoring, persistence and bags.</description>
   <maintainer email="maintainers@users.noreply.gistilcon.example">GIST-ILC maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>gantry_common</exec_depend>
   <exec_depend>gantry_sim</exec_depend>
   <exec_depend>gist_controller</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

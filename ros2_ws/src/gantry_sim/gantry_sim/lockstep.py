@@ -14,9 +14,9 @@ import math
 from collections import Counter
 from typing import Sequence
 
-from gantry_sim.integrity import REDELIVERY, SampleLedger
-from gantry_sim.interface import AXES
-from gantry_sim.timing import Timing
+from gantry_common.integrity import REDELIVERY, SampleLedger
+from gantry_common.interface import AXES
+from gantry_common.timing import Timing
 
 # Reasons a command is refused; they are the keys of the rejection counters.
 UNKNOWN_AXIS = 'unknown_axis'

@@ -26,9 +26,9 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from gantry_sim.interface import AXES
-from gantry_sim.spec import ConfigError, param, validate_fields
-from gantry_sim.timing import Timing
+from gantry_common.interface import AXES
+from gantry_common.spec import ConfigError, param, validate_fields
+from gantry_common.timing import Timing
 
 State = tuple[float, float, float, float, float, float]
 Triple = tuple[float, float, float]

@@ -26,16 +26,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state, encode_clock
+from gantry_common import interface as api
+from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state, encode_clock
 from gantry_sim.lockstep import MALFORMED, NOT_RUNNING, REJECTION_REASONS, CommandGate
-from gantry_sim.messages import status_message
-from gantry_sim.node_main import run_node
+from gantry_common.messages import status_message
+from gantry_common.node_main import declare_node_options, run_node
 from gantry_sim.plant import GantryPlant, PlantParams
-from gantry_sim.qos import clock_qos, latched_qos, sample_qos
+from gantry_common.qos import clock_qos, latched_qos, sample_qos
 from gantry_sim.reference import ReferenceParams, reference_sample
-from gantry_sim.ros_params import declare_record, read_record
-from gantry_sim.timing import Timing
+from gantry_common.ros_params import declare_record, read_record
+from gantry_common.timing import Timing
 
 LEVELS = {api.STATE_IDLE: DiagnosticStatus.OK, api.STATE_READY: DiagnosticStatus.OK,
           api.STATE_RUNNING: DiagnosticStatus.OK, api.STATE_DONE: DiagnosticStatus.OK,
@@ -44,13 +44,6 @@ LEVELS = {api.STATE_IDLE: DiagnosticStatus.OK, api.STATE_READY: DiagnosticStatus
 
 WATCHDOG_TIMEOUT = 0.5
 """Default of ``watchdog_timeout``: a command missing this long aborts the trial [s]."""
-
-
-def declare_node_options(node: Node) -> None:
-    """Declare the options every graph node has (not part of the scenario)."""
-    node.declare_parameter('executor', 'events', ParameterDescriptor(
-        description='Executor: ' + ' or '.join(api.EXECUTORS), read_only=True,
-        additional_constraints='one of: ' + ', '.join(api.EXECUTORS)))
 
 
 class PlantNode(Node):
@@ -87,7 +80,7 @@ class PlantNode(Node):
         self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
         self._reference_layout = JointStateLayout(api.AXES, 3, 3)
         self._command_layouts = [JointStateLayout((a,), 0, 0, 1) for a in api.AXES]
-        # Raw (CDR) in and out on the hot path: see gantry_sim.cdr.
+        # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self.create_subscription(JointState, api.COMMAND, self._on_command, sample_qos(),
                                  raw=True)
         self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gantry_sim.spec import param, validate_fields
-from gantry_sim.timing import Timing
+from gantry_common.spec import param, validate_fields
+from gantry_common.timing import Timing
 
 
 @dataclass(frozen=True)

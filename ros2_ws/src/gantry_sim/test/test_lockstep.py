@@ -12,8 +12,8 @@ import pytest
 from gantry_sim.lockstep import (
     CommandGate, CONFLICT, FUTURE_STAMP, MALFORMED, NON_FINITE, NOT_RUNNING,
     OFF_GRID_STAMP, REJECTION_REASONS, STALE_STAMP, UNKNOWN_AXIS)
-from gantry_sim.timing import Timing
-from ilc_manager.config import load_scenario
+from gantry_common.timing import Timing
+from gantry_experiments.scenario_file import load_scenario
 
 TIMING = load_scenario().timing
 TS_NS = 1_000_000  # the scenario's Ts = 1 ms, written out

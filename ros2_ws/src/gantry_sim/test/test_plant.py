@@ -14,9 +14,9 @@ import pytest
 from gantry_sim.plant import (
     cross_arm_angle, derivatives, GantryPlant, non_repeating_force, PlantParams)
 from gantry_sim.reference import reference_profile, reference_sample, ReferenceParams
-from gantry_sim.spec import ConfigError
-from gantry_sim.timing import Timing
-from ilc_manager.config import load_scenario
+from gantry_common.spec import ConfigError
+from gantry_common.timing import Timing
+from gantry_experiments.scenario_file import load_scenario
 
 SCENARIO = load_scenario()
 PLANT = SCENARIO.plant

@@ -20,7 +20,7 @@ Placing a triple pole at ``-w`` gives::
     kp = 3 M w^2 / Kf,   ki = M w^3 / Kf,   kd = (3 M w - Gamma) / Kf
 
 with ``M = M1, M2, me`` and ``Gamma = Gamma1, Gamma2, Gamma_e`` for X1, X2, Y. The
-bandwidth ``w`` is the one tuning knob (see ``ilc_manager.compare`` for the value used
+bandwidth ``w`` is the one tuning knob (see ``gantry_experiments.compare`` for the value used
 and how it was chosen); ``tau_d = 1 / (10 w)`` keeps the derivative filter a decade above
 the closed-loop poles.
 

@@ -21,15 +21,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import CdrError, JointStateLayout, decode_joint_state
-from gantry_sim.messages import status_values
-from gantry_sim.node_main import run_node
-from gantry_sim.plant_node import declare_node_options
-from gantry_sim.qos import latched_qos, sample_qos
-from gantry_sim.ros_params import declare_record, read_record
-from gantry_sim.spec import ConfigError
-from gantry_sim.timing import Timing
+from gantry_common import interface as api
+from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
+from gantry_common.messages import status_values
+from gantry_common.node_main import run_node
+from gantry_common.node_main import declare_node_options
+from gantry_common.qos import latched_qos, sample_qos
+from gantry_common.ros_params import declare_record, read_record
+from gantry_common.spec import ConfigError
+from gantry_common.timing import Timing
 from gist_controller.law import ControllerGains
 from gist_controller.runtime import AxisRuntime
 
@@ -73,7 +73,7 @@ class ControllerNode(Node):
         self._reference_layout = JointStateLayout(api.AXES, 3, 3)
         self._command_layout = JointStateLayout((axis,), 0, 0, 1)
         self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
-        # Raw (CDR) in and out on the hot path: see gantry_sim.cdr.
+        # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self._state_sub = self.create_subscription(
             JointState, api.JOINT_STATES, self._on_state, sample_qos(), raw=True)
         self._reference_sub = self.create_subscription(

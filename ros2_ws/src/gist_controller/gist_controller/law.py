@@ -22,8 +22,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from gantry_sim.interface import DIAGNOSTIC_FIELDS as INTERFACE_FIELDS
-from gantry_sim.spec import param, validate_fields
+from gantry_common.interface import DIAGNOSTIC_FIELDS as INTERFACE_FIELDS
+from gantry_common.spec import param, validate_fields
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class AxisOutput(NamedTuple):
 DIAGNOSTIC_FIELDS = AxisOutput._fields
 """Names of the per-sample diagnostics, in message and file order."""
 if DIAGNOSTIC_FIELDS != INTERFACE_FIELDS:
-    raise ImportError('AxisOutput fields are out of step with gantry_sim.interface')
+    raise ImportError('AxisOutput fields are out of step with gantry_common.interface')
 
 
 class GistAxisController:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gantry_sim.interface import AXES
+from gantry_common.interface import AXES
 
 FORMAT = 'gist-ilc-memory/1'
 

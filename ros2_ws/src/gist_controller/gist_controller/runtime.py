@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gantry_sim.integrity import CONFLICT, REDELIVERY, SampleLedger
-from gantry_sim.interface import AXES, JOINT_STATES, REFERENCE, STATE_ABORTED
-from gantry_sim.timing import Timing
+from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
+from gantry_common.interface import AXES, JOINT_STATES, REFERENCE, STATE_ABORTED
+from gantry_common.timing import Timing
 from gist_controller.law import AxisOutput, ControllerGains, GistAxisController
 from gist_controller.memory import InvalidMemory, LearningMemory, decode_memory
 

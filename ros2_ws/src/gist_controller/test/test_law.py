@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from gantry_sim.spec import ConfigError
+from gantry_common.spec import ConfigError
 from gist_controller.law import (
     AxisOutput, ControllerGains, DIAGNOSTIC_FIELDS, GistAxisController, phi_of, rho_of, sgn)
 

@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from gantry_sim.interface import AXES
+from gantry_common.interface import AXES
 from gist_controller.law import AxisOutput, GistAxisController
 from gist_controller.memory import encode_memory, LearningMemory
 from gist_controller.runtime import AxisRuntime
-from ilc_manager.config import load_scenario
+from gantry_experiments.scenario_file import load_scenario
 
 SCENARIO = load_scenario()
 TIMING = SCENARIO.timing

@@ -231,7 +231,7 @@ class TrialBagWriter:
         ``cdr`` is what ``rclpy.serialization.serialize_message`` returns; it is checked
         against the topic's type and stored in canonical form (see the module docstring).
         ``canonical=True`` stores bytes that are already exact, such as those of
-        :mod:`gantry_sim.cdr` (zero padding, exact length), as they are: the re-encoding
+        :mod:`gantry_common.cdr` (zero padding, exact length), as they are: the re-encoding
         costs about 0.1 ms a message. ``stamp_ns`` is the bag (receive) time in
         nanoseconds, 0 <= stamp_ns < 2**63.
         """

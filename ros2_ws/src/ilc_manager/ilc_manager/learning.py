@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gantry_sim.spec import param, validate_fields
-from gantry_sim.timing import Timing
+from gantry_common.spec import param, validate_fields
+from gantry_common.timing import Timing
 from gist_controller.baselines import zero_phase_lowpass
 from ilc_manager.memory import LearningMemory
 from ilc_manager.trial import TrialRecord

@@ -32,22 +32,22 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger
 
-from gantry_sim import interface as api
-from gantry_sim.cdr import JointStateLayout
-from gantry_sim.integrity import CONFLICT, NEW, SampleLedger, foreign_publishers
-from gantry_sim.messages import status_values
-from gantry_sim.node_main import run_node
+from gantry_common import interface as api
+from gantry_common.cdr import JointStateLayout
+from gantry_common.integrity import CONFLICT, NEW, SampleLedger, foreign_publishers
+from gantry_common.messages import status_values
+from gantry_common.node_main import run_node
 from gantry_sim.plant import PlantParams
-from gantry_sim.plant_node import declare_node_options
-from gantry_sim.qos import latched_qos, sample_qos
+from gantry_common.node_main import declare_node_options
+from gantry_common.qos import latched_qos, sample_qos
 from gantry_sim.reference import ReferenceParams
-from gantry_sim.ros_params import declare_record, read_record
-from gantry_sim.spec import ConfigError
-from gantry_sim.timing import Timing
+from gantry_common.ros_params import declare_record, read_record
+from gantry_common.spec import ConfigError
+from gantry_common.timing import Timing
 from gist_controller.law import AxisOutput, ControllerGains
 from gist_controller.memory import LearningMemory, encode_memory
-from ilc_manager.config import Scenario
-from ilc_manager.graph import BAG_STORAGES
+from ilc_manager.scenario import Scenario
+from gantry_experiments.supervisor import BAG_STORAGES
 from ilc_manager.learning import LearningOptions
 from ilc_manager.learning import next_memory as shape_next_memory
 from ilc_manager.memory import InvalidMemory

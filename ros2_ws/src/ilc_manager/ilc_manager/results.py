@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ilc_manager.config import Scenario
+from ilc_manager.scenario import Scenario
 from ilc_manager.memory import (LearningMemory, atomic_write_text, load_memory,
                                 memory_file_name, save_memory)
 from ilc_manager.metrics import METRIC_KEYS

@@ -37,7 +37,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ilc_manager import bag_cli
+from gantry_experiments import bag_cli
 from ilc_manager.bag import (bag_info, BagError, canonical_cdr, export_csv, EXPORTERS,
                              IncompleteBagError, partial_path, read_topic, TrialBagWriter)
 
@@ -485,7 +485,7 @@ def test_bag_module_is_ros_free():
                  if isinstance(node, ast.ImportFrom) and node.module}
     allowed = set(sys.stdlib_module_names) | {'rosbags', 'numpy', '__future__'}
     assert imported and imported <= allowed, imported - allowed
-    probe = ('import sys, ilc_manager.bag, ilc_manager.bag_cli; '
+    probe = ('import sys, ilc_manager.bag, gantry_experiments.bag_cli; '
              "print(sorted(m for m in sys.modules if m.split('.')[0] in "
              "{'rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'rpyutils'}))")
     result = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,

@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from gantry_sim.spec import ConfigError
+from gantry_common.spec import ConfigError
 from gist_controller.memory import encode_memory
-from ilc_manager.config import (default_scenario_path, load_scenario, parse_override,
-                                read_parameter_file, SHARED_BLOCK)
+from gantry_experiments.scenario_file import default_scenario_path, load_scenario, parse_override, read_parameter_file, SHARED_BLOCK
 from ilc_manager.memory import (
     atomic_write_text, InvalidMemory, LearningMemory, load_memory, memory_file_name,
     save_memory)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gantry_sim.spec import ConfigError, param, validate_fields
+from gantry_common.spec import ConfigError, param, validate_fields
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 

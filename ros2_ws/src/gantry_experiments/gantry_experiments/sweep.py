@@ -12,7 +12,7 @@ friction x0.5 and x2, the non-repeating disturbance on (1 N std per sample and a
 a 1 um encoder, and the paper's literal (unstable) flexure sign. The scenarios run in
 ``--jobs`` worker processes (concurrent.futures); ``sweep.md``/``sweep.csv`` hold, per
 scenario, the final-iteration RMSE and MaxAE, iterations to converge (the rule of
-:mod:`ilc_manager.compare`) and tv_u, and ``sweep.json`` the wall time of the sweep and
+:mod:`gantry_experiments.compare`) and tv_u, and ``sweep.json`` the wall time of the sweep and
 the time of each scenario.
 """
 
@@ -28,10 +28,11 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from gantry_sim.plant import PlantParams
-from gantry_sim.spec import ConfigError
-from ilc_manager.compare import (CONVERGENCE_NOTE, check_new_folder, run_method, summary_row,
+from gantry_common.spec import ConfigError
+from gantry_experiments.compare import (CONVERGENCE_NOTE, check_new_folder, run_method, summary_row,
                                  write_table)
-from ilc_manager.config import Scenario, load_scenario
+from gantry_experiments.scenario_file import load_scenario
+from ilc_manager.scenario import Scenario
 
 
 def _scale(names: Sequence[str], factor: float) -> Callable[[PlantParams], dict[str, Any]]:
@@ -109,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--trials', type=int, default=10, help='trials per scenario (10)')
     parser.add_argument('--jobs', type=int, default=2, help='worker processes (default 2)')
     parser.add_argument('--method', default='gist_ilc',
-                        help='method of ilc_manager.compare to sweep (default gist_ilc)')
+                        help='method of gantry_experiments.compare to sweep (default gist_ilc)')
     parser.add_argument('--config', type=Path, default=None, help='base scenario YAML')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one base scenario parameter')

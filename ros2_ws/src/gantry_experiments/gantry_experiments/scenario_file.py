@@ -1,45 +1,39 @@
 """
-The experiment scenario: one ROS 2 parameter YAML, loaded and validated.
+The scenario file: one ROS 2 parameter YAML, read as rcl reads it, into a Scenario.
 
 The file ``config/experiment.yaml`` of this package is the single source of the
 scenario. Its ``/**`` block holds every value that more than one node needs (timing,
-reference, plant, controller gains); the per-node blocks hold node options. The offline
-runner reads the ``/**`` block; the nodes receive the same file as ``--params-file``.
+reference, plant, controller gains, learning); the per-node blocks hold node options.
+The offline backend reads the ``/**`` block; the nodes receive the same file as
+``--params-file`` and build the same :class:`ilc_manager.scenario.Scenario`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import yaml
 
-from gantry_sim.plant import PlantParams
-from gantry_sim.reference import ReferenceParams
-from gantry_sim.spec import ConfigError, from_mapping, to_mapping
-from gantry_sim.timing import Timing
-from gist_controller.law import ControllerGains
-from ilc_manager.learning import LearningOptions, PAPER_LEARNING
+from gantry_common.spec import ConfigError
+from ilc_manager.scenario import Scenario
 
 SHARED_BLOCK = '/**'
 SCENARIO_FILE = 'experiment.yaml'
-PACKAGE = 'ilc_manager'
+PACKAGE = 'gantry_experiments'
 
 
 def default_scenario_path() -> Path:
     """
     Return the path of the packaged scenario YAML.
 
-    Looks in the colcon install share (``<prefix>/share/ilc_manager/config``) and then in
+    Looks in the colcon install share (``<prefix>/share/gantry_experiments/config``), then in
     the source tree, so it works from an install and from a checkout.
     """
     here = Path(__file__).resolve()
     candidates = [here.parents[1] / 'config' / SCENARIO_FILE]
-    # <prefix>/lib/pythonX.Y/site-packages/ilc_manager/config.py -> <prefix>/share/...
+    # <prefix>/lib/pythonX.Y/site-packages/gantry_experiments/scenario_file.py -> share/...
     if len(here.parents) > 4:
         candidates.insert(0, here.parents[4] / 'share' / PACKAGE / 'config' / SCENARIO_FILE)
     for path in candidates:
@@ -126,64 +120,6 @@ def parse_override(text: str) -> tuple[str, Any]:
     except yaml.YAMLError as exc:
         raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
     return name, value
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """
-    The validated scenario: timing, reference, plant, controller gains, learning options.
-
-    ``learning`` (how the manager shapes the stored memory) defaults to the paper's
-    update, so a scenario built without it, or a file without a ``learning`` block,
-    runs the paper's law.
-    """
-
-    timing: Timing
-    reference: ReferenceParams
-    plant: PlantParams
-    controller: ControllerGains
-    learning: LearningOptions = PAPER_LEARNING
-
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> 'Scenario':
-        """Build from flat dotted parameter names; unknown names are an error."""
-        groups: dict[str, dict[str, Any]] = {'': {}, 'reference': {}, 'plant': {},
-                                             'controller': {}, 'learning': {}}
-        for name, value in values.items():
-            head, _, tail = name.partition('.')
-            if tail and head in groups:
-                groups[head][tail] = value
-            elif not tail:
-                groups[''][name] = value
-            else:
-                raise ConfigError(f'unknown parameter: {name}')
-        return cls(
-            timing=from_mapping(Timing, groups[''], ''),
-            reference=from_mapping(ReferenceParams, groups['reference'], 'reference'),
-            plant=from_mapping(PlantParams, groups['plant'], 'plant'),
-            controller=from_mapping(ControllerGains, groups['controller'], 'controller'),
-            learning=from_mapping(LearningOptions,
-                                  {**to_mapping(PAPER_LEARNING), **groups['learning']},
-                                  'learning'),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """Return the scenario as nested JSON-ready values (the summary's ``config``)."""
-        out: dict[str, Any] = dict(to_mapping(self.timing))
-        out['reference'] = to_mapping(self.reference)
-        out['plant'] = to_mapping(self.plant)
-        out['controller'] = to_mapping(self.controller)
-        out['learning'] = to_mapping(self.learning)
-        return out
-
-    def learning_fingerprint(self) -> str:
-        """
-        Return a digest of everything a stored memory depends on.
-
-        A memory learned under other gains, another Ts or another N is not valid here.
-        """
-        key = {'controller': to_mapping(self.controller), **to_mapping(self.timing)}
-        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
 def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:

@@ -1,7 +1,7 @@
 """The integrity rules, free of ROS: foreign publishers and the sample ledger."""
 
-from gantry_sim import interface as api
-from gantry_sim.integrity import (CONFLICT, NEW, REDELIVERY, UNKNOWN_NODE, SampleLedger,
+from gantry_common import interface as api
+from gantry_common.integrity import (CONFLICT, NEW, REDELIVERY, UNKNOWN_NODE, SampleLedger,
                                   foreign_publishers)
 
 

@@ -1,5 +1,5 @@
 """
-Property-based tests of the hand-written CDR codec in gantry_sim.cdr.
+Property-based tests of the hand-written CDR codec in gantry_common.cdr.
 
 The reference is ``rclpy.serialization``: every message the codec writes must deserialize
 with rclpy to the same fields, and every message rclpy writes must decode to the same
@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from gantry_sim.cdr import (
+from gantry_common.cdr import (
     CdrError, decode_joint_state, encode_clock, encode_joint_state, ENCAPSULATION,
     JointStateLayout)
 

@@ -6,7 +6,7 @@ Example::
     gantry-compare --out results/compare --trials 20
     gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
 
-Every method runs through :func:`ilc_manager.runner.run_offline` on the same scenario
+Every method runs through :func:`gantry_experiments.offline.run_offline` on the same scenario
 (plant, reference, timing) and is scored by the same :class:`TrialRecord` metrics:
 
 =============  ==============================================================
@@ -63,14 +63,15 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from gantry_sim.interface import AXES
-from gantry_sim.spec import ConfigError
+from gantry_common.interface import AXES
+from gantry_common.spec import ConfigError
 from gist_controller.baselines import (PidAxisController, PidGains, pd_ilc_update,
                                        pole_placement_pid)
-from ilc_manager.config import Scenario, load_scenario
+from gantry_experiments.scenario_file import load_scenario
+from ilc_manager.scenario import Scenario
 from ilc_manager.learning import LearningOptions
 from ilc_manager.memory import InvalidMemory, LearningMemory
-from ilc_manager.runner import MemoryUpdate, TrialAborted, run_offline
+from gantry_experiments.offline import MemoryUpdate, TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
 PID_BANDWIDTH = 2.0 * math.pi * 30.0

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from gantry_sim.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
+from gantry_common.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
                                   TRIAL_SUMMARY, diagnostics_topic)
 from ilc_manager.memory import atomic_write_text
 from ilc_manager.metrics import METRIC_KEYS

@@ -2,7 +2,7 @@
 Integrity of a trial's data, free of ROS: who may publish, and what one sample may say.
 
 - :func:`foreign_publishers` compares the publishers that graph introspection reports
-  on the guarded topics with the expected graph of :mod:`gantry_sim.interface`.
+  on the guarded topics with the expected graph of :mod:`gantry_common.interface`.
   rclpy's MessageInfo carries no publisher GID on the pip wheels, so a message cannot be
   traced to its sender; the graph is checked before and after each trial instead.
 - :class:`SampleLedger` keeps the content of every sample seen on a topic during one
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Hashable, Mapping, Sequence
 
-from gantry_sim.interface import expected_publishers
+from gantry_common.interface import expected_publishers
 
 NEW = 'new'
 REDELIVERY = 'redelivery'

@@ -19,15 +19,16 @@ import time
 from pathlib import Path
 from typing import Iterator, Sequence
 
-from gantry_sim.spec import ConfigError
-from gantry_sim.interface import EXECUTORS
-from ilc_manager.config import Scenario, default_scenario_path, load_scenario
-from ilc_manager.graph import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
+from gantry_common.spec import ConfigError
+from gantry_common.interface import EXECUTORS
+from gantry_experiments.scenario_file import default_scenario_path, load_scenario
+from ilc_manager.scenario import Scenario
+from gantry_experiments.supervisor import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
                                RunReport, run_graph)
 from ilc_manager.memory import InvalidMemory, LearningMemory
 from ilc_manager.results import (SUMMARY, ResultsError, ResultsFolder, check_output_folder,
                                  load_summary, open_results, progress_line, trial_entry)
-from ilc_manager.runner import TrialAborted, run_offline
+from gantry_experiments.offline import TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
 BACKENDS = ('graph', 'offline')

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from typing import Callable, Protocol, Sequence
 
-from gantry_sim.interface import AXES
+from gantry_common.interface import AXES
 from gantry_sim.plant import GantryPlant
 from gantry_sim.reference import reference_sample
 from gist_controller.law import AxisOutput, GistAxisController
-from ilc_manager.config import Scenario
+from ilc_manager.scenario import Scenario
 from ilc_manager.learning import next_memory
 from ilc_manager.memory import LearningMemory
 from ilc_manager.trial import TrialRecord, TrialRecorder

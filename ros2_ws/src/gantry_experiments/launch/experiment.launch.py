@@ -1,7 +1,7 @@
 """
 Launch the five-node GIST-ILC graph with the packaged scenario (needs a full ROS install).
 
-    ros2 launch ilc_manager experiment.launch.py output_dir:=/tmp/gist trials:=8
+    ros2 launch gantry_experiments experiment.launch.py output_dir:=/tmp/gist trials:=8
 
 The same executables and YAML as ``gantry-experiment --backend graph``; the manager
 exits after the trials, and its exit ends the launch. On the pip route, where ``launch``
@@ -17,12 +17,12 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-from gantry_sim.interface import MANAGER_NODE, expected_graph
+from gantry_common.interface import MANAGER_NODE, expected_graph
 
 
 def generate_launch_description():
     """Return the nodes of the expected graph: plant, three controllers, manager."""
-    scenario = PathJoinSubstitution([FindPackageShare('ilc_manager'), 'config',
+    scenario = PathJoinSubstitution([FindPackageShare('gantry_experiments'), 'config',
                                      'experiment.yaml'])
     executor = {'executor': LaunchConfiguration('executor')}
     run_options = {

@@ -17,7 +17,7 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from gantry_sim.spec import ConfigError, Spec, spec_of
+from gantry_common.spec import ConfigError, Spec, spec_of
 
 T = TypeVar('T')
 
@@ -30,7 +30,7 @@ _TYPES = {
 }
 
 PARAMS_HINT = ('pass the scenario with --ros-args --params-file '
-               '$(ros2 pkg prefix --share ilc_manager)/config/experiment.yaml')
+               '$(ros2 pkg prefix --share gantry_experiments)/config/experiment.yaml')
 
 
 def descriptor_for(name: str, field_type: str, spec: Spec) -> ParameterDescriptor:

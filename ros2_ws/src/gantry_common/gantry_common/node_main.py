@@ -20,13 +20,14 @@ import sys
 from typing import Callable
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from gantry_sim.interface import EXECUTORS
-from gantry_sim.spec import ConfigError
+from gantry_common.interface import EXECUTORS
+from gantry_common.spec import ConfigError
 
 
 SECURITY_MESSAGE = (
@@ -49,6 +50,13 @@ def check_security_environment() -> None:
     """Fail fast if DDS-Security is requested, which the pip Fast DDS cannot provide."""
     if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
         raise ConfigError(SECURITY_MESSAGE)
+
+
+def declare_node_options(node: Node) -> None:
+    """Declare the options every graph node has (not part of the scenario)."""
+    node.declare_parameter('executor', 'events', ParameterDescriptor(
+        description='Executor: ' + ' or '.join(EXECUTORS), read_only=True,
+        additional_constraints='one of: ' + ', '.join(EXECUTORS)))
 
 
 SPIN_TIMEOUT = 1e9

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-from gantry_sim import interface as api
+from gantry_common import interface as api
 
 LAYOUTS = ('processes', 'one_process')
 BAG_STORAGES = ('mcap', 'sqlite3', 'none')
@@ -90,7 +90,7 @@ class NodeSpec:
 
 def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
                 manager_args: Sequence[str]) -> list[NodeSpec]:
-    """Return the five nodes of :func:`gantry_sim.interface.expected_graph` with arguments."""
+    """Return the five nodes of :func:`gantry_common.interface.expected_graph` with arguments."""
     common = ['--params-file', str(params_file), '-p', f'executor:={executor}']
     for text in overrides:
         common += ['-p', text]
@@ -218,7 +218,7 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     import rclpy
     from rclpy.context import Context
 
-    from gantry_sim.node_main import StopSignals, init_without_signal_handlers, make_executor
+    from gantry_common.node_main import StopSignals, init_without_signal_handlers, make_executor
     from gantry_sim.plant_node import PlantNode
     from gist_controller.controller_node import ControllerNode
     from ilc_manager.manager_node import ManagerNode, run_manager

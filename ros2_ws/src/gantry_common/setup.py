@@ -1,0 +1,26 @@
+"""Install the gantry_common ament_python package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'gantry_common'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages',
+            ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='GIST-ILC maintainers',
+    maintainer_email='maintainers@users.noreply.gistilcon.example',
+    description='Names, layouts, QoS, parameters and node main() shared by the gantry packages.',
+    license='Apache-2.0',
+)
