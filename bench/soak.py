@@ -19,7 +19,7 @@ import threading
 import time
 from pathlib import Path
 
-from ilc_manager.bag import bag_info
+from gantry_experiments.bag_read import bag_info
 from gantry_experiments.scenario_file import default_scenario_path, load_scenario
 from gantry_experiments.supervisor import graph_environment, graph_nodes, run_processes
 

@@ -114,18 +114,18 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
         elif op == 'memory_bad':
             controller._on_memory(String(data=good.replace('0.0', '1.0', 1)))
         elif op == 'plant_reset':
-            was = plant.state
+            was = plant.session.state
             answer = plant._on_reset(Trigger.Request(), Trigger.Response())
             assert answer.success == (was != api.STATE_RUNNING
-                                      and plant.announced_trial is not None), answer.message
+                                      and plant.session.announced_trial is not None), answer.message
             assert answer.message
         elif op == 'plant_start':
-            was = plant.state
+            was = plant.session.state
             answer = plant._on_start(Trigger.Request(), Trigger.Response())
             assert answer.success == (was == api.STATE_READY
-                                      and plant.announced_trial == plant.trial), answer.message
+                                      and plant.session.announced_trial == plant.session.trial), answer.message
             if answer.success:
-                assert plant.state == api.STATE_RUNNING and plant.plant.sample == 0
+                assert plant.session.state == api.STATE_RUNNING and plant.plant.sample == 0
         else:
             runtime = controller.runtime
             expected = (controller.connected() is None
@@ -171,8 +171,8 @@ def test_plant_node_trips_on_a_huge_command(nodes):
     assert plant._on_start(Trigger.Request(), Trigger.Response()).success
     for axis, u in (('x1', 0.0), ('x2', 1e6), ('y', 0.0)):
         plant._on_command(encode_joint_state(0, [axis], effort=[u]))
-    assert plant.state == api.STATE_ABORTED
-    assert 'current limit: x2' in plant.reason and 'zero force' in plant.reason
+    assert plant.session.state == api.STATE_ABORTED
+    assert 'current limit: x2' in plant.session.reason and 'zero force' in plant.session.reason
     assert plant.plant.applied_force == (0.0, 0.0, 0.0) and plant.plant.sample == 0
 
 

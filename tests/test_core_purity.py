@@ -15,7 +15,9 @@ CORES = [
     'gantry_common.interface', 'gantry_sim.lockstep', 'gantry_common.cdr',
     'gist_controller.law', 'gist_controller.memory', 'gist_controller.runtime',
     'gist_controller.baselines',
-    'ilc_manager.metrics', 'ilc_manager.trial', 'gantry_experiments.offline', 'ilc_manager.learning',
+    'gantry_common.integrity', 'gantry_common.status', 'gantry_sim.session',
+    'ilc_manager.metrics', 'ilc_manager.trial', 'ilc_manager.learning', 'ilc_manager.experiment',
+    'ilc_manager.scenario', 'gantry_experiments.offline',
 ]
 
 BLOCKER = '''

@@ -26,7 +26,8 @@ import pytest
 import yaml
 
 from gantry_common import interface as api
-from gantry_experiments.supervisor import BAG_STORAGES, graph_nodes
+from gantry_experiments.supervisor import graph_nodes
+from ilc_manager.bag_writer import BAG_STORAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 WS = ROOT / 'ros2_ws'

@@ -30,7 +30,7 @@ from gantry_sim.plant_node import WATCHDOG_TIMEOUT
 from graph_harness import (GraphRun, Watcher, deadline, option, run_deadline,
                            run_processes_of)
 from gantry_experiments import cli
-from ilc_manager.bag import bag_info
+from gantry_experiments.bag_read import bag_info
 from gantry_experiments.scenario_file import default_scenario_path
 from gantry_experiments.supervisor import STOP_GRACE, GraphError, run_graph
 

@@ -17,7 +17,7 @@ import pytest
 
 from gantry_common import interface as api
 from gantry_experiments import cli
-from ilc_manager.bag import bag_info, read_topic
+from gantry_experiments.bag_read import bag_info, read_topic
 from gantry_experiments.scenario_file import default_scenario_path
 from gantry_experiments.supervisor import GraphError, graph_environment, graph_nodes, run_graph, \
     run_processes

@@ -93,7 +93,7 @@ def start_plant(ros, overrides=()):
 def announce(harness, probe, trial: int, plant) -> None:
     """Announce a trial and wait until the plant has it."""
     probe.trial_pub.publish(UInt32(data=trial))
-    harness.spin_until(lambda: plant.announced_trial == trial, what='the trial announcement')
+    harness.spin_until(lambda: plant.session.announced_trial == trial, what='the trial announcement')
 
 
 def test_plant_reset_and_start_refusals(ros):
@@ -110,7 +110,7 @@ def test_plant_reset_and_start_refusals(ros):
     assert answer.success, answer.message
     harness.spin_until(lambda: len(probe.states) >= 1, what='state of sample 0')
     status = json.loads(harness.call(probe.plant_status).message)  # read-only service
-    assert status['state'] == api.STATE_RUNNING and status['trial'] == 1
+    assert status['state'] == api.STATE_RUNNING and status['trial'] == '1'
     answer = harness.call(probe.plant_start)
     assert not answer.success and 'running' in answer.message
     answer = harness.call(probe.plant_reset)

@@ -169,7 +169,7 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     (r and r_dot per axis), /gantry/<axis>/diagnostics (names s..u, values in position), all
     stamped k * Ts; then one /gantry/trial_summary (JSON of the iteration entry) at N * Ts.
     """
-    from ilc_manager.bag import TrialBagWriter, typestore
+    from ilc_manager.bag_writer import TrialBagWriter, typestore
 
     store = typestore()
     string_type = store.types['std_msgs/msg/String']

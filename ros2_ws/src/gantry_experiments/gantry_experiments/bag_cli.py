@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from ilc_manager.bag import bag_info, BagError, export_csv, EXPORTERS
+from gantry_experiments.bag_read import bag_info, export_csv, EXPORTERS
+from ilc_manager.bag_writer import BagError
 
 DESCRIPTION = (
     'Inspect a rosbag2 bag (mcap or sqlite3) and export a topic to CSV. The bag is read with '

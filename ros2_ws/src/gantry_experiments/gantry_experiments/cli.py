@@ -15,7 +15,6 @@ import contextlib
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -23,13 +22,14 @@ from gantry_common.spec import ConfigError
 from gantry_common.interface import EXECUTORS
 from gantry_experiments.scenario_file import default_scenario_path, load_scenario
 from ilc_manager.scenario import Scenario
-from gantry_experiments.supervisor import (BAG_STORAGES, DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
+from ilc_manager.bag_writer import BAG_STORAGES
+from gantry_experiments.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
                                RunReport, run_graph)
-from ilc_manager.memory import InvalidMemory, LearningMemory
+from gantry_experiments.offline import OfflineBackend
+from ilc_manager.experiment import TrialFailed, run_experiment
+from ilc_manager.memory import InvalidMemory
 from ilc_manager.results import (SUMMARY, ResultsError, ResultsFolder, check_output_folder,
-                                 load_summary, open_results, progress_line, trial_entry)
-from gantry_experiments.offline import TrialAborted, run_offline
-from ilc_manager.trial import TrialRecord
+                                 load_summary, open_results)
 
 BACKENDS = ('graph', 'offline')
 
@@ -105,23 +105,8 @@ def run_offline_experiment(scenario: Scenario, trials: int, out: Path,
                            quiet: bool = False, resume: bool = False) -> ResultsFolder:
     """Run the offline backend and write (or, resuming, complete) its results folder."""
     folder, first = open_results(out, scenario, 'offline', trials, resume)
-    start = time.perf_counter()
-
-    def on_trial(record: TrialRecord, next_memory: LearningMemory) -> None:
-        entry = folder.add_trial(record, next_memory, trial_entry(record, {
-            'missed_samples': 0, 'duplicated_samples': 0, 'rejected_commands': 0}))
-        if not quiet:
-            print(progress_line(entry, trials, time.perf_counter() - start), flush=True)
-
-    try:
-        run_offline(scenario, trials - folder.trials_done, on_trial, first)
-    except KeyboardInterrupt:
-        folder.finish('interrupted', 'interrupted by the user')
-        raise
-    except TrialAborted as exc:
-        folder.finish('failed', str(exc))
-        raise
-    folder.finish()
+    run_experiment(scenario, OfflineBackend(scenario), folder, first, trials,
+                   None if quiet else lambda line: print(line, flush=True))
     return folder
 
 
@@ -160,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
                       f'{reason or "no reason given"}; node logs: {args.out / LOG_DIR}',
                       file=sys.stderr)
                 return status
-    except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialAborted) as exc:
+    except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialFailed) as exc:
         print(f'gantry-experiment: {exc}', file=sys.stderr)
         return 2
     except Terminated as exc:

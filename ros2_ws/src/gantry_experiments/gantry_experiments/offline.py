@@ -1,9 +1,12 @@
 """
-The offline experiment: plant, three controllers and the learning memory in one loop.
+The offline backend: plant, three controllers and the learning memory in one loop.
 
 Per sample k the loop does what the node graph does, in the same order and through the
 same functions: the plant measures, the reference is sampled, each axis controller
-steps with its memory sample, and the plant integrates one period under u(k).
+steps with its memory sample, and the plant integrates one period under u(k) through
+:func:`gantry_sim.session.safe_step`. :class:`OfflineBackend` runs it under the one
+experiment loop, :func:`ilc_manager.experiment.run_experiment`; :func:`run_offline` runs
+trials without a results folder, for the comparisons and sweeps.
 """
 
 from __future__ import annotations
@@ -13,10 +16,12 @@ from typing import Callable, Protocol, Sequence
 from gantry_common.interface import AXES
 from gantry_sim.plant import GantryPlant
 from gantry_sim.reference import reference_sample
+from gantry_sim.session import safe_step
 from gist_controller.law import AxisOutput, GistAxisController
-from ilc_manager.scenario import Scenario
-from ilc_manager.learning import next_memory
+from ilc_manager.experiment import Attempt, AttemptAborted, MemoryUpdate, scenario_update
 from ilc_manager.memory import LearningMemory
+from ilc_manager.results import ResultsFolder
+from ilc_manager.scenario import Scenario
 from ilc_manager.trial import TrialRecord, TrialRecorder
 
 
@@ -31,11 +36,7 @@ class AxisController(Protocol):
         """Return the command of this sample; ``memory`` is m_i(k)."""
 
 
-MemoryUpdate = Callable[[TrialRecord, LearningMemory], LearningMemory]
-"""``update(record, memory) -> next memory``: how learning goes from trial i to i + 1."""
-
-
-class TrialAborted(RuntimeError):
+class TrialAborted(AttemptAborted):
     """The plant left its safety envelope; the trial stopped in the safe state."""
 
 
@@ -81,11 +82,7 @@ class OfflineLoop:
             recorder.add_output(k, 0, o1)
             recorder.add_output(k, 1, o2)
             recorder.add_output(k, 2, oy)
-            currents = (o1.u, o2.u, oy.u)
-            violation = plant.envelope_violation(currents)
-            if violation is None:
-                plant.step(currents)
-                violation = plant.envelope_violation()
+            violation = safe_step(plant, (o1.u, o2.u, oy.u))
             if violation is not None:
                 raise TrialAborted(f'trial {memory.trial} aborted: {violation}')
         return recorder.finish()
@@ -102,16 +99,13 @@ def run_offline(scenario: Scenario, trials: int,
     ``on_trial(record, next_memory)`` is called after each trial (to persist and report).
     ``first`` resumes from a stored memory; by default learning starts from m_1 = 0.
     ``controllers`` replaces the three GIST controllers (a baseline), ``update`` the
-    memory update; by default it is :func:`ilc_manager.learning.next_memory` with the
-    scenario's ``learning`` options (the paper's ``m_{i+1} = u_ilc_i`` when they are off).
+    memory update; by default the scenario's (:func:`ilc_manager.experiment.scenario_update`:
+    the paper's ``m_{i+1} = u_ilc_i`` unless its ``learning`` options shape it).
     """
     fingerprint = scenario.learning_fingerprint()
     memory = first or LearningMemory.zeros(scenario.timing.samples_per_trial, fingerprint)
     loop = OfflineLoop(scenario, controllers)
-    if update is None:
-        def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
-            return next_memory(record, memory, scenario.learning, scenario.timing,
-                               fingerprint)
+    update = scenario_update(scenario) if update is None else update
     records = []
     for _ in range(trials):
         record = loop.run_trial(memory)
@@ -120,3 +114,31 @@ def run_offline(scenario: Scenario, trials: int,
             on_trial(record, memory)
         records.append(record)
     return records
+
+
+class OfflineBackend:
+    """The :class:`~ilc_manager.experiment.TrialBackend` of the offline loop."""
+
+    max_attempts = 1
+    """The loop is deterministic: a retry could only repeat the same abort."""
+
+    def __init__(self, scenario: Scenario,
+                 controllers: Sequence[AxisController] | None = None) -> None:
+        """Build the loop of ``scenario`` (by default with the GIST law on every axis)."""
+        self.loop = OfflineLoop(scenario, controllers)
+
+    def prepare(self) -> None:
+        """Nothing to wait for."""
+
+    def run_attempt(self, memory: LearningMemory) -> Attempt:
+        """Run trial ``memory.trial``; TrialAborted if the plant leaves its envelope."""
+        return Attempt(self.loop.run_trial(memory))
+
+    def recover(self) -> None:
+        """Nothing to recover (never called: one attempt)."""
+
+    def before_commit(self, attempt: Attempt, entry: dict, folder: ResultsFolder) -> None:
+        """Nothing beyond the results folder."""
+
+    def after_commit(self, entry: dict) -> None:
+        """Nobody to tell."""

@@ -24,7 +24,6 @@ from typing import Callable, Sequence
 from gantry_common import interface as api
 
 LAYOUTS = ('processes', 'one_process')
-BAG_STORAGES = ('mcap', 'sqlite3', 'none')
 DEFAULT_EXECUTOR = 'events'
 STOP_GRACE = 5.0
 MAX_RESPAWNS = 3

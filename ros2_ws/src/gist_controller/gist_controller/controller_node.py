@@ -23,7 +23,8 @@ from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
-from gantry_common.messages import status_values
+from gantry_common.messages import (COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, REFERENCE_LAYOUT,
+                                    STATE_LAYOUT, status_from_message)
 from gantry_common.node_main import run_node
 from gantry_common.node_main import declare_node_options
 from gantry_common.qos import latched_qos, sample_qos
@@ -69,10 +70,7 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(JointState, api.diagnostics_topic(axis),
                                                sample_qos())
         self._abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
-        self._state_layout = JointStateLayout(api.AXES, 3, 3, 3)
-        self._reference_layout = JointStateLayout(api.AXES, 3, 3)
-        self._command_layout = JointStateLayout((axis,), 0, 0, 1)
-        self._diag_layout = JointStateLayout(api.DIAGNOSTIC_FIELDS, len(api.DIAGNOSTIC_FIELDS))
+        self._command_layout = COMMAND_LAYOUTS[self.runtime.index]
         # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self._state_sub = self.create_subscription(
             JointState, api.JOINT_STATES, self._on_state, sample_qos(), raw=True)
@@ -110,9 +108,8 @@ class ControllerNode(Node):
             self.get_logger().error(f'memory refused: {self.runtime.offer_error}')
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
-        values = status_values(msg)
-        why = self.runtime.on_plant_status(values.get('state', ''),
-                                           values.get(api.STATE_KEY_INSTANCE, ''))
+        status = status_from_message(msg)
+        why = self.runtime.on_plant_status(status.state, status.instance)
         if why is not None:
             self.get_logger().warning(f'trial stopped: {why}: {msg.message}')
 
@@ -151,7 +148,7 @@ class ControllerNode(Node):
         return decoded
 
     def _on_state(self, data: bytes) -> None:
-        decoded = self._decode(data, self._state_layout, 'joint state')
+        decoded = self._decode(data, STATE_LAYOUT, 'joint state')
         if decoded is not None:
             stamp_ns, position, velocity, _ = decoded
             j = self.runtime.index
@@ -159,7 +156,7 @@ class ControllerNode(Node):
                                                           bytes(data)))
 
     def _on_reference(self, data: bytes) -> None:
-        decoded = self._decode(data, self._reference_layout, 'reference')
+        decoded = self._decode(data, REFERENCE_LAYOUT, 'reference')
         if decoded is not None:
             stamp_ns, r, r_dot, _ = decoded
             j = self.runtime.index
@@ -175,7 +172,7 @@ class ControllerNode(Node):
                 self._abort_pub.publish(String(data=f'{self.get_name()}: {fault}'))
             return
         self._command_pub.publish(self._command_layout.encode(stamp_ns, effort=(out.u,)))
-        self._diag_pub.publish(self._diag_layout.encode(stamp_ns, out))
+        self._diag_pub.publish(DIAGNOSTICS_LAYOUT.encode(stamp_ns, out))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,7 +2,7 @@
 Tests of the trial bags: write with rclpy-serialized messages, read back bit for bit.
 
 Messages are built and serialized with rclpy (as the nodes do), written with TrialBagWriter
-in both storages, and checked against the originals: through ilc_manager.bag (rosbags), and
+in both storages, and checked against the originals: through ilc_manager.bag_writer and gantry_experiments.bag_read (rosbags), and
 through rclpy's own deserializer on the raw stored bytes (as ``ros2 bag play`` subscribers
 would see them). The metadata is checked against what the installed Jazzy interface packages
 declare (type hashes, message definitions) and what rclpy accepts as QoS policies.
@@ -38,8 +38,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from gantry_experiments import bag_cli
-from ilc_manager.bag import (bag_info, BagError, canonical_cdr, export_csv, EXPORTERS,
-                             IncompleteBagError, partial_path, read_topic, TrialBagWriter)
+from gantry_experiments.bag_read import bag_info, export_csv, EXPORTERS, read_topic
+from ilc_manager.bag_writer import BagError, canonical_cdr, IncompleteBagError, partial_path, TrialBagWriter
 
 STORAGES = ['mcap', 'sqlite3']
 SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}
@@ -477,7 +477,7 @@ def test_cli_info_and_export(trial_bag, capsys, tmp_path):
 
 def test_bag_module_is_ros_free():
     """bag.py imports only rosbags, numpy and the standard library; importing it loads no rclpy."""
-    import ilc_manager.bag as bag_module
+    import ilc_manager.bag_writer as bag_module
     tree = ast.parse(Path(bag_module.__file__).read_text())
     imported = {alias.name.split('.')[0] for node in ast.walk(tree)
                 if isinstance(node, ast.Import) for alias in node.names}
@@ -485,7 +485,8 @@ def test_bag_module_is_ros_free():
                  if isinstance(node, ast.ImportFrom) and node.module}
     allowed = set(sys.stdlib_module_names) | {'rosbags', 'numpy', '__future__'}
     assert imported and imported <= allowed, imported - allowed
-    probe = ('import sys, ilc_manager.bag, gantry_experiments.bag_cli; '
+    probe = ('import sys, ilc_manager.bag_writer, gantry_experiments.bag_read, '
+             'gantry_experiments.bag_cli; '
              "print(sorted(m for m in sys.modules if m.split('.')[0] in "
              "{'rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'rpyutils'}))")
     result = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,

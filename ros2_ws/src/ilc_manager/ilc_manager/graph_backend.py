@@ -1,0 +1,349 @@
+"""
+The graph backend: one attempt of one trial, run on the ROS 2 nodes from the manager.
+
+It drives the sequence from outside the callbacks, spinning the manager's executor until
+what it waits for holds, and every service call is ``call_async`` with a deadline: it
+announces trial i and m_i (latched), resets the plant and the three controllers, starts
+the trial, waits for its end while the node records every sample, and checks the result.
+
+Integrity: before each attempt the graph is checked for foreign publishers on the
+guarded topics; during it the node checks every sample against what it recorded (a
+redelivery is dropped, a conflict stops the attempt); after it the record must be
+complete, finite and consistent, the plant must have refused no command, and the graph
+must still be clean. An attempt that fails any of these raises AttemptAborted, and
+:func:`ilc_manager.experiment.run_experiment` runs it again; nothing of it is stored.
+A plant is told from the one it replaced by the instance id in its status, so a trial that
+no live plant runs is never waited out.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import TYPE_CHECKING, Callable
+
+from rclpy.serialization import serialize_message
+from rclpy.task import Future
+from std_msgs.msg import String, UInt32
+from std_srvs.srv import Trigger
+
+from gantry_common import interface as api
+from gantry_common.integrity import foreign_publishers
+from gantry_common.messages import status_from_message
+from gantry_common.status import TrialStatus
+from gist_controller.memory import LearningMemory, encode_memory
+from ilc_manager.bag_writer import TrialBagWriter
+from ilc_manager.experiment import Attempt, AttemptAborted, TrialFailed
+from ilc_manager.results import ResultsFolder
+
+if TYPE_CHECKING:
+    from ilc_manager.manager_node import ManagerNode
+
+BAG_TOPICS = (
+    (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
+    (api.REFERENCE, 'sensor_msgs/msg/JointState', 'reliable'),
+    (api.COMMAND, 'sensor_msgs/msg/JointState', 'reliable'),
+    *((api.diagnostics_topic(a), 'sensor_msgs/msg/JointState', 'reliable') for a in api.AXES),
+    (api.TRIAL_STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', 'transient_local'),
+    (api.TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local'),
+)
+"""The topics of a trial's bag, with their types and offered durability."""
+TOPIC_RANK = {topic: rank for rank, (topic, _, _) in enumerate(BAG_TOPICS)}
+
+POLL_PERIOD = 0.1
+"""Longest spin slice between two checks of what the backend waits for [s]."""
+PLANT_ANSWER_TIMEOUT = 0.5
+"""How long a silent plant has to answer its status service before it counts as gone [s]."""
+RETRY_PERIOD = 0.02
+"""Pause before retrying a refused reset while latched data travels [s]."""
+
+
+class ForeignPublishers(TrialFailed):
+    """Nodes outside the expected graph publish on its topics; no trial may run."""
+
+
+class GraphBackend:
+    """The :class:`~ilc_manager.experiment.TrialBackend` of the node graph."""
+
+    def __init__(self, node: ManagerNode, executor,
+                 stop_requested: Callable[[], bool] = lambda: False) -> None:
+        """Drive ``node``, which must already be added to ``executor``."""
+        self.node = node
+        self.executor = executor
+        self.stop_requested = stop_requested
+        self.scenario = node.scenario
+        self.max_attempts = int(node.options['max_attempts'])
+        self.final_status = None
+        self.summary_msg = String()
+        self._retrying = False
+
+    def prepare(self) -> None:
+        """Wait for the other nodes, then give discovery time to show any foreign one."""
+        self.wait_for_graph()
+        self.settle(self.node.started)
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str,
+                   poll: float = POLL_PERIOD) -> None:
+        """
+        Spin until ``condition()`` holds; raise TrialFailed after ``timeout`` seconds.
+
+        The executor spins in slices of at most ``poll`` seconds, ended early when a
+        callback completes the node's wake-up future, so it runs its own loop (fast with
+        the EventsExecutor) instead of returning to Python after every callback.
+        """
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if self.stop_requested():
+                raise KeyboardInterrupt
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TrialFailed(f'timed out after {timeout} s waiting for {what}')
+            self.node.wakeup = Future()
+            self.executor.spin_until_future_complete(self.node.wakeup,
+                                                     timeout_sec=min(poll, remaining))
+
+    def call(self, client, what: str) -> Trigger.Response:
+        """Call a Trigger service asynchronously and wait for the answer with a deadline."""
+        timeout = float(self.node.options['service_timeout'])
+        future = client.call_async(Trigger.Request())
+        future.add_done_callback(lambda _: self.node.wake())
+        self.spin_until(future.done, timeout, f'the answer of {what}')
+        if future.exception() is not None:
+            raise TrialFailed(f'{what} failed: {future.exception()}')
+        return future.result()
+
+    def wait_for_graph(self) -> None:
+        """Wait for every service and for every node to subscribe to the manager's topics."""
+        timeout = float(self.node.options['startup_timeout'])
+        clients = [self.node.plant_reset, self.node.plant_start, self.node.plant_status_client,
+                   *self.node.controller_resets]
+        self.spin_until(lambda: all(c.service_is_ready() for c in clients), timeout,
+                        'the reset and start services of the plant and the controllers')
+        node = self.node
+        expected_subscribers = {api.TRIAL: 4, api.MEMORY: 3, api.JOINT_STATES: 4,
+                                api.REFERENCE: 4, api.COMMAND: 2}
+        expected_publishers = {api.JOINT_STATES: 1, api.REFERENCE: 1, api.COMMAND: 3,
+                               **{api.diagnostics_topic(a): 1 for a in api.AXES}}
+
+        def matched() -> bool:
+            return (all(node.count_subscribers(t) >= n for t, n in expected_subscribers.items())
+                    and all(node.count_publishers(t) >= n
+                            for t, n in expected_publishers.items()))
+
+        self.spin_until(matched, timeout, 'every node to join the topics of the graph')
+
+    def reset_all(self, trial: int, timeout: float | None = None) -> None:
+        """
+        Reset plant and controllers for ``trial``; retry until ``timeout``.
+
+        A refusal is retried while the latched trial and memory may still be in flight,
+        and a missing or unanswered server while a restarted node may still be coming up.
+        """
+        if timeout is None:
+            timeout = float(self.node.options['service_timeout'])
+        pending = [('plant', self.node.plant_reset)] + [
+            (f'controller {a}', c) for a, c in zip(api.AXES, self.node.controller_resets)]
+        deadline = time.monotonic() + timeout
+        while pending:
+            name, client = pending[0]
+            response, why = None, 'its reset service is not available'
+            if client.service_is_ready():
+                try:
+                    response = self.call(client, f'{name} reset')
+                    why = response.message
+                except TrialFailed as exc:  # no answer: the server may be restarting
+                    why = str(exc)
+            retry_at = time.monotonic() + RETRY_PERIOD
+            if response is not None and response.success:
+                pending.pop(0)
+                continue
+            if time.monotonic() > deadline:
+                raise TrialFailed(f'{name} refused reset for trial {trial}: {why}')
+            self.spin_until(lambda: time.monotonic() >= retry_at, timeout, 'a reset retry',
+                            poll=RETRY_PERIOD)
+
+    def ask_plant(self, trial: int, silent_for: float) -> TrialStatus:
+        """Return the plant's status from its status service; AttemptAborted if it is gone."""
+        timeout = PLANT_ANSWER_TIMEOUT
+        future = self.node.plant_status_client.call_async(Trigger.Request())
+        future.add_done_callback(lambda _: self.node.wake())
+        try:
+            self.spin_until(future.done, timeout, 'the plant status')
+        except TrialFailed:
+            raise AttemptAborted(
+                f'trial {trial}: the plant {api.PLANT_NODE} stopped (no sample for '
+                f'{silent_for} s, no abort reported, no answer within {timeout} s); nothing '
+                'of this attempt is stored') from None
+        status = None if future.result() is None else TrialStatus.from_json(
+            future.result().message)
+        return TrialStatus(state='unknown') if status is None else status
+
+    def settle(self, since: float) -> None:
+        """Spin until ``discovery_settle`` seconds have passed since ``since``."""
+        until = since + float(self.node.options['discovery_settle'])
+        self.spin_until(lambda: time.monotonic() >= until, until - time.monotonic() + 1.0,
+                        'discovery to settle')
+
+    def guard(self, trial: int, wait: float) -> None:
+        """Raise ForeignPublishers unless the graph is clean within ``wait`` seconds."""
+        found: list[str] = []
+
+        def clean() -> bool:
+            found[:] = self.foreign()
+            return not found
+
+        try:
+            self.spin_until(clean, wait, 'foreign publishers to leave')
+        except TrialFailed:
+            raise ForeignPublishers(
+                f'trial {trial} not started: nodes outside the expected graph publish on '
+                f'its topics (for {wait} s): ' + '; '.join(found)) from None
+
+    def run_attempt(self, memory: LearningMemory) -> Attempt:
+        """
+        Run one attempt of trial ``memory.trial`` with feedforward m_i.
+
+        Raise ForeignPublishers if the graph is not clean, AttemptAborted if the attempt
+        was aborted or its data is unfit to keep.
+        """
+        node = self.node
+        trial = memory.trial
+        self.guard(trial, float(node.options['foreign_timeout']))
+        # After an abort a node may be restarting: allow it the recovery time.
+        reset_timeout = float(node.options['recovery_timeout']) if self._retrying else None
+        self._retrying = False
+        node.recorder = None
+        node.trial_pub.publish(UInt32(data=trial))
+        node.memory_pub.publish(String(data=encode_memory(memory)))
+        self.reset_all(trial, reset_timeout)
+
+        def plant_ready() -> bool:
+            status = self.topic_status()
+            return status is not None and status.is_for(trial) and \
+                status.state == api.STATE_READY
+
+        # The status topic is ordered: once READY of this reset is in, no status of an
+        # earlier attempt can still arrive and be taken for this one.
+        self.spin_until(plant_ready, float(node.options['service_timeout']),
+                        f'the plant to report ready for trial {trial}')
+        instance = self.topic_status().instance
+        node.begin_recording(trial)
+        response = self.call(node.plant_start, 'plant start_trial')
+        if not response.success:
+            raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
+        final = self.wait_for_end(trial, instance)
+        # The manager is not part of the lock-step: let its queues drain.
+        plant_timeout = float(node.options['plant_timeout'])
+        try:
+            self.spin_until(lambda: node.recorder.missing() == 0, max(plant_timeout, 1.0),
+                            f'the last samples of trial {trial}')
+        except TrialFailed:
+            pass
+        problems = node.recorder.problems()
+        refused = final.rejected_commands - final.rejected.get('not_running', 0)
+        if refused:
+            problems.append(f'the plant refused {refused} commands')
+        problems += self.foreign()
+        if problems:
+            raise AttemptAborted(f'trial {trial}: not kept: ' + '; '.join(problems))
+        self.final_status = node.plant_status
+        return Attempt(node.recorder.finish(), {
+            'missed_samples': node.recorder.missing(),
+            'duplicated_samples': node.recorder.duplicates + node.ledger.redeliveries,
+            'rejected_commands': final.rejected_commands})
+
+    def foreign(self) -> list[str]:
+        """Return the foreign publishers on the guarded topics (graph introspection)."""
+        observed = {topic: [(i.node_name, i.node_namespace)
+                            for i in self.node.get_publishers_info_by_topic(topic)]
+                    for topic in api.expected_publishers()}
+        return foreign_publishers(observed)
+
+    def topic_status(self) -> TrialStatus | None:
+        """Return the newest status from /gantry/trial_status, if any arrived."""
+        msg = self.node.plant_status
+        return None if msg is None else status_from_message(msg)
+
+    def wait_for_end(self, trial: int, instance: str) -> TrialStatus:
+        """
+        Spin until plant ``instance`` reports trial ``trial`` done; return that status.
+
+        Raise AttemptAborted when it aborts the trial, when another plant instance reports,
+        when the node found corrupt data, or when a silent plant does not answer or does
+        not run this trial: a trial that no live plant runs is never waited out.
+        """
+        node = self.node
+        plant_timeout = float(node.options['plant_timeout'])
+        progress = [node.samples_seen, time.monotonic()]
+        final: list[TrialStatus] = []
+
+        def ended(status: TrialStatus) -> bool:
+            if status.instance != instance:
+                raise AttemptAborted(
+                    f'trial {trial}: the plant was restarted during the trial (instance '
+                    f'{instance} -> {status.instance}); nothing of this attempt is stored')
+            if not status.is_for(trial):
+                return False
+            if status.state == api.STATE_ABORTED:
+                raise AttemptAborted(f'trial {trial} aborted by the plant: {status.reason}')
+            if status.state == api.STATE_DONE:
+                final.append(status)
+                return True
+            return False
+
+        def finished() -> bool:
+            if node.recorder.conflicts:
+                raise AttemptAborted(f'trial {trial}: ' + '; '.join(node.recorder.problems()))
+            status = self.topic_status()
+            if status is not None and ended(status):
+                return True
+            now = time.monotonic()
+            if node.samples_seen != progress[0]:
+                progress[:] = [node.samples_seen, now]
+            elif now - progress[1] > plant_timeout:
+                # Silent: the status topic can lag when a dead reader is still matched, so
+                # ask the plant itself.
+                status = self.ask_plant(trial, plant_timeout)
+                if ended(status):
+                    return True
+                if not status.is_for(trial) or status.state != api.STATE_RUNNING:
+                    raise AttemptAborted(
+                        f'trial {trial}: the plant is not running it (it reports '
+                        f'{status.state} for trial {status.trial})')
+                progress[:] = [node.samples_seen, time.monotonic()]
+            return False
+
+        self.spin_until(finished, float(node.options['trial_timeout']),
+                        f'trial {trial} to finish')
+        return final[0]
+
+    def recover(self) -> None:
+        """After an aborted attempt: let discovery show who is there before the next one."""
+        self._retrying = True
+        self.settle(time.monotonic())
+
+    def before_commit(self, attempt: Attempt, entry: dict, folder: ResultsFolder) -> None:
+        """Write the trial's rosbag from the recorded messages, stamped in sim time."""
+        self.summary_msg = String(data=json.dumps(entry))
+        storage = self.node.options['bag_storage']
+        if storage == 'none':
+            return
+        record = attempt.record
+        bag_dir = folder.root / 'bags'
+        bag_dir.mkdir(mode=0o750, exist_ok=True)
+        end_ns = self.scenario.timing.stamp_ns(self.scenario.timing.samples_per_trial)
+        with TrialBagWriter(bag_dir / f'trial_{record.trial:04d}', storage) as bag:
+            for topic, msgtype, qos in BAG_TOPICS:
+                bag.add_topic(topic, msgtype, qos)
+            # In sample order, then topic order: the same bag whatever the order the
+            # manager's callbacks ran in.
+            for topic, stamp_ns, data in sorted(self.node.bag_buffer, key=lambda m: (
+                    m[1], TOPIC_RANK[m[0]], bytes(m[2]))):
+                bag.write(topic, stamp_ns, data, canonical=True)
+            if self.final_status is not None:
+                bag.write(api.TRIAL_STATUS, end_ns, serialize_message(self.final_status))
+            bag.write(api.TRIAL_SUMMARY, end_ns, serialize_message(self.summary_msg))
+
+    def after_commit(self, entry: dict) -> None:
+        """Publish the committed trial's summary (latched)."""
+        self.node.summary_pub.publish(self.summary_msg)
