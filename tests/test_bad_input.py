@@ -117,13 +117,15 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
             was = plant.session.state
             answer = plant._on_reset(Trigger.Request(), Trigger.Response())
             assert answer.success == (was != api.STATE_RUNNING
-                                      and plant.session.announced_trial is not None), answer.message
+                                      and plant.session.announced_trial is not None), \
+                answer.message
             assert answer.message
         elif op == 'plant_start':
             was = plant.session.state
             answer = plant._on_start(Trigger.Request(), Trigger.Response())
             assert answer.success == (was == api.STATE_READY
-                                      and plant.session.announced_trial == plant.session.trial), answer.message
+                                      and plant.session.announced_trial == plant.session.trial), \
+                answer.message
             if answer.success:
                 assert plant.session.state == api.STATE_RUNNING and plant.plant.sample == 0
         else:

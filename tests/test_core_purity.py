@@ -2,7 +2,7 @@
 The cores are ROS-free: they import with rclpy and every ROS package blocked.
 
 Each core module is imported in a fresh interpreter in which importing rclpy, any
-message package or rosbags fails; only numpy and the standard library are allowed.
+message package or rosbags fails; only numpy, scipy and the standard library are allowed
 """
 
 import subprocess
@@ -15,14 +15,15 @@ CORES = [
     'gantry_common.interface', 'gantry_sim.lockstep', 'gantry_common.cdr',
     'gist_controller.law', 'gist_controller.memory', 'gist_controller.runtime',
     'gist_controller.baselines',
-    'gantry_common.integrity', 'gantry_common.status', 'gantry_sim.session',
+    'gantry_common.integrity', 'gantry_common.status', 'gantry_common.filters',
+    'gantry_sim.session',
     'ilc_manager.metrics', 'ilc_manager.trial', 'ilc_manager.learning', 'ilc_manager.experiment',
     'ilc_manager.scenario', 'gantry_experiments.offline',
 ]
 
 BLOCKER = '''
 import importlib.abc, sys
-ALLOWED_THIRD_PARTY = {'numpy', 'yaml'}
+ALLOWED_THIRD_PARTY = {'numpy', 'scipy', 'yaml'}
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         top = name.split('.')[0]

@@ -3,8 +3,9 @@ Static checks of the Docker route (docker/), the package manifests and the launc
 
 There is no Docker engine (nor rosdep) where the suite runs, so the image is never built
 here. Instead: the compose file runs only executables that colcon installs, with the node
-names and parameters of ``gantry_experiments.supervisor``; every package.xml dependency is a rosdep key
-of Jazzy, a workspace package, or installed by the Dockerfile's pip line; each package.xml
+names and parameters of ``gantry_experiments.supervisor``; every package.xml dependency is a
+rosdep key of Jazzy, a workspace package, or installed by the Dockerfile's pip line; each
+package.xml
 covers what its modules import; the launch file names only existing executables, nodes and
 parameters; and the Dockerfile starts from ros:jazzy-ros-base, runs rosdep and colcon, and
 pins every pip package to requirements/lock-py312.txt (Jazzy's Python is 3.12).
@@ -63,13 +64,14 @@ ROSDEP_KEYS = frozenset({
     'rosbag2_storage_mcap',
     # System keys (rosdistro rosdep/python.yaml) for Ubuntu 24.04.
     'python3-numpy', 'python3-yaml', 'python3-pytest', 'python3-matplotlib',
-    'python3-setuptools', 'python3-hypothesis',
+    'python3-setuptools', 'python3-hypothesis', 'python3-scipy',
 })
 """Keys that ``rosdep install`` resolves for Jazzy on Ubuntu 24.04 (rosdep is not here)."""
 PIP = 'pip'
 """Marker: the module has no rosdep key and comes from the Dockerfile's pip line."""
 MODULE_KEYS = {
     'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
     'yaml': 'python3-yaml',
     'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis',
@@ -329,7 +331,8 @@ def main_run(service: Service) -> RosRun:
 
 def graph_specs():
     """Return gantry_experiments.supervisor's five nodes, keyed by node name."""
-    params = installed_share(CONTAINER_WS + '/install/gantry_experiments/share/gantry_experiments/config/'
+    params = installed_share(CONTAINER_WS + '/install/gantry_experiments/share/'
+                             'gantry_experiments/config/'
                              'experiment.yaml')
     return {spec.node: spec for spec in graph_nodes(params, [], 'events', [])}
 

@@ -93,7 +93,8 @@ def start_plant(ros, overrides=()):
 def announce(harness, probe, trial: int, plant) -> None:
     """Announce a trial and wait until the plant has it."""
     probe.trial_pub.publish(UInt32(data=trial))
-    harness.spin_until(lambda: plant.session.announced_trial == trial, what='the trial announcement')
+    harness.spin_until(lambda: plant.session.announced_trial == trial,
+                       what='the trial announcement')
 
 
 def test_plant_reset_and_start_refusals(ros):

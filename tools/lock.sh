@@ -8,10 +8,16 @@ for v in 3.10 3.11 3.12 3.13; do
   [ -n "$py" ] || { echo "skip $v: python$v not found"; continue; }
   tmp=$(mktemp -d)
   "$py" -m venv "$tmp/venv"
-  "$tmp/venv/bin/pip" install --quiet --disable-pip-version-check -r requirements/requirements.in
+  lock="requirements/lock-py${v/./}.txt"
+  # Keep the versions of the current lock where they still fit; resolve afresh otherwise.
+  if ! { [ -f "$lock" ] && "$tmp/venv/bin/pip" install --quiet --disable-pip-version-check \
+           -r requirements/requirements.in -c "$lock"; }; then
+    "$tmp/venv/bin/pip" install --quiet --disable-pip-version-check -r requirements/requirements.in
+  fi
   { echo "# Lock for Python $v, generated from requirements.in by tools/lock.sh; used as pip constraints."
     "$tmp/venv/bin/pip" freeze --all | grep -v -E '^(pip|wheel)=='; } \
-    > "requirements/lock-py${v/./}.txt"
+    > "$lock.new"
+  mv "$lock.new" "$lock"
   rm -rf "$tmp"
   echo "wrote requirements/lock-py${v/./}.txt"
 done

@@ -21,7 +21,7 @@ setup(
     zip_safe=True,
     maintainer='GIST-ILC maintainers',
     maintainer_email='maintainers@users.noreply.gistilcon.example',
-    description='Scenario, launch, gantry-experiment, offline backend, report, compare, sweep, bags.',
+    description='Scenario, launch, gantry-experiment, offline backend, report, compare, bags.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,1 +1,1 @@
-"""The tools: scenario file, launch, gantry-experiment, offline backend, report, compare, sweep, bags."""
+"""The tools: scenario, launch, gantry-experiment, offline backend, report, compare, bags."""

@@ -67,6 +67,9 @@ from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError
 from gist_controller.baselines import (PidAxisController, PidGains, pd_ilc_update,
                                        pole_placement_pid)
+# LABELS moved out with plot_metric; re-exported for compare.LABELS.
+from gantry_experiments.compare_output import (LABELS as LABELS, _fmt, per_iteration_table,
+                                               plot_convergence, plot_metric, write_table)
 from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.scenario import Scenario
 from ilc_manager.learning import LearningOptions
@@ -90,14 +93,6 @@ SHAPED_LEARNING = LearningOptions(memory_filter_cutoff=10.0, gain_decay=0.7, sta
 """The memory shaping of ``gist_ilc_q`` (chosen in the study of ``learning``)."""
 
 METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'gist_ilc', 'gist_ilc_q')
-LABELS = {
-    'pid': 'PID (pole placement)',
-    'st': 'Super-twisting (kc = 0), no learning',
-    'gst': 'Generalized super-twisting, no learning',
-    'pid_ilc': 'PID + PD-ILC (zero-phase Q)',
-    'gist_ilc': 'GIST-ILC (paper)',
-    'gist_ilc_q': 'GIST-ILC + memory Q-filter and gain decay',
-}
 
 
 def axis_models(scenario: Scenario) -> list[tuple[float, float]]:
@@ -248,90 +243,6 @@ def summary_row(result: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return ''
-    if isinstance(value, float):
-        return 'nan' if not math.isfinite(value) else f'{value:.4g}'
-    return str(value)
-
-
-def write_table(out: Path, name: str, header: Sequence[str],
-                rows: Sequence[Sequence[Any]], note: str = '') -> None:
-    """Write ``name.csv`` (exact repr floats) and ``name.md`` (4 significant digits)."""
-    csv_lines = [','.join(header)]
-    for row in rows:
-        cells = ('' if v is None else repr(v) if isinstance(v, float) else str(v)
-                 for v in row)
-        csv_lines.append(','.join(cells))
-    (out / f'{name}.csv').write_text('\n'.join(csv_lines) + '\n')
-    md = ['| ' + ' | '.join(header) + ' |', '|' + ' --- |' * len(header)]
-    md += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
-    text = '\n'.join(md) + '\n'
-    if note:
-        text = note.strip() + '\n\n' + text
-    (out / f'{name}.md').write_text(text)
-
-
-def per_iteration_table(results: Sequence[dict[str, Any]],
-                        key: str) -> tuple[list[str], list[list[Any]]]:
-    """Return ``(header, rows)``: one row per iteration, one column per method."""
-    trials = max((len(r['rows']) for r in results), default=0)
-    header = ['iteration'] + [r['method'] for r in results]
-    rows = []
-    for i in range(trials):
-        rows.append([i + 1] + [r['rows'][i][key] if i < len(r['rows']) else None
-                               for r in results])
-    return header, rows
-
-
-def plot_metric(out: Path, name: str, results: Sequence[dict[str, Any]],
-                keys: Sequence[tuple[str, str]], log: bool) -> None:
-    """Write ``name.png``: one panel per (key, y-label), every method as one line."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    fig, axes = plt.subplots(1, len(keys), figsize=(6.0 * len(keys), 4.0), squeeze=False)
-    for ax, (key, label) in zip(axes[0], keys):
-        for result in results:
-            its = [r['iteration'] for r in result['rows']]
-            ax.plot(its, [r[key] for r in result['rows']], marker='o', markersize=3,
-                    label=LABELS.get(result['method'], result['method']))
-        if log:
-            ax.set_yscale('log')
-        ax.set_xlabel('iteration')
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_ylabel(label)
-        ax.grid(True, which='both', alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / f'{name}.png', dpi=110)
-    plt.close(fig)
-
-
-def plot_convergence(out: Path, summaries: Sequence[dict[str, Any]]) -> None:
-    """Write ``convergence.png``: iterations to converge per method (empty bar: never)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8.0, 4.0))
-    names = [s['method'] for s in summaries]
-    values = [s['iterations_to_converge'] or 0 for s in summaries]
-    ax.bar(names, values, color=['C0' if s['iterations_to_converge'] else 'C3'
-                                 for s in summaries])
-    for x, s in enumerate(summaries):
-        text = str(s['iterations_to_converge']) if s['iterations_to_converge'] else 'never'
-        ax.annotate(text, (x, values[x]), ha='center', va='bottom')
-    ax.set_ylabel('iterations to converge')
-    ax.set_title(f'first iteration after which RMSE <= {CONVERGENCE_FACTOR:g} x best RMSE')
-    fig.tight_layout()
-    fig.savefig(out / 'convergence.png', dpi=110)
-    plt.close(fig)
-
-
 def run_all(scenario: Scenario, trials: int, methods: Sequence[str] = METHODS,
             jobs: int = 1) -> list[dict[str, Any]]:
     """Run every method (in ``jobs`` processes); results in the order of ``methods``."""
@@ -380,7 +291,7 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
                     True)
         plot_metric(out, 'chattering', results, [('tv_u', 'tv_u (A)')], True)
         plot_metric(out, 'peak_current', results, [('peak_current', 'peak |u| (A)')], False)
-        plot_convergence(out, summaries)
+        plot_convergence(out, summaries, CONVERGENCE_FACTOR)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,7 +2,8 @@
 Tests of the trial bags: write with rclpy-serialized messages, read back bit for bit.
 
 Messages are built and serialized with rclpy (as the nodes do), written with TrialBagWriter
-in both storages, and checked against the originals: through ilc_manager.bag_writer and gantry_experiments.bag_read (rosbags), and
+in both storages, and checked against the originals: through ilc_manager.bag_writer and
+gantry_experiments.bag_read (rosbags), and
 through rclpy's own deserializer on the raw stored bytes (as ``ros2 bag play`` subscribers
 would see them). The metadata is checked against what the installed Jazzy interface packages
 declare (type hashes, message definitions) and what rclpy accepts as QoS policies.
@@ -39,7 +40,8 @@ from std_msgs.msg import String
 
 from gantry_experiments import bag_cli
 from gantry_experiments.bag_read import bag_info, export_csv, EXPORTERS, read_topic
-from ilc_manager.bag_writer import BagError, canonical_cdr, IncompleteBagError, partial_path, TrialBagWriter
+from ilc_manager.bag_writer import (BagError, canonical_cdr, IncompleteBagError, partial_path,
+                                    TrialBagWriter)
 
 STORAGES = ['mcap', 'sqlite3']
 SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}

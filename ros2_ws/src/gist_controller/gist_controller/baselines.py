@@ -30,83 +30,19 @@ the closed-loop poles.
     f_{i+1}(k) = Q[ f_i(k) - (lp e_i(k + delta) + ld e_i'(k + delta)) ]
 
 a one-sample lead ``delta`` (u(k) first shows in y(k + 1)) and ``Q`` the zero-phase
-low-pass :func:`zero_phase_lowpass`: a second-order Butterworth run forward then backward
-(``|Q|`` = Butterworth squared, phase exactly zero), with odd-reflection padding at both
-ends and the filter state started at the steady state of the first padded value, so a
-constant passes unchanged.
+low-pass :func:`gantry_common.filters.zero_phase_lowpass` (scipy).
 
-Every function is pure numpy / standard library; no ROS.
+Every function is pure numpy / scipy / standard library; no ROS.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from gantry_common.filters import butterworth2, zero_phase_lowpass  # noqa: F401
 from gist_controller.law import AxisOutput
-
-
-Coefficients = tuple[tuple[float, float, float], tuple[float, float]]
-
-
-def butterworth2(cutoff: float, sample_time: float) -> Coefficients:
-    """
-    Return ``((b0, b1, b2), (a1, a2))`` of a 2nd-order Butterworth low-pass (bilinear).
-
-    ``cutoff`` in Hz, below the Nyquist frequency; the DC gain is exactly 1 in exact
-    arithmetic (``b0 + b1 + b2 = 1 + a1 + a2``).
-    """
-    nyquist = 0.5 / sample_time
-    if not 0.0 < cutoff < nyquist:
-        raise ValueError(f'cutoff {cutoff!r} Hz: must be in (0, {nyquist}) Hz')
-    k = math.tan(math.pi * cutoff * sample_time)
-    root2 = math.sqrt(2.0)
-    norm = 1.0 / (1.0 + root2 * k + k * k)
-    b0 = k * k * norm
-    return (b0, 2.0 * b0, b0), (2.0 * (k * k - 1.0) * norm, (1.0 - root2 * k + k * k) * norm)
-
-
-def _biquad(x: list[float], b: tuple[float, float, float], a: tuple[float, float]) -> list[float]:
-    b0, b1, b2 = b
-    a1, a2 = a
-    x0 = x[0]
-    z1 = x0 * (1.0 - b0)
-    z2 = x0 * (b2 - a2)
-    out = []
-    append = out.append
-    for xk in x:
-        yk = b0 * xk + z1
-        z1 = b1 * xk - a1 * yk + z2
-        z2 = b2 * xk - a2 * yk
-        append(yk)
-    return out
-
-
-def zero_phase_lowpass(signal: np.ndarray, cutoff: float, sample_time: float) -> np.ndarray:
-    """
-    Return ``signal`` filtered forward and backward by a 2nd-order Butterworth low-pass.
-
-    ``signal`` has shape (N,) or (N, m) (each column filtered alone); ``cutoff`` in Hz.
-    The result has zero phase: the impulse response is symmetric, a sine is not delayed.
-    """
-    data = np.asarray(signal, dtype=float)
-    columns = data.reshape(data.shape[0], -1)
-    n = columns.shape[0]
-    b, a = butterworth2(cutoff, sample_time)
-    pad = min(n - 1, int(math.ceil(3.0 / (cutoff * sample_time))))
-    out = np.empty_like(columns)
-    for j in range(columns.shape[1]):
-        x = columns[:, j]
-        if pad > 0:
-            head = 2.0 * x[0] - x[pad:0:-1]
-            tail = 2.0 * x[-1] - x[-2:-pad - 2:-1]
-            x = np.concatenate([head, x, tail])
-        forward = _biquad(x.tolist(), b, a)
-        backward = _biquad(forward[::-1], b, a)[::-1]
-        out[:, j] = backward[pad:pad + n]
-    return out.reshape(data.shape)
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import json
 import time
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
+from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
 from std_msgs.msg import String, UInt32
@@ -35,9 +36,6 @@ from gist_controller.memory import LearningMemory, encode_memory
 from ilc_manager.bag_writer import TrialBagWriter
 from ilc_manager.experiment import Attempt, AttemptAborted, TrialFailed
 from ilc_manager.results import ResultsFolder
-
-if TYPE_CHECKING:
-    from ilc_manager.manager_node import ManagerNode
 
 BAG_TOPICS = (
     (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
@@ -65,9 +63,13 @@ class ForeignPublishers(TrialFailed):
 class GraphBackend:
     """The :class:`~ilc_manager.experiment.TrialBackend` of the node graph."""
 
-    def __init__(self, node: ManagerNode, executor,
+    def __init__(self, node: Node, executor,
                  stop_requested: Callable[[], bool] = lambda: False) -> None:
-        """Drive ``node``, which must already be added to ``executor``."""
+        """
+        Drive ``node``, an :class:`ilc_manager.manager_node.ManagerNode` on ``executor``.
+
+        The backend uses the node's publishers, clients, recorder and options.
+        """
         self.node = node
         self.executor = executor
         self.stop_requested = stop_requested

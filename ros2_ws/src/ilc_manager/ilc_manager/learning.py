@@ -8,7 +8,7 @@ options of the ``learning`` section, after trial i (counting from ``start_trial`
     g_i      = gain_decay ** (i - start_trial + 1)         (iteration-varying gain)
     m_{i+1}  = Q[ m_i + g_i delta_i ]                      (Q: zero-phase low-pass)
 
-``Q`` is :func:`gist_controller.baselines.zero_phase_lowpass` with cutoff
+``Q`` is :func:`gantry_common.filters.zero_phase_lowpass` with cutoff
 ``memory_filter_cutoff`` (Hz; 0 = Q is the identity), ``gain_decay = 1`` keeps the
 paper's full step. Before ``start_trial`` (and whenever both options are off) the update
 is exactly the paper's, with the same floats. The offline runner and the manager node
@@ -23,7 +23,7 @@ import numpy as np
 
 from gantry_common.spec import param, validate_fields
 from gantry_common.timing import Timing
-from gist_controller.baselines import zero_phase_lowpass
+from gantry_common.filters import zero_phase_lowpass
 from ilc_manager.memory import LearningMemory
 from ilc_manager.trial import TrialRecord
 

@@ -1,0 +1,120 @@
+"""
+``gantry-report``: draw the paper's Figs. 3-8 and its Table II from a results folder.
+
+Example::
+
+    gantry-report results/run1              # series/ and summary.json (either backend)
+    gantry-report results/run1 --from-bags  # bags/trial_NNNN rosbags of the graph backend
+
+It writes ``report.md`` into the folder, with these PNG figures beside it:
+
+- ``fig3_reference.png``: the reference profile r and r_dot;
+- ``fig4_trajectory_error.png``: the last iteration's path on the X-Y plane coloured by e_d;
+- ``fig5_tracking.png``: positions and errors of X and Y in iterations 1, 4 and 6 (or the
+  first, a middle and the last when the run has fewer), and the last iteration's errors;
+- ``fig6_sliding_control.png``: sliding variable and control input of each carriage in the
+  same iterations;
+- ``fig7_error_convergence.png`` and ``fig8_sliding_convergence.png``: every Table II index
+  against the iteration number, on a log scale.
+
+The Table II numbers (and tv_u per axis) follow as a Markdown table, each value formatted
+with :data:`NUMBER_FORMAT` (``%.6e``: seven significant digits). The indices are taken as
+the run recorded them: from ``summary.json`` when reading series, from each bag's
+``/gantry/trial_summary`` when reading bags. The report files are derived data and are
+rewritten on every call; nothing else in the folder is touched.
+
+The figure functions (``figure_*``) are pure: they take the loaded data and return a
+matplotlib ``Figure`` without drawing on screen or writing anything; matplotlib is imported
+only when a figure is made, with the Agg backend.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+from gantry_experiments.report.figures import (CARRIAGES, FIGURES, figure_error_convergence,
+                                               figure_reference, figure_sliding,
+                                               figure_sliding_convergence, figure_tracking,
+                                               figure_trajectory, make_figures,
+                                               tracking_errors, trajectory_error)
+from gantry_experiments.report.loaders import (BAGS_DIR, PAPER_ITERATIONS, ReportError,
+                                               RunData, load_bag_record, load_bag_run,
+                                               load_run, load_series_run, record_from_columns,
+                                               select_iterations)
+from gantry_experiments.report.markdown import (NUMBER_FORMAT, TABLE_COLUMNS, metrics_table,
+                                                report_markdown)
+from ilc_manager.memory import atomic_write_text
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+# Re-exported: callers kept using report.<name> when the module became a package.
+__all__ = [
+    'BAGS_DIR', 'CARRIAGES', 'FIGURES', 'NUMBER_FORMAT', 'PAPER_ITERATIONS', 'REPORT',
+    'TABLE_COLUMNS', 'ReportError', 'RunData', 'build_parser', 'figure_error_convergence',
+    'figure_reference', 'figure_sliding', 'figure_sliding_convergence', 'figure_tracking',
+    'figure_trajectory', 'load_bag_record', 'load_bag_run', 'load_run', 'load_series_run',
+    'main', 'make_figures', 'metrics_table', 'record_from_columns', 'report_markdown',
+    'select_iterations', 'tracking_errors', 'trajectory_error', 'write_report',
+]
+
+REPORT = 'report.md'
+
+
+def _save_figure(fig: Figure, path: Path) -> None:
+    """Write a figure as PNG atomically (a temporary file, then a rename)."""
+    temporary = path.with_name(f'.{path.name}.{os.getpid()}.tmp')
+    try:
+        fig.savefig(temporary, format='png')
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+
+
+def write_report(folder: Path, from_bags: bool = False) -> Path:
+    """
+    Write report.md and the figure PNGs into a results folder; return report.md's path.
+
+    Reads the series (default) or, with ``from_bags``, the bags; raises ReportError if the
+    folder is missing, incomplete or inconsistent, or cannot be written.
+    """
+    run = load_run(Path(folder), from_bags)
+    try:
+        for key, fig in make_figures(run).items():
+            _save_figure(fig, run.folder / FIGURES[key])
+        path = run.folder / REPORT
+        atomic_write_text(path, report_markdown(run))
+    except OSError as exc:
+        raise ReportError(f'{run.folder}: cannot write the report: {exc}') from None
+    return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog='gantry-report', description=__doc__.split('\n\n')[0].strip('`: \n'))
+    parser.add_argument('folder', type=Path, help='results folder of gantry-experiment')
+    parser.add_argument('--from-bags', action='store_true',
+                        help='read the samples and indices from DIR/bags/trial_NNNN instead '
+                        'of series/ and summary.json')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit status (2 for an unusable folder)."""
+    args = build_parser().parse_args(argv)
+    try:
+        path = write_report(args.folder, args.from_bags)
+    except ReportError as exc:
+        print(f'gantry-report: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('gantry-report: interrupted', file=sys.stderr)
+        return 130
+    print(f'report: {path}')
+    return 0

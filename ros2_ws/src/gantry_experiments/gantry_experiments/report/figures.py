@@ -1,0 +1,242 @@
+"""
+The report's figures: Figs. 3-8 of the paper from a loaded run.
+
+The ``figure_*`` functions are pure: they take the loaded data and return a matplotlib
+``Figure`` without drawing on screen or writing anything; matplotlib is imported only when
+a figure is made, with the Agg backend.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+
+from gantry_common.interface import AXES
+from gantry_experiments.report.loaders import RunData, select_iterations
+from ilc_manager.trial import TrialRecord
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+FIGURES = {
+    'reference': 'fig3_reference.png',
+    'trajectory': 'fig4_trajectory_error.png',
+    'tracking': 'fig5_tracking.png',
+    'sliding': 'fig6_sliding_control.png',
+    'error_convergence': 'fig7_error_convergence.png',
+    'sliding_convergence': 'fig8_sliding_convergence.png',
+}
+"""The PNG file of each figure, written beside report.md."""
+
+CARRIAGES = ('X1', 'X2', 'Y')
+"""Display names of the carriages, in :data:`AXES` order."""
+_COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
+_STYLES = ('-', '--', '-.', ':')
+
+
+# Helpers ---------------------------------------------------------------------------------
+
+
+def _x_y(record: TrialRecord) -> tuple[np.ndarray, np.ndarray]:
+    """Return the end-effector position x = (y1 + y2) / 2 and y = yy."""
+    return 0.5 * (record.position[:, 0] + record.position[:, 1]), record.position[:, 2]
+
+
+def trajectory_error(record: TrialRecord) -> np.ndarray:
+    """Return e_d = |x - yy| / sqrt(2) per sample (the metrics' definition)."""
+    x, y = _x_y(record)
+    return np.abs(x - y) / math.sqrt(2.0)
+
+
+def tracking_errors(record: TrialRecord) -> tuple[np.ndarray, np.ndarray]:
+    """Return e_x = x - r and e_y = yy - r per sample."""
+    x, y = _x_y(record)
+    return x - record.reference, y - record.reference
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    """Return an empty Figure drawn with the Agg backend (matplotlib imported here)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib.figure import Figure
+    return Figure(figsize=(width, height), dpi=110, layout='constrained')
+
+
+def _style(index: int) -> dict[str, Any]:
+    """Return the line colour and style of the index-th selected iteration."""
+    return {'color': _COLOURS[index % len(_COLOURS)],
+            'linestyle': _STYLES[index % len(_STYLES)], 'linewidth': 1.3}
+
+
+def _finish_axes(ax: Any, title: str, ylabel: str, xlabel: str = 'time t [s]',
+                 legend: bool = True) -> None:
+    """Label an axes, add a grid and a legend, and use scientific tick labels."""
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if ax.get_yscale() == 'linear':
+        ax.ticklabel_format(axis='y', style='sci', scilimits=(-2, 3), useMathText=True)
+    if legend:
+        ax.legend(fontsize=8, loc='best')
+
+
+# Figures -----------------------------------------------------------------------------------
+
+
+def figure_reference(record: TrialRecord) -> Figure:
+    """Return Fig. 3: the reference position r and velocity r_dot against time."""
+    fig = _new_figure(7.0, 5.0)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.plot(record.time, record.reference, color='tab:blue', label='r (all carriages)')
+    _finish_axes(top, 'Reference position', 'r [m]', xlabel='')
+    bottom.plot(record.time, record.reference_rate, color='tab:orange',
+                label='$\\dot r$ (all carriages)')
+    _finish_axes(bottom, 'Reference velocity', '$\\dot r$ [m/s]')
+    fig.suptitle('Fig. 3 - Reference profile (S-curve)')
+    return fig
+
+
+def figure_trajectory(record: TrialRecord) -> Figure:
+    """Return Fig. 4: the path (x, yy) of one iteration on the X-Y plane, coloured by e_d."""
+    fig = _new_figure(6.8, 5.8)
+    ax = fig.subplots()
+    x, y = _x_y(record)
+    e_d = trajectory_error(record)
+    lo, hi = float(min(x.min(), y.min())), float(max(x.max(), y.max()))
+    ax.plot([lo, hi], [lo, hi], color='0.6', linewidth=0.8, linestyle='--',
+            label='reference path y = x', zorder=1)
+    points = ax.scatter(x, y, c=e_d, s=6, cmap='viridis', zorder=2,
+                        label=f'path of iteration {record.trial}')
+    bar = fig.colorbar(points, ax=ax)
+    bar.set_label('trajectory error $e_d$ [m]')
+    bar.formatter.set_powerlimits((-2, 3))
+    bar.formatter.set_useMathText(True)
+    bar.update_ticks()
+    ax.set_aspect('equal', adjustable='datalim')
+    _finish_axes(ax, f'max $e_d$ = {e_d.max():.3e} m', 'Y position $y_y$ [m]',
+                 xlabel='X position $x = (y_1 + y_2)/2$ [m]')
+    fig.suptitle(f'Fig. 4 - Trajectory error in iteration {record.trial}')
+    return fig
+
+
+def figure_tracking(records: dict[int, TrialRecord], selected: Sequence[int],
+                    last: int) -> Figure:
+    """
+    Return Fig. 5: tracking in the selected iterations, and the errors of ``last``.
+
+    Rows: positions X and Y (with the reference), errors e_x and e_y of the selected
+    iterations, errors e_x and e_y of the last iteration alone.
+    """
+    fig = _new_figure(11.0, 9.5)
+    axes = fig.subplots(3, 2)
+    reference = records[selected[0]]
+    for col, name in enumerate(('X', 'Y')):
+        axes[0, col].plot(reference.time, reference.reference, color='black', linewidth=2.2,
+                          alpha=0.35, label='reference r')
+    for n, iteration in enumerate(selected):
+        record = records[iteration]
+        x, y = _x_y(record)
+        e_x, e_y = tracking_errors(record)
+        label = f'iteration {iteration}'
+        axes[0, 0].plot(record.time, x, label=label, **_style(n))
+        axes[0, 1].plot(record.time, y, label=label, **_style(n))
+        axes[1, 0].plot(record.time, e_x, label=label, **_style(n))
+        axes[1, 1].plot(record.time, e_y, label=label, **_style(n))
+    record = records[last]
+    e_x, e_y = tracking_errors(record)
+    axes[2, 0].plot(record.time, e_x, color='tab:purple', linewidth=1.0,
+                    label=f'iteration {last}')
+    axes[2, 1].plot(record.time, e_y, color='tab:purple', linewidth=1.0,
+                    label=f'iteration {last}')
+    _finish_axes(axes[0, 0], 'Position (X-axis)', 'x = $(y_1+y_2)/2$ [m]')
+    _finish_axes(axes[0, 1], 'Position (Y-axis)', '$y_y$ [m]')
+    _finish_axes(axes[1, 0], 'Tracking error (X-axis)', '$e_x$ [m]')
+    _finish_axes(axes[1, 1], 'Tracking error (Y-axis)', '$e_y$ [m]')
+    _finish_axes(axes[2, 0], f'Tracking error in iteration {last} (X-axis)', '$e_x$ [m]')
+    _finish_axes(axes[2, 1], f'Tracking error in iteration {last} (Y-axis)', '$e_y$ [m]')
+    fig.suptitle('Fig. 5 - Tracking performance in iterations '
+                 + ', '.join(map(str, selected)))
+    return fig
+
+
+def figure_sliding(records: dict[int, TrialRecord], selected: Sequence[int]) -> Figure:
+    """Return Fig. 6: sliding variable s (left) and input u (right) of each carriage."""
+    fig = _new_figure(11.0, 9.5)
+    axes = fig.subplots(3, 2, sharex=True)
+    for n, iteration in enumerate(selected):
+        record = records[iteration]
+        s, u = record.diagnostic('s'), record.diagnostic('u')
+        for row in range(len(AXES)):
+            axes[row, 0].plot(record.time, s[:, row], label=f'iteration {iteration}',
+                              **_style(n))
+            # u chatters: thin solid lines, the earlier (smoother) iterations on top.
+            axes[row, 1].plot(record.time, u[:, row], label=f'iteration {iteration}',
+                              color=_style(n)['color'], linewidth=0.6, alpha=0.8,
+                              zorder=len(selected) - n)
+    for row, (axis, name) in enumerate(zip(AXES, CARRIAGES)):
+        xlabel = 'time t [s]' if row == len(AXES) - 1 else ''
+        index = {'x1': '1', 'x2': '2', 'y': 'y'}[axis]
+        _finish_axes(axes[row, 0], f'Sliding variable ({name}-carriage)',
+                     f'$s_{index}$ [m/s]', xlabel=xlabel)
+        _finish_axes(axes[row, 1], f'Control input ({name}-carriage)',
+                     f'$u_{index}$ [A]', xlabel=xlabel)
+    fig.suptitle('Fig. 6 - Sliding variables and control inputs in iterations '
+                 + ', '.join(map(str, selected)))
+    return fig
+
+
+def _figure_convergence(metrics: dict[int, dict[str, float]],
+                        panels: Sequence[tuple[str, str, str]], title: str) -> Figure:
+    """Return a 3 x 2 grid of indices (key, panel title, y label) against the iteration."""
+    fig = _new_figure(10.0, 9.0)
+    axes = fig.subplots(3, 2, sharex=True)
+    iterations = sorted(metrics)
+    for n, (ax, (key, name, ylabel)) in enumerate(zip(axes.flat, panels)):
+        values = np.array([metrics[i][key] for i in iterations])
+        positive = values > 0  # a log scale cannot show an exact zero
+        ax.semilogy(np.array(iterations)[positive], values[positive], marker='o',
+                    color='tab:blue', label=name.split(' of ')[0])
+        ax.set_xticks(iterations)
+        _finish_axes(ax, name, ylabel, xlabel='iteration i' if n >= 4 else '')
+    fig.suptitle(title)
+    return fig
+
+
+def figure_error_convergence(metrics: dict[int, dict[str, float]]) -> Figure:
+    """Return Fig. 7: RMSE and MaxAE of e_d, e_x and e_y against the iteration (log)."""
+    return _figure_convergence(metrics, (
+        ('rmse', 'RMSE of trajectory error $e_d$', 'RMSE [m]'),
+        ('maxae', 'MaxAE of trajectory error $e_d$', 'MaxAE [m]'),
+        ('rmse_ex', 'RMSE of X-axis tracking error $e_x$', 'RMSE-$e_x$ [m]'),
+        ('maxae_ex', 'MaxAE of X-axis tracking error $e_x$', 'MaxAE-$e_x$ [m]'),
+        ('rmse_ey', 'RMSE of Y-axis tracking error $e_y$', 'RMSE-$e_y$ [m]'),
+        ('maxae_ey', 'MaxAE of Y-axis tracking error $e_y$', 'MaxAE-$e_y$ [m]'),
+    ), 'Fig. 7 - Convergence of trajectory and tracking errors')
+
+
+def figure_sliding_convergence(metrics: dict[int, dict[str, float]]) -> Figure:
+    """Return Fig. 8: RMSSV and MaxASV of s1, s2 and sy against the iteration (log)."""
+    panels = []
+    for key, name in (('s1', 'X1'), ('s2', 'X2'), ('sy', 'Y')):
+        sub = '$s_{' + key[1:] + '}$'
+        panels.append((f'rmssv_{key}', f'RMSSV of {name}-carriage sliding variable {sub}',
+                       f'RMSSV-{sub} [m/s]'))
+        panels.append((f'maxasv_{key}', f'MaxASV of {name}-carriage sliding variable {sub}',
+                       f'MaxASV-{sub} [m/s]'))
+    return _figure_convergence(metrics, panels, 'Fig. 8 - Convergence of sliding variables')
+
+
+def make_figures(run: RunData) -> dict[str, Figure]:
+    """Return every figure of the report, keyed like :data:`FIGURES`."""
+    selected = select_iterations(run.iterations)
+    return {
+        'reference': figure_reference(run.records[run.iterations[0]]),
+        'trajectory': figure_trajectory(run.records[run.last]),
+        'tracking': figure_tracking(run.records, selected, run.last),
+        'sliding': figure_sliding(run.records, selected),
+        'error_convergence': figure_error_convergence(run.metrics),
+        'sliding_convergence': figure_sliding_convergence(run.metrics),
+    }
