@@ -68,14 +68,27 @@ def test_random_bytes_at_every_sample_callback(nodes, data):
     for buffer in data:
         plant._on_command(buffer)
         controller._on_state(buffer)
-        controller._on_reference(buffer)
-        manager._on_state(buffer)
-        manager._on_reference(buffer)
-        manager._on_command(buffer)
-        manager._on_diag(0, api.diagnostics_topic('x1'), buffer)
     # Idle nodes: no trial runs, so nothing may have moved.
     assert (plant.plant.state, plant.plant.sample, controller.runtime.next_sample) == before
-    assert manager.recorder is None
+
+
+@FUZZ
+@given(labels=st.lists(st.text(max_size=20), min_size=0, max_size=3),
+       sizes=st.lists(st.integers(min_value=0, max_value=20), min_size=0, max_size=3),
+       values=st.lists(floats, max_size=60), trial_value=floats)
+def test_random_trial_records_are_refused_or_kept_never_raise(nodes, labels, sizes, values,
+                                                              trial_value):
+    """A record of any shape: refused with a reason, or kept only if it is this trial's."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+    harness, plant, controller, manager = nodes
+    manager.begin_recording(1)
+    dims = [MultiArrayDimension(label=label, size=size, stride=size)
+            for label, size in zip(labels, sizes)]
+    msg = Float64MultiArray(layout=MultiArrayLayout(dim=dims), data=[trial_value] + values)
+    manager._on_record('plant', api.PLANT_RECORD, msg)
+    kept = manager.records.get('plant')
+    assert kept is None or kept.data.size == 0 or kept.trial == 1
+    assert kept is not None or manager.record_problems or 'plant' not in manager.records
 
 
 @FUZZ
@@ -93,7 +106,8 @@ def test_random_memory_and_trial_messages(nodes, text, trial):
 
 
 OPS = st.lists(st.sampled_from(['plant_reset', 'plant_start', 'controller_reset',
-                                'announce_1', 'announce_2', 'memory_1', 'memory_bad']),
+                                'announce_1', 'announce_2', 'memory_1', 'memory_bad',
+                                'reference', 'reference_bad']),
                max_size=12)
 
 
@@ -113,6 +127,10 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
             controller._on_memory(String(data=good))
         elif op == 'memory_bad':
             controller._on_memory(String(data=good.replace('0.0', '1.0', 1)))
+        elif op.startswith('reference'):
+            stamps = [k * 10**6 for k in range(5 if op == 'reference' else 4)]
+            controller.runtime.offer_reference(stamps, [0.0] * len(stamps),
+                                               [0.0] * len(stamps), 'test')
         elif op == 'plant_reset':
             was = plant.session.state
             answer = plant._on_reset(Trigger.Request(), Trigger.Response())
@@ -133,6 +151,7 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
             expected = (controller.connected() is None
                         and not runtime.running and runtime.announced_trial is not None
                         and runtime.offered is not None
+                        and runtime.reference is not None
                         and runtime.offered.trial == runtime.announced_trial)
             answer = controller._on_reset(Trigger.Request(), Trigger.Response())
             assert answer.success == expected, answer.message

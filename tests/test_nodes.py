@@ -14,16 +14,16 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String, UInt32
+from std_msgs.msg import Float64MultiArray, String, UInt32
+from trajectory_msgs.msg import JointTrajectory
 from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.cdr import JointStateLayout, encode_joint_state
-from gantry_common.messages import status_values
+from gantry_common.messages import record_from_message, status_values, trajectory_message
 from gantry_sim.plant import GantryPlant
 from gantry_sim.plant_node import PlantNode
 from gantry_common.qos import latched_qos, sample_qos
-from gantry_sim.reference import reference_sample
 from gist_controller.controller_node import ControllerNode
 from gist_controller.law import GistAxisController
 from gist_controller.memory import LearningMemory, encode_memory
@@ -46,7 +46,14 @@ class Probe(Node):
         self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
         self.command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
         self.state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
-        self.reference_pub = self.create_publisher(JointState, api.REFERENCE, sample_qos())
+        self.trajectory_pub = self.create_publisher(JointTrajectory, api.REFERENCE_TRAJECTORY,
+                                                    latched_qos())
+        self.records = []
+        self.create_subscription(Float64MultiArray, api.record_topic('x1'),
+                                 self.records.append, latched_qos())
+        self.plant_records = []
+        self.create_subscription(Float64MultiArray, api.PLANT_RECORD,
+                                 self.plant_records.append, latched_qos())
         self.status_pub = self.create_publisher(DiagnosticStatus, api.TRIAL_STATUS,
                                                 latched_qos())
         self.states = []
@@ -148,6 +155,13 @@ def test_plant_steps_in_lock_step_and_matches_the_core(ros):
         assert tuple(msg.velocity) == meas.velocity
         core.step(currents[k])
     assert tuple(plant.plant.state) == core.state
+    # Done: one record of the trial, row k = what the plant published and applied.
+    harness.spin_until(lambda: probe.plant_records, what='the plant record')
+    table = record_from_message(probe.plant_records[0], 'test')
+    assert table.fields == api.PLANT_RECORD_FIELDS
+    for k, msg in enumerate(probe.states):
+        assert table.data[k].tolist() == [1.0, k, *msg.position, *msg.velocity, *msg.effort,
+                                          *currents[k]]
 
 
 def running_plant(ros):
@@ -239,21 +253,32 @@ def test_plant_watchdog_aborts_with_zero_force(ros):
     assert harness.call(probe.plant_reset).success
 
 
-def start_controller(ros, overrides=()):
+def start_controller(ros, overrides=(), live_diagnostics=False):
     """Return (harness, x1 controller node, probe) with topics matched."""
     harness = ros(SHORT + list(overrides))
-    node = harness.add(ControllerNode(api.controller_node('x1'), context=harness.context))
+    node = harness.add(ControllerNode(
+        api.controller_node('x1'), context=harness.context,
+        parameter_overrides=[Parameter('live_diagnostics', value=live_diagnostics)]))
     probe = harness.add(Probe(context=harness.context))
     harness.spin_until(lambda: probe.memory_pub.get_subscription_count() >= 1
                        and node.connected() is None, what='controller and probe to match')
     return harness, node, probe
 
 
+TRAJECTORY_R = [0.001 * (k + 1) for k in range(5)]
+TRAJECTORY_R_DOT = [0.01 * (k + 2) for k in range(5)]
+"""The test's reference: distinct values per sample, so a mixed-up k shows."""
+
+
 def offer(harness, probe, node, memory: LearningMemory, text: str | None = None) -> None:
-    """Announce the memory's trial and publish the memory document."""
+    """Announce the memory's trial, publish the reference and the memory document."""
+    probe.trajectory_pub.publish(trajectory_message(
+        np.arange(5, dtype=np.int64) * 10**6, np.array(TRAJECTORY_R),
+        np.array(TRAJECTORY_R_DOT)))
     probe.trial_pub.publish(UInt32(data=memory.trial))
     probe.memory_pub.publish(String(data=text if text is not None else encode_memory(memory)))
     harness.spin_until(lambda: node.runtime.announced_trial == memory.trial
+                       and node.runtime.reference is not None
                        and (node.runtime.offered is not None
                             or node.runtime.offer_error is not None), what='the offer')
 
@@ -293,26 +318,47 @@ def test_controller_reset_refusals_and_success(ros):
 
 
 def test_controller_publishes_the_law_output_for_each_sample(ros):
-    """State plus reference of sample 0 give one command equal to the law's u."""
-    harness, node, probe = start_controller(ros)
+    """A state of sample 0 gives one command, the law's u with the trajectory's r(0)."""
+    harness, node, probe = start_controller(ros, live_diagnostics=True)
     scenario = load_scenario(overrides=SHORT)
     memory = LearningMemory(1, np.full((5, 3), 0.125), scenario.learning_fingerprint())
     offer(harness, probe, node, memory)
     assert harness.call(probe.x1_reset).success
-    r, r_dot = reference_sample(0.3, scenario.reference)
-    probe.reference_pub.publish(REFERENCE.encode(0, (r, r, r), (r_dot,) * 3))
     probe.state_pub.publish(STATE.encode(0, (0.01, 0.5, 0.5), (0.02, 0.0, 0.0), (0.0,) * 3))
     harness.spin_until(lambda: probe.commands and probe.diagnostics, what='the command')
     law = GistAxisController(scenario.controller, scenario.timing.sample_time)
-    expected = law.step(0.01, 0.02, r, r_dot, 0.125)
+    expected = law.step(0.01, 0.02, TRAJECTORY_R[0], TRAJECTORY_R_DOT[0], 0.125)
     assert list(probe.commands[0].name) == ['x1']
     assert probe.commands[0].effort[0] == expected.u
     assert list(probe.diagnostics[0].name) == list(api.DIAGNOSTIC_FIELDS)
     assert tuple(probe.diagnostics[0].position) == tuple(expected)
-    # Another sample's state alone produces nothing.
+    # A sample beyond the trial produces nothing.
     probe.state_pub.publish(STATE.encode(5 * 10**6, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
     harness.spin_until(lambda: node.runtime.ignored >= 1, what='the ignored sample')
     assert len(probe.commands) == 1
+
+
+def test_controller_sends_its_record_once_the_trial_is_complete(ros):
+    """After sample N-1 one record: what it measured, used and sent at every sample."""
+    harness, node, probe = start_controller(ros)
+    scenario = load_scenario(overrides=SHORT)
+    memory = LearningMemory(1, np.full((5, 3), -0.25), scenario.learning_fingerprint())
+    offer(harness, probe, node, memory)
+    assert harness.call(probe.x1_reset).success
+    law = GistAxisController(scenario.controller, scenario.timing.sample_time)
+    expected = []
+    for k in range(5):
+        y, y_dot = 0.001 * k, 0.003 * k
+        probe.state_pub.publish(STATE.encode(k * 10**6, (y, 0.0, 0.0), (y_dot, 0.0, 0.0),
+                                             (0.0,) * 3))
+        expected.append((1.0, k, y, y_dot, TRAJECTORY_R[k], TRAJECTORY_R_DOT[k],
+                         *law.step(y, y_dot, TRAJECTORY_R[k], TRAJECTORY_R_DOT[k], -0.25)))
+        harness.spin_until(lambda: len(probe.commands) == k + 1, what=f'command {k}')
+    harness.spin_until(lambda: probe.records, what='the record')
+    table = record_from_message(probe.records[0], 'test')
+    assert table.fields == api.CONTROLLER_RECORD_FIELDS
+    assert table.data.tolist() == [list(map(float, row)) for row in expected]
+    assert not probe.diagnostics  # live_diagnostics is off by default
 
 
 def test_controller_gains_change_between_trials_only(ros):

@@ -17,7 +17,11 @@ NAMESPACE = '/gantry'
 JOINT_STATES = f'{NAMESPACE}/joint_states'
 """sensor_msgs/JointState: carriage states of sample k (m, m/s; effort: force in N)."""
 REFERENCE = f'{NAMESPACE}/reference'
-"""sensor_msgs/JointState: r (position) and r_dot (velocity) of sample k per axis."""
+"""sensor_msgs/JointState: r and r_dot of sample k per axis; only in the bags, per sample."""
+REFERENCE_TRAJECTORY = f'{NAMESPACE}/reference_trajectory'
+"""trajectory_msgs/JointTrajectory: the whole trial's r, r_dot at t = k Ts (latched)."""
+PLANT_RECORD = f'{NAMESPACE}/trial_record/plant'
+"""std_msgs/Float64MultiArray: the plant's record of a finished trial (latched)."""
 COMMAND = f'{NAMESPACE}/command'
 """sensor_msgs/JointState: name [axis], effort [u in A], stamped with the sample."""
 TRIAL = f'{NAMESPACE}/trial'
@@ -48,6 +52,19 @@ def controller_node(axis: str) -> str:
 def diagnostics_topic(axis: str) -> str:
     """Return the diagnostics topic of one axis (sensor_msgs/JointState by field name)."""
     return f'{NAMESPACE}/{axis}/diagnostics'
+
+
+def record_topic(axis: str) -> str:
+    """Return the trial-record topic of one axis' controller (std_msgs/Float64MultiArray)."""
+    return f'{NAMESPACE}/trial_record/{axis}'
+
+
+PLANT_RECORD_FIELDS = ('trial', 'k', *(f'pos_{a}' for a in AXES), *(f'vel_{a}' for a in AXES),
+                       *(f'force_{a}' for a in AXES), *(f'u_{a}' for a in AXES))
+"""Columns of the plant's record, one row per sample: what it published and received."""
+CONTROLLER_RECORD_FIELDS = ('trial', 'k', 'position', 'velocity', 'r', 'r_dot',
+                            *DIAGNOSTIC_FIELDS)
+"""Columns of a controller's record, one row per sample: what it measured, used and sent."""
 
 
 def reset_service(node: str) -> str:
@@ -96,13 +113,13 @@ def expected_graph() -> tuple[GraphNode, ...]:
     a publisher on one of these topics that is not listed here is foreign.
     """
     plant = GraphNode(PLANT_NODE, 'gantry_sim', 'plant',
-                      (JOINT_STATES, REFERENCE, CLOCK, TRIAL_STATUS))
+                      (JOINT_STATES, CLOCK, TRIAL_STATUS, PLANT_RECORD))
     controllers = tuple(
         GraphNode(controller_node(axis), 'gist_controller', 'controller',
-                  (COMMAND, diagnostics_topic(axis), ABORT_REQUEST), axis)
+                  (COMMAND, record_topic(axis), diagnostics_topic(axis), ABORT_REQUEST), axis)
         for axis in AXES)
     manager = GraphNode(MANAGER_NODE, 'ilc_manager', 'manager',
-                        (TRIAL, MEMORY, TRIAL_SUMMARY, ABORT_REQUEST))
+                        (TRIAL, MEMORY, REFERENCE_TRAJECTORY, TRIAL_SUMMARY, ABORT_REQUEST))
     return (plant, *controllers, manager)
 
 

@@ -1,15 +1,15 @@
 """
 The ``gantry_sim`` node: the simulated H-gantry, stepped in lock-step with its commands.
 
-For sample k it publishes the reference, the carriage states and /clock, all stamped
-t_k; it integrates one period only once it holds a valid command of every axis stamped
-t_k. The trial is announced on /gantry/trial, prepared by ``~/reset`` and started by
-``~/start_trial``; its state is reported on /gantry/trial_status. A wall-clock watchdog
-aborts a trial whose commands stop coming; it never changes the numbers of a trial that
-completes. A refused command during a trial (non-finite, mis-stamped, conflicting) aborts
-it at once: a trial that saw one is never stored, so running it on would be wasted. A
-controller or the manager that finds the trial's data corrupt asks for the same abort on
-/gantry/abort_request.
+For sample k it publishes the carriage states and /clock, stamped t_k; it integrates one
+period only once it holds a valid command of every axis stamped t_k, and when the trial is
+done it publishes its record of the trial once. The trial is announced on /gantry/trial,
+prepared by ``~/reset`` and started by ``~/start_trial``; its state is reported on
+/gantry/trial_status. A wall-clock watchdog aborts a trial whose commands stop coming; it
+never changes the numbers of a trial that completes. A refused command during a trial
+(non-finite, mis-stamped, conflicting) aborts it at once: a trial that saw one is never
+stored, so running it on would be wasted. A controller or the manager that finds the
+trial's data corrupt asks for the same abort on /gantry/abort_request.
 """
 
 from __future__ import annotations
@@ -22,19 +22,18 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String, UInt32
+from std_msgs.msg import Float64MultiArray, String, UInt32
 from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.cdr import CdrError, decode_joint_state, encode_clock
-from gantry_common.messages import (COMMAND_LAYOUTS, REFERENCE_LAYOUT, STATE_LAYOUT,
+from gantry_common.messages import (COMMAND_LAYOUTS, STATE_LAYOUT, record_to_message,
                                     status_to_message)
 from gantry_common.node_main import declare_node_options, run_node
 from gantry_common.qos import clock_qos, latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.timing import Timing
 from gantry_sim.plant import GantryPlant, PlantParams
-from gantry_sim.reference import ReferenceParams, reference_sample
 from gantry_sim.session import ENDED, STEPPED, PlantSession
 
 WATCHDOG_TIMEOUT = 0.5
@@ -52,10 +51,8 @@ class PlantNode(Node):
             description='Abort a trial when a command is missing this long [s, wall clock]',
             read_only=True))
         declare_record(self, Timing, '')
-        declare_record(self, ReferenceParams, 'reference')
         declare_record(self, PlantParams, 'plant')
         self.timing = read_record(self, Timing, '')
-        self.reference = read_record(self, ReferenceParams, 'reference')
         watchdog = float(self.get_parameter('watchdog_timeout').value)
         # The instance id is not part of any result: it only tells a restarted plant from
         # the one it replaced.
@@ -63,7 +60,8 @@ class PlantNode(Node):
                                                 self.timing),
                                     self.timing, watchdog, uuid.uuid4().hex[:12])
         self._state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
-        self._reference_pub = self.create_publisher(JointState, api.REFERENCE, sample_qos())
+        self._record_pub = self.create_publisher(Float64MultiArray, api.PLANT_RECORD,
+                                                 latched_qos())
         self._clock_pub = self.create_publisher(Clock, api.CLOCK, clock_qos())
         self._status_pub = self.create_publisher(DiagnosticStatus, api.TRIAL_STATUS,
                                                  latched_qos())
@@ -144,18 +142,16 @@ class PlantNode(Node):
             if self.session.reason:
                 self.get_logger().error(f'trial {self.session.trial} aborted: '
                                         f'{self.session.reason}')
+            record = self.session.record()
+            if record is not None:  # done: the trial's record, once, before the status
+                self._record_pub.publish(record_to_message(record))
             self._publish_status()
 
     def _publish_sample(self) -> None:
-        """Publish reference, state and clock of the current sample."""
-        k = self.session.sample
-        stamp = self.timing.stamp_ns(k)
-        r, r_dot = reference_sample(self.timing.time_of(k), self.reference)
-        self._reference_pub.publish(REFERENCE_LAYOUT.encode(stamp, (r, r, r),
-                                                            (r_dot, r_dot, r_dot)))
-        meas = self.plant.measure()
-        self._state_pub.publish(STATE_LAYOUT.encode(stamp, meas.position, meas.velocity,
-                                                    self.plant.applied_force))
+        """Publish state and clock of the current sample."""
+        stamp = self.timing.stamp_ns(self.session.sample)
+        meas, force = self.session.measure()
+        self._state_pub.publish(STATE_LAYOUT.encode(stamp, meas.position, meas.velocity, force))
         self._clock_pub.publish(encode_clock(stamp))
 
     def _publish_status(self) -> None:

@@ -4,7 +4,9 @@ The plant's trial protocol, free of ROS: reset, start, one command at a time, wa
 :class:`PlantSession` holds the plant, the command gate and the trial state; the plant node
 only translates messages and services into its calls, and publishes what it says. The
 offline backend steps the plant through the same :func:`safe_step`. It mirrors
-:class:`gist_controller.runtime.AxisRuntime` on the controllers' side.
+:class:`gist_controller.runtime.AxisRuntime` on the controllers' side. It keeps the
+trial's record (what it measured and published, and the commands it applied, per
+sample), sent once when the trial is done.
 """
 
 from __future__ import annotations
@@ -12,10 +14,11 @@ from __future__ import annotations
 from typing import Sequence
 
 from gantry_common import interface as api
+from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
 from gantry_common.timing import Timing
 from gantry_sim.lockstep import MALFORMED, NOT_RUNNING, REJECTION_REASONS, CommandGate
-from gantry_sim.plant import GantryPlant
+from gantry_sim.plant import GantryPlant, Measurement
 
 STEPPED = 'stepped'
 """offer(): the sample was integrated; publish the next one (``session.sample``)."""
@@ -53,6 +56,7 @@ class PlantSession:
         self.trial: int | None = None
         self.reason = ''
         self._last_progress = 0.0
+        self._record: RecordBuilder | None = None
 
     @property
     def sample(self) -> int:
@@ -74,6 +78,8 @@ class PlantSession:
         self.gate = CommandGate(self.timing)
         self.state = api.STATE_READY
         self.reason = ''
+        self._record = RecordBuilder(api.PLANT_RECORD_FIELDS, self.trial,
+                                     self.timing.samples_per_trial)
         return True, f'reset for trial {self.trial}'
 
     def start(self, now: float) -> tuple[bool, str]:
@@ -107,7 +113,9 @@ class PlantSession:
             return self.abort(f'command rejected: {reason}; zero force applied')
         if not self.gate.complete():
             return None
-        violation = safe_step(self.plant, self.gate.currents())
+        currents = self.gate.currents()
+        self._record.set(self.sample, 11, currents)
+        violation = safe_step(self.plant, currents)
         if violation is not None:
             return self.abort(violation + '; zero force applied')
         if self.sample == self.timing.samples_per_trial:
@@ -115,6 +123,23 @@ class PlantSession:
             return ENDED
         self.begin(now)
         return STEPPED
+
+    def measure(self) -> tuple[Measurement, tuple[float, float, float]]:
+        """
+        Return the measurement of the current sample and the force applied before it.
+
+        Call it once per sample, when publishing the sample (the encoder's velocity is a
+        difference from the previous call); both go into the trial's record.
+        """
+        meas = self.plant.measure()
+        force = tuple(self.plant.applied_force)
+        if self._record is not None and self.state == api.STATE_RUNNING:
+            self._record.set(self.sample, 2, (*meas.position, *meas.velocity, *force))
+        return meas, force
+
+    def record(self) -> RecordTable | None:
+        """Return the record of the trial once it is done (None before, or if aborted)."""
+        return self._record.table() if self.state == api.STATE_DONE else None
 
     def malformed(self, text: str) -> str | None:
         """Count an undecodable command; during a trial it aborts it."""

@@ -1,9 +1,11 @@
 """
 The ``gist_controller`` node: the GIST law of one carriage (parameter ``axis``).
 
-It takes its carriage's state and the reference of each sample, and publishes the
-stamped command u (A) and the diagnostics (s, phi, rho, v, u_st, u_ilc, u) of that
-sample. ``~/reset`` starts the announced trial with the memory received on
+It takes the whole trial's reference once (the manager's latched trajectory) and its
+carriage's state of each sample, and publishes the stamped command u (A) of that sample;
+the law's internals (s, phi, rho, v, u_st, u_ilc, u) go into the trial record, sent once
+when the trial completes, and per sample on its diagnostics topic only with
+``live_diagnostics``. ``~/reset`` starts the announced trial with the memory received on
 /gantry/memory and refuses, with the reason, if that memory is not valid for it.
 Gain changes are accepted at any time but take effect at the next reset. When the
 runtime finds the trial's data corrupt (a conflicting or unexpected sample), the node
@@ -18,13 +20,15 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String, UInt32
+from std_msgs.msg import Float64MultiArray, String, UInt32
+from trajectory_msgs.msg import JointTrajectory
 from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
-from gantry_common.messages import (COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, REFERENCE_LAYOUT,
-                                    STATE_LAYOUT, status_from_message)
+from gantry_common.messages import (COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, STATE_LAYOUT,
+                                    record_to_message, status_from_message,
+                                    trajectory_arrays)
 from gantry_common.node_main import run_node
 from gantry_common.node_main import declare_node_options
 from gantry_common.qos import latched_qos, sample_qos
@@ -66,16 +70,23 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._reported_fault: str | None = None
 
+        self.declare_parameter('live_diagnostics', False, ParameterDescriptor(
+            description='Also publish the law internals of every sample on '
+            '/gantry/<axis>/diagnostics (2 more DDS operations per sample and axis)',
+            read_only=True))
         self._command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
-        self._diag_pub = self.create_publisher(JointState, api.diagnostics_topic(axis),
-                                               sample_qos())
+        self._diag_pub = (self.create_publisher(JointState, api.diagnostics_topic(axis),
+                                                sample_qos())
+                          if self.get_parameter('live_diagnostics').value else None)
+        self._record_pub = self.create_publisher(Float64MultiArray, api.record_topic(axis),
+                                                 latched_qos())
         self._abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
         self._command_layout = COMMAND_LAYOUTS[self.runtime.index]
         # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self._state_sub = self.create_subscription(
             JointState, api.JOINT_STATES, self._on_state, sample_qos(), raw=True)
-        self._reference_sub = self.create_subscription(
-            JointState, api.REFERENCE, self._on_reference, sample_qos(), raw=True)
+        self.create_subscription(JointTrajectory, api.REFERENCE_TRAJECTORY,
+                                 self._on_trajectory, latched_qos())
         self.create_subscription(UInt32, api.TRIAL, self._on_trial, latched_qos())
         self.create_subscription(String, api.MEMORY, self._on_memory, latched_qos())
         self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
@@ -102,6 +113,16 @@ class ControllerNode(Node):
     def _on_trial(self, msg: UInt32) -> None:
         self.runtime.announce(int(msg.data))
 
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            stamps, r, r_dot = trajectory_arrays(msg, self.axis)
+        except ValueError as exc:
+            stamps, r, r_dot = [], [], []
+            self.get_logger().error(f'reference trajectory refused: {exc}')
+        self.runtime.offer_reference(stamps, r, r_dot, f'topic {api.REFERENCE_TRAJECTORY}')
+        if self.runtime.reference_error:
+            self.get_logger().error(self.runtime.reference_error)
+
     def _on_memory(self, msg: String) -> None:
         self.runtime.offer_memory(msg.data, f'topic {api.MEMORY}')
         if self.runtime.offer_error:
@@ -117,7 +138,6 @@ class ControllerNode(Node):
         """Return what is not yet matched with the plant, or None when all is."""
         missing = [what for what, count in (
             (api.JOINT_STATES, self._state_sub.get_publisher_count()),
-            (api.REFERENCE, self._reference_sub.get_publisher_count()),
             (api.COMMAND, self._command_pub.get_subscription_count())) if count < 1]
         return ', '.join(missing) or None
 
@@ -155,14 +175,6 @@ class ControllerNode(Node):
             self._publish(stamp_ns, self.runtime.on_state(stamp_ns, position[j], velocity[j],
                                                           bytes(data)))
 
-    def _on_reference(self, data: bytes) -> None:
-        decoded = self._decode(data, REFERENCE_LAYOUT, 'reference')
-        if decoded is not None:
-            stamp_ns, r, r_dot, _ = decoded
-            j = self.runtime.index
-            self._publish(stamp_ns, self.runtime.on_reference(stamp_ns, r[j], r_dot[j],
-                                                              bytes(data)))
-
     def _publish(self, stamp_ns: int, out) -> None:
         if out is None:
             fault = self.runtime.fault
@@ -172,7 +184,11 @@ class ControllerNode(Node):
                 self._abort_pub.publish(String(data=f'{self.get_name()}: {fault}'))
             return
         self._command_pub.publish(self._command_layout.encode(stamp_ns, effort=(out.u,)))
-        self._diag_pub.publish(DIAGNOSTICS_LAYOUT.encode(stamp_ns, out))
+        if self._diag_pub is not None:
+            self._diag_pub.publish(DIAGNOSTICS_LAYOUT.encode(stamp_ns, out))
+        record = self.runtime.record()
+        if record is not None:  # the trial's last sample: its record, once
+            self._record_pub.publish(record_to_message(record))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,9 +1,11 @@
 """
 One axis controller's trial protocol, free of ROS.
 
-It pairs the state and the reference of each sample, steps the law once per sample in
-order, holds the memory offered for the next trial and checks it at reset, and applies
-gain changes only between trials. The node only translates messages to these calls.
+It takes the reference of the whole trial once (the manager's latched trajectory) and
+the memory offered for the next trial, checks both at reset, steps the law once per
+state sample in order, applies gain changes only between trials, and keeps the trial's
+record (what it measured, used and sent at every sample) for the manager. The node only
+translates messages to these calls.
 
 It also guards the trial's data: a sample seen again with the same content is dropped
 and counted; one with other content (a conflict), a sample that is not due, or a
@@ -14,22 +16,17 @@ node reports so that the plant aborts the trial.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
 
 from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
-from gantry_common.interface import AXES, JOINT_STATES, REFERENCE, STATE_ABORTED
+from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATES,
+                                     STATE_ABORTED)
+from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.timing import Timing
 from gist_controller.law import AxisOutput, ControllerGains, GistAxisController
 from gist_controller.memory import InvalidMemory, LearningMemory, decode_memory
-
-
-@dataclass
-class _Sample:
-    k: int
-    position: float | None = None
-    velocity: float | None = None
-    r: float | None = None
-    r_dot: float | None = None
 
 
 class AxisRuntime:
@@ -51,7 +48,9 @@ class AxisRuntime:
         self._memory: list[float] = []
         self.next_sample = 0
         self.running = False
-        self._pending: _Sample | None = None
+        self.reference: tuple[list[float], list[float]] | None = None
+        self.reference_error: str | None = 'no reference trajectory received'
+        self._record: RecordBuilder | None = None
         self.ignored = 0
         self._ledger = SampleLedger()
         self.fault: str | None = None
@@ -71,6 +70,24 @@ class AxisRuntime:
             self.offered = None
             self.offer_error = str(exc)
 
+    def offer_reference(self, stamps_ns: Sequence[int], r: Sequence[float],
+                        r_dot: Sequence[float], source: str) -> None:
+        """Take the reference of a whole trial; an unfit one is remembered as such."""
+        n = self.timing.samples_per_trial
+        expected = [self.timing.stamp_ns(k) for k in range(n)]
+        if len(stamps_ns) != n or len(r) != n or len(r_dot) != n:
+            why = f'{len(stamps_ns)} points, expected {n}'
+        elif list(stamps_ns) != expected:
+            why = 'its points are not at t = k Ts'
+        elif not (np.all(np.isfinite(r)) and np.all(np.isfinite(r_dot))):
+            why = 'non-finite values'
+        else:
+            self.reference = (list(map(float, r)), list(map(float, r_dot)))
+            self.reference_error = None
+            return
+        self.reference = None
+        self.reference_error = f'{source}: reference trajectory refused: {why}'
+
     def announce(self, trial: int) -> None:
         """Note the trial the manager announced."""
         self.announced_trial = trial
@@ -89,6 +106,8 @@ class AxisRuntime:
         if self.offered is None:
             why = self.offer_error or 'no memory received'
             return False, f'no valid memory for trial {self.announced_trial}: {why}'
+        if self.reference is None:
+            return False, f'no reference for trial {self.announced_trial}: {self.reference_error}'
         try:
             self.offered.check_for(self.announced_trial, self.timing.samples_per_trial, None,
                                    f'{self.axis} reset')
@@ -101,7 +120,8 @@ class AxisRuntime:
         self._memory = self.offered.axis(self.axis).tolist()
         self.law.reset()
         self.next_sample = 0
-        self._pending = None
+        self._record = RecordBuilder(CONTROLLER_RECORD_FIELDS, self.trial,
+                                     self.timing.samples_per_trial)
         self._ledger = SampleLedger()
         self.fault = None
         self.running = True
@@ -110,7 +130,6 @@ class AxisRuntime:
     def stop(self) -> None:
         """End the current trial early (the plant aborted it); the next reset may follow."""
         self.running = False
-        self._pending = None
 
     def on_plant_status(self, state: str, instance: str) -> str | None:
         """
@@ -133,65 +152,49 @@ class AxisRuntime:
     def on_state(self, stamp_ns: int, position: float, velocity: float,
                  content: object = None) -> AxisOutput | None:
         """
-        Take this axis's measurement; return the output once its sample is complete.
+        Take this axis's measurement; return the output of its sample, or None.
 
         ``content`` is what identifies the whole message (its bytes); by default the
-        values given.
+        values given. The reference of the sample comes from the trial's trajectory.
         """
-        sample = self._slot(JOINT_STATES, stamp_ns,
-                            (position, velocity) if content is None else content)
-        if sample is None:
+        k = self._slot(stamp_ns, (position, velocity) if content is None else content)
+        if k is None:
             return None
         if not (math.isfinite(position) and math.isfinite(velocity)):
-            self._fail(f'non-finite state of {self.axis} for sample {sample.k}: '
+            self._fail(f'non-finite state of {self.axis} for sample {k}: '
                        f'position {position!r}, velocity {velocity!r}')
             return None
-        sample.position, sample.velocity = position, velocity
-        return self._try_step()
+        r, r_dot = self.reference[0][k], self.reference[1][k]
+        out = self.law.step(position, velocity, r, r_dot, self._memory[k])
+        self._record.set(k, 2, (position, velocity, r, r_dot, *out))
+        self.next_sample += 1
+        if self.next_sample == self.timing.samples_per_trial:
+            self.running = False
+        return out
 
-    def on_reference(self, stamp_ns: int, r: float, r_dot: float,
-                     content: object = None) -> AxisOutput | None:
-        """Take the reference of a sample; return the output once its sample is complete."""
-        sample = self._slot(REFERENCE, stamp_ns, (r, r_dot) if content is None else content)
-        if sample is None:
-            return None
-        if not (math.isfinite(r) and math.isfinite(r_dot)):
-            self._fail(f'non-finite reference for sample {sample.k}: {r!r}, {r_dot!r}')
-            return None
-        sample.r, sample.r_dot = r, r_dot
-        return self._try_step()
+    def record(self) -> RecordTable | None:
+        """Return the record of the trial just completed (None while none is)."""
+        done = self._record is not None and self.next_sample == self.timing.samples_per_trial
+        return self._record.table() if done and self.fault is None else None
 
     def _fail(self, reason: str) -> None:
         self.fault = f'{self.axis} controller stopped trial {self.trial}: {reason}'
         self.stop()
 
-    def _slot(self, topic: str, stamp_ns: int, content: object) -> _Sample | None:
+    def _slot(self, stamp_ns: int, content: object) -> int | None:
         k = self.timing.sample_of(stamp_ns)
         if not self.running or k is None or not 0 <= k < self.timing.samples_per_trial:
             self.ignored += 1  # not a sample of a running trial
             return None
-        verdict = self._ledger.offer(topic, k, content)
+        verdict = self._ledger.offer(JOINT_STATES, k, content)
         if verdict == REDELIVERY:
             return None
         if verdict == CONFLICT:
-            self._fail(f'conflicting {topic} for sample {k}')
+            self._fail(f'conflicting {JOINT_STATES} for sample {k}')
             return None
         if k != self.next_sample:
             # The plant publishes sample k only after every command of k - 1: this is
             # not the plant's.
-            self._fail(f'{topic} for sample {k} arrived at sample {self.next_sample}')
+            self._fail(f'{JOINT_STATES} for sample {k} arrived at sample {self.next_sample}')
             return None
-        if self._pending is None or self._pending.k != k:
-            self._pending = _Sample(k)
-        return self._pending
-
-    def _try_step(self) -> AxisOutput | None:
-        p = self._pending
-        if p is None or p.position is None or p.r is None:
-            return None
-        out = self.law.step(p.position, p.velocity, p.r, p.r_dot, self._memory[p.k])
-        self._pending = None
-        self.next_sample += 1
-        if self.next_sample == self.timing.samples_per_trial:
-            self.running = False
-        return out
+        return k

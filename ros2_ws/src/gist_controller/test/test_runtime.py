@@ -34,15 +34,21 @@ def stamp(k):
     return k * TS_NS
 
 
+REF_R = np.linspace(0.0, 0.1, N)
+REF_R_DOT = np.random.default_rng(999).normal(0.0, 0.05, N)
+"""The trial's reference trajectory, offered before every reset (distinct per sample)."""
+
+
 def signals(seed, samples=N):
     """
     Return per-sample (y, y_dot, r, r_dot) of shape (samples, 4) for one axis.
 
-    The errors are small enough that |s| falls both inside and outside the hold band.
+    r and r_dot are the trajectory's; the errors are small enough that |s| falls both
+    inside and outside the hold band.
     """
     rng = np.random.default_rng(seed)
-    r = np.linspace(0.0, 0.1, samples)
-    r_dot = rng.normal(0.0, 0.05, samples)
+    r = REF_R[:samples]
+    r_dot = REF_R_DOT[:samples]
     y = r + rng.normal(0.0, 2e-4, samples)
     y_dot = r_dot + rng.normal(0.0, 1e-3, samples)
     return np.column_stack([y, y_dot, r, r_dot]).tolist()
@@ -79,6 +85,7 @@ def ready(axis='x1', trial=1, prof=None, gains=GAINS):
     """
     prof = profile(trial) if prof is None else prof
     rt = AxisRuntime(axis, gains, TIMING)
+    offer_reference(rt)
     rt.announce(trial)
     rt.offer_memory(document(trial, prof), 'test')
     ok, message = rt.reset()
@@ -86,30 +93,22 @@ def ready(axis='x1', trial=1, prof=None, gains=GAINS):
     return rt, prof
 
 
-def feed(rt, k, sample, state_first=True):
+def offer_reference(rt, r=REF_R, r_dot=REF_R_DOT):
     """
-    Feed the state and the reference of sample k; return both return values.
+    Offer the trial's reference trajectory, stamped k Ts.
     """
-    y, y_dot, r, r_dot = sample
-    if state_first:
-        first = rt.on_state(stamp(k), y, y_dot)
-        second = rt.on_reference(stamp(k), r, r_dot)
-    else:
-        first = rt.on_reference(stamp(k), r, r_dot)
-        second = rt.on_state(stamp(k), y, y_dot)
-    return first, second
+    rt.offer_reference([stamp(k) for k in range(len(r))], r, r_dot, 'test')
 
 
-def run(rt, samples, start=0, order=None):
+def run(rt, samples, start=0):
     """
-    Feed samples from k = start; return the outputs, asserting one per complete sample.
+    Feed the states from k = start; return the outputs, asserting one per sample.
     """
     outputs = []
-    for k, sample in enumerate(samples[start:], start):
-        first, second = feed(rt, k, sample, True if order is None else order(k))
-        assert first is None
-        assert isinstance(second, AxisOutput)
-        outputs.append(second)
+    for k, (y, y_dot, _, _) in enumerate(samples[start:], start):
+        out = rt.on_state(stamp(k), y, y_dot)
+        assert isinstance(out, AxisOutput), rt.fault
+        outputs.append(out)
     return outputs
 
 
@@ -130,8 +129,8 @@ def test_new_runtime_is_idle():
     rt = AxisRuntime('x2', GAINS, TIMING)
     assert not rt.running
     assert rt.on_state(stamp(0), 0.0, 0.0) is None
-    assert rt.on_reference(stamp(0), 0.0, 0.0) is None
-    assert rt.ignored == 2
+    assert rt.on_state(stamp(1), 0.0, 0.0) is None
+    assert rt.ignored == 2 and rt.record() is None
 
 
 def test_reset_refused_without_an_announced_trial():
@@ -151,6 +150,7 @@ def test_reset_refused_without_a_memory():
     Reset needs a memory document for the announced trial.
     """
     rt = AxisRuntime('x1', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(1)
     ok, message = rt.reset()
     assert not ok
@@ -177,6 +177,7 @@ def test_reset_refused_with_an_invalid_document(bad, words):
     An invalid document is refused at reset, and the message carries the decoder's reason.
     """
     rt = AxisRuntime('y', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(1)
     rt.offer_memory(bad(document(1, profile(1))), 'memory topic')
     ok, message = rt.reset()
@@ -192,6 +193,7 @@ def test_invalid_document_replaces_a_valid_one():
     The last offered document counts: a valid one followed by a tampered one is refused.
     """
     rt = AxisRuntime('x1', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(1)
     text = document(1, profile(1))
     rt.offer_memory(text, 'test')
@@ -207,6 +209,7 @@ def test_reset_refused_with_the_memory_of_another_trial():
     A memory learned for trial 1 does not start trial 2 (nor the reverse).
     """
     rt = AxisRuntime('x1', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(2)
     rt.offer_memory(document(1, profile(1)), 'test')
     ok, message = rt.reset()
@@ -226,12 +229,14 @@ def test_reset_refused_with_a_memory_of_another_length():
     short = load_scenario(overrides=['samples_per_trial:=10']).timing
     assert short.samples_per_trial == 10 != N
     rt = AxisRuntime('x2', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(1)
     rt.offer_memory(document(1, profile(1, 10)), 'test')
     ok, message = rt.reset()
     assert not ok
     assert '10 samples' in message and f'expected {N}' in message
     rt = AxisRuntime('x2', GAINS, short)
+    offer_reference(rt, REF_R[:10], REF_R_DOT[:10])
     rt.announce(1)
     rt.offer_memory(document(1, profile(1)), 'test')
     ok, message = rt.reset()
@@ -244,6 +249,7 @@ def test_reset_accepted_with_announced_trial_and_matching_memory():
     With the trial announced and its memory offered, reset succeeds and the trial runs.
     """
     rt = AxisRuntime('y', GAINS, TIMING)
+    offer_reference(rt)
     rt.announce(4)
     rt.offer_memory(document(4, profile(4)), 'test')
     ok, message = rt.reset()
@@ -276,18 +282,50 @@ def test_reset_refused_while_running_and_the_trial_goes_on():
 # Samples ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('axis', AXES)
-@pytest.mark.parametrize('state_first', [True, False])
-def test_one_output_per_sample_equal_to_the_law(axis, state_first):
+def test_one_output_per_sample_equal_to_the_law(axis):
     """
-    Each complete sample gives exactly one output, the law's step with m_i(k) of this axis.
+    Each state gives exactly one output, the law's step with r(k) and m_i(k) of this axis.
     """
     samples = signals(AXES.index(axis))
     rt, prof = ready(axis, 2)
-    got = run(rt, samples, order=lambda k: state_first)
+    got = run(rt, samples)
     assert len(got) == N
     assert got == expected_outputs(axis, GAINS, prof, samples)
     assert rt.ignored == 0
     assert not rt.running
+
+
+def test_the_record_holds_every_sample_once_the_trial_is_complete():
+    """
+    The record: what was measured, the reference used and the law's outputs, row k.
+    """
+    samples = signals(3)
+    rt, prof = ready('x2', 1)
+    got = run(rt, samples[:N - 1])
+    assert rt.record() is None  # not complete yet
+    got += run(rt, samples, start=N - 1)
+    table = rt.record()
+    assert table.fields[:6] == ('trial', 'k', 'position', 'velocity', 'r', 'r_dot')
+    assert table.data.tolist() == [[1.0, float(k), *samples[k], *got[k]] for k in range(N)]
+
+
+def test_reset_refused_without_a_fit_reference():
+    """
+    No trajectory, one of another length, off the sample grid or non-finite: no reset.
+    """
+    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt.announce(1)
+    rt.offer_memory(document(1, profile(1)), 'test')
+    ok, message = rt.reset()
+    assert not ok and 'no reference trajectory received' in message
+    for stamps, r, words in (([stamp(k) for k in range(N - 1)], REF_R[:-1], f'expected {N}'),
+                             ([stamp(k) + 1 for k in range(N)], REF_R, 'k Ts'),
+                             ([stamp(k) for k in range(N)], np.full(N, np.nan), 'non-finite')):
+        rt.offer_reference(stamps, r, np.zeros(len(r)), 'topic t')
+        ok, message = rt.reset()
+        assert not ok and words in message and 'topic t' in message
+    offer_reference(rt)
+    assert rt.reset()[0]
 
 
 def test_outputs_use_this_axis_memory_column():
@@ -302,18 +340,6 @@ def test_outputs_use_this_axis_memory_column():
     assert got != expected_outputs('y', GAINS, prof, samples)
 
 
-def test_mixed_arrival_order_within_samples():
-    """
-    State and reference may arrive in either order, sample by sample.
-    """
-    samples = signals(6)
-    rt, prof = ready('y', 1)
-    rng = np.random.default_rng(0)
-    orders = rng.integers(0, 2, N).astype(bool)
-    got = run(rt, samples, order=lambda k: bool(orders[k]))
-    assert got == expected_outputs('y', GAINS, prof, samples)
-
-
 def test_first_sample_by_the_formulas():
     """
     Sample 0 written out from the law (v = 0): the runtime passes y, r and m_0 correctly.
@@ -324,7 +350,8 @@ def test_first_sample_by_the_formulas():
         prof[0, AXES.index('x1')] = memory
         rt, _ = ready('x1', 1, prof)
         r, r_dot = 0.0005, 0.002
-        out = rt.on_reference(stamp(0), r, r_dot) or rt.on_state(stamp(0), y, y_dot)
+        offer_reference(rt, np.r_[r, REF_R[1:]], np.r_[r_dot, REF_R_DOT[1:]])
+        out = rt.on_state(stamp(0), y, y_dot)
         s = g.lam * (y - r) + (y_dot - r_dot)
         sign = math.copysign(1.0, s)
         phi = sign * math.sqrt(abs(s)) + g.kc * s
@@ -345,13 +372,10 @@ def test_messages_outside_the_trial_are_ignored_and_counted():
     rt, prof = ready('x1', 1)
     expected = expected_outputs('x1', GAINS, prof, samples)
     got = run(rt, samples[:5])
-    y, y_dot, r, r_dot = samples[5]
-    assert rt.on_state(stamp(5), y, y_dot) is None
-    assert rt.on_reference(stamp(5) + 1, 1.0, 1.0) is None    # between samples
-    assert rt.on_reference(stamp(N + 3), 1.0, 1.0) is None    # beyond the trial
+    assert rt.on_state(stamp(5) + 1, 1.0, 1.0) is None        # between samples
+    assert rt.on_state(stamp(N + 3), 1.0, 1.0) is None        # beyond the trial
     assert rt.ignored == 2 and rt.fault is None
-    got.append(rt.on_reference(stamp(5), r, r_dot))
-    got += run(rt, samples, start=6)
+    got += run(rt, samples, start=5)
     assert got == expected
 
 
@@ -363,25 +387,24 @@ def test_identical_repeats_are_dropped_and_the_outputs_unchanged():
     rt, prof = ready('x1', 1)
     expected = expected_outputs('x1', GAINS, prof, samples)
     got = run(rt, samples[:5])
-    y4, y4_dot, r4, r4_dot = samples[4]
-    y, y_dot, r, r_dot = samples[5]
-    assert rt.on_state(stamp(5), y, y_dot) is None
-    assert rt.on_state(stamp(5), y, y_dot) is None             # the same again
+    y4, y4_dot, _, _ = samples[4]
+    y3, y3_dot, _, _ = samples[3]
     assert rt.on_state(stamp(4), y4, y4_dot) is None           # a late repeat of 4
-    assert rt.on_reference(stamp(4), r4, r4_dot) is None
+    assert rt.on_state(stamp(3), y3, y3_dot) is None           # and of 3
+    got += run(rt, samples[:6], start=5)
+    assert rt.on_state(stamp(5), *samples[5][:2]) is None      # the same again
     assert rt.redeliveries == 3 and rt.fault is None and rt.running
-    got.append(rt.on_reference(stamp(5), r, r_dot))
     got += run(rt, samples, start=6)
     assert got == expected
 
 
 @pytest.mark.parametrize('message, words', [
     (lambda rt, s: rt.on_state(stamp(4), 1.0, 1.0), ['conflicting', 'joint_states', '4']),
-    (lambda rt, s: rt.on_reference(stamp(3), 1.0, 1.0), ['conflicting', 'reference', '3']),
+    (lambda rt, s: rt.on_state(stamp(0), s[0][0], 1.0), ['conflicting', 'joint_states', '0']),
     (lambda rt, s: rt.on_state(stamp(6), 1.0, 1.0), ['sample 6', 'at sample 5']),
-    (lambda rt, s: rt.on_reference(stamp(9), 1.0, 1.0), ['sample 9', 'at sample 5']),
+    (lambda rt, s: rt.on_state(stamp(9), 1.0, 1.0), ['sample 9', 'at sample 5']),
     (lambda rt, s: rt.on_state(stamp(5), math.nan, 0.0), ['non-finite', 'sample 5']),
-    (lambda rt, s: rt.on_reference(stamp(5), 0.0, math.inf), ['non-finite', 'sample 5']),
+    (lambda rt, s: rt.on_state(stamp(5), 0.0, math.inf), ['non-finite', 'sample 5']),
 ])
 def test_conflicting_unexpected_or_non_finite_samples_stop_the_trial(message, words):
     """
@@ -396,8 +419,8 @@ def test_conflicting_unexpected_or_non_finite_samples_stop_the_trial(message, wo
     for word in words:
         assert word in rt.fault
     # Nothing more is computed; the next reset clears the fault.
-    y, y_dot, r, r_dot = samples[5]
-    assert rt.on_reference(stamp(5), r, r_dot) is None and rt.on_state(stamp(5), y, y_dot) is None
+    y, y_dot, _, _ = samples[5]
+    assert rt.on_state(stamp(5), y, y_dot) is None and rt.record() is None
     rt.announce(1)
     assert rt.reset()[0] and rt.fault is None
 
@@ -428,9 +451,9 @@ def test_trial_ends_after_n_samples():
     assert not rt.running
     assert rt.next_sample == N
     assert rt.on_state(stamp(N), 0.0, 0.0) is None
-    assert rt.on_reference(stamp(N), 0.0, 0.0) is None
+    assert rt.on_state(stamp(N - 1), 0.0, 0.0) is None
     assert rt.on_state(stamp(0), 0.0, 0.0) is None
-    assert rt.ignored == 3
+    assert rt.ignored == 3 and rt.fault is None
 
 
 def test_next_trial_after_a_finished_one():
@@ -497,6 +520,7 @@ def test_gains_before_the_first_reset_apply_to_the_first_trial():
     samples = signals(13)
     prof = profile(1)
     rt = AxisRuntime('y', GAINS, TIMING)
+    offer_reference(rt)
     rt.set_gains(OTHER_GAINS)
     rt.announce(1)
     rt.offer_memory(document(1, prof), 'test')
@@ -513,32 +537,16 @@ def test_stop_ends_the_trial_and_a_reset_restarts_it():
     samples = signals(14)
     rt, prof = ready('x1', 1)
     run(rt, samples[:50])
-    y, y_dot, _, _ = samples[50]
-    assert rt.on_state(stamp(50), y, y_dot) is None           # half of sample 50
     rt.stop()
     assert not rt.running
-    assert rt.on_reference(stamp(50), 0.0, 0.0) is None
-    assert rt.ignored == 1
+    y, y_dot, _, _ = samples[50]
+    assert rt.on_state(stamp(50), y, y_dot) is None
+    assert rt.ignored == 1 and rt.record() is None
     ok, message = rt.reset()
     assert ok, message
     assert rt.next_sample == 0
     # The law starts again from v = 0: the same outputs as a fresh controller.
     assert run(rt, samples) == expected_outputs('x1', GAINS, prof, samples)
-
-
-def test_stop_drops_a_half_received_sample():
-    """
-    A state received before stop() does not pair with a reference after the next reset.
-    """
-    samples = signals(15)
-    rt, prof = ready('x2', 1)
-    assert rt.on_state(stamp(0), 5.0, 5.0) is None
-    rt.stop()
-    assert rt.reset()[0]
-    y, y_dot, r, r_dot = samples[0]
-    assert rt.on_reference(stamp(0), r, r_dot) is None
-    out = rt.on_state(stamp(0), y, y_dot)
-    assert out == expected_outputs('x2', GAINS, prof, samples[:1])[0]
 
 
 def test_stop_when_idle_is_harmless():
@@ -548,6 +556,7 @@ def test_stop_when_idle_is_harmless():
     rt = AxisRuntime('y', GAINS, TIMING)
     rt.stop()
     assert not rt.running
+    offer_reference(rt)
     rt.announce(1)
     rt.offer_memory(document(1, profile(1)), 'test')
     assert rt.reset()[0]

@@ -3,14 +3,15 @@ The graph backend: one attempt of one trial, run on the ROS 2 nodes from the man
 
 It drives the sequence from outside the callbacks, spinning the manager's executor until
 what it waits for holds, and every service call is ``call_async`` with a deadline: it
-announces trial i and m_i (latched), resets the plant and the three controllers, starts
-the trial, waits for its end while the node records every sample, and checks the result.
+announces trial i, m_i and the reference trajectory (latched), resets the plant and the
+three controllers, starts the trial, waits for its end and for the whole-trial records of
+the plant and the controllers, and checks them (:mod:`ilc_manager.trial_records`).
 
 Integrity: before each attempt the graph is checked for foreign publishers on the
-guarded topics; during it the node checks every sample against what it recorded (a
-redelivery is dropped, a conflict stops the attempt); after it the record must be
-complete, finite and consistent, the plant must have refused no command, and the graph
-must still be clean. An attempt that fails any of these raises AttemptAborted, and
+guarded topics; during it the plant and the controllers check every sample (a
+redelivery is dropped, a conflict stops the attempt); after it the records must be
+complete, finite and consistent with each other, the plant must have refused no command,
+and the graph must still be clean. An attempt that fails any of these raises AttemptAborted, and
 :func:`ilc_manager.experiment.run_experiment` runs it again; nothing of it is stored.
 A plant is told from the one it replaced by the instance id in its status, so a trial that
 no live plant runs is never waited out.
@@ -22,6 +23,8 @@ import json
 import time
 from typing import Callable
 
+import numpy as np
+
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
@@ -30,12 +33,17 @@ from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.integrity import foreign_publishers
-from gantry_common.messages import status_from_message
+from gantry_common.messages import (COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, REFERENCE_LAYOUT,
+                                    STATE_LAYOUT, status_from_message, trajectory_message)
+from gantry_common.records import RecordTable
 from gantry_common.status import TrialStatus
+from gantry_sim.reference import reference_sample
 from gist_controller.memory import LearningMemory, encode_memory
 from ilc_manager.bag_writer import TrialBagWriter
 from ilc_manager.experiment import Attempt, AttemptAborted, TrialFailed
 from ilc_manager.results import ResultsFolder
+from ilc_manager.trial import TrialRecord
+from ilc_manager.trial_records import assemble
 
 BAG_TOPICS = (
     (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
@@ -46,7 +54,6 @@ BAG_TOPICS = (
     (api.TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local'),
 )
 """The topics of a trial's bag, with their types and offered durability."""
-TOPIC_RANK = {topic: rank for rank, (topic, _, _) in enumerate(BAG_TOPICS)}
 
 POLL_PERIOD = 0.1
 """Longest spin slice between two checks of what the backend waits for [s]."""
@@ -78,6 +85,15 @@ class GraphBackend:
         self.final_status = None
         self.summary_msg = String()
         self._retrying = False
+        self.plant_record: RecordTable | None = None
+        timing = self.scenario.timing
+        self.stamps = np.array([timing.stamp_ns(k) for k in range(timing.samples_per_trial)],
+                               dtype=np.int64)
+        reference = [reference_sample(timing.time_of(k), self.scenario.reference)
+                     for k in range(timing.samples_per_trial)]
+        self.r = np.array([x for x, _ in reference])
+        self.r_dot = np.array([x for _, x in reference])
+        self.trajectory = trajectory_message(self.stamps, self.r, self.r_dot)
 
     def prepare(self) -> None:
         """Wait for the other nodes, then give discovery time to show any foreign one."""
@@ -122,10 +138,10 @@ class GraphBackend:
         self.spin_until(lambda: all(c.service_is_ready() for c in clients), timeout,
                         'the reset and start services of the plant and the controllers')
         node = self.node
-        expected_subscribers = {api.TRIAL: 4, api.MEMORY: 3, api.JOINT_STATES: 4,
-                                api.REFERENCE: 4, api.COMMAND: 2}
-        expected_publishers = {api.JOINT_STATES: 1, api.REFERENCE: 1, api.COMMAND: 3,
-                               **{api.diagnostics_topic(a): 1 for a in api.AXES}}
+        expected_subscribers = {api.TRIAL: 4, api.MEMORY: 3, api.REFERENCE_TRAJECTORY: 3,
+                                api.JOINT_STATES: 3, api.COMMAND: 1}
+        expected_publishers = {api.JOINT_STATES: 1, api.COMMAND: 3, api.PLANT_RECORD: 1,
+                               **{api.record_topic(a): 1 for a in api.AXES}}
 
         def matched() -> bool:
             return (all(node.count_subscribers(t) >= n for t, n in expected_subscribers.items())
@@ -214,9 +230,9 @@ class GraphBackend:
         # After an abort a node may be restarting: allow it the recovery time.
         reset_timeout = float(node.options['recovery_timeout']) if self._retrying else None
         self._retrying = False
-        node.recorder = None
         node.trial_pub.publish(UInt32(data=trial))
         node.memory_pub.publish(String(data=encode_memory(memory)))
+        node.trajectory_pub.publish(self.trajectory)
         self.reset_all(trial, reset_timeout)
 
         def plant_ready() -> bool:
@@ -234,14 +250,19 @@ class GraphBackend:
         if not response.success:
             raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
         final = self.wait_for_end(trial, instance)
-        # The manager is not part of the lock-step: let its queues drain.
-        plant_timeout = float(node.options['plant_timeout'])
+        # The records are sent as the trial completes; they may trail the status.
+        names = ('plant', *api.AXES)
         try:
-            self.spin_until(lambda: node.recorder.missing() == 0, max(plant_timeout, 1.0),
-                            f'the last samples of trial {trial}')
+            self.spin_until(lambda: len(node.records) == len(names) or node.record_problems,
+                            float(node.options['service_timeout']),
+                            f'the records of trial {trial}')
         except TrialFailed:
-            pass
-        problems = node.recorder.problems()
+            missing = [n for n in names if n not in node.records]
+            raise AttemptAborted(f'trial {trial}: no record from {", ".join(missing)}') from None
+        problems = list(node.record_problems)
+        if not problems:
+            recorder, problems = assemble(trial, self.scenario.timing, self.r, self.r_dot,
+                                          node.records['plant'], node.records)
         refused = final.rejected_commands - final.rejected.get('not_running', 0)
         if refused:
             problems.append(f'the plant refused {refused} commands')
@@ -249,9 +270,10 @@ class GraphBackend:
         if problems:
             raise AttemptAborted(f'trial {trial}: not kept: ' + '; '.join(problems))
         self.final_status = node.plant_status
-        return Attempt(node.recorder.finish(), {
-            'missed_samples': node.recorder.missing(),
-            'duplicated_samples': node.recorder.duplicates + node.ledger.redeliveries,
+        self.plant_record = node.records['plant']
+        return Attempt(recorder.finish(), {
+            'missed_samples': recorder.missing(),
+            'duplicated_samples': final.redelivered_commands,
             'rejected_commands': final.rejected_commands})
 
     def foreign(self) -> list[str]:
@@ -271,12 +293,12 @@ class GraphBackend:
         Spin until plant ``instance`` reports trial ``trial`` done; return that status.
 
         Raise AttemptAborted when it aborts the trial, when another plant instance reports,
-        when the node found corrupt data, or when a silent plant does not answer or does
+        or when the plant, asked every ``plant_timeout`` seconds, does not answer or does
         not run this trial: a trial that no live plant runs is never waited out.
         """
         node = self.node
         plant_timeout = float(node.options['plant_timeout'])
-        progress = [node.samples_seen, time.monotonic()]
+        asked = [time.monotonic()]
         final: list[TrialStatus] = []
 
         def ended(status: TrialStatus) -> bool:
@@ -294,17 +316,12 @@ class GraphBackend:
             return False
 
         def finished() -> bool:
-            if node.recorder.conflicts:
-                raise AttemptAborted(f'trial {trial}: ' + '; '.join(node.recorder.problems()))
             status = self.topic_status()
             if status is not None and ended(status):
                 return True
-            now = time.monotonic()
-            if node.samples_seen != progress[0]:
-                progress[:] = [node.samples_seen, now]
-            elif now - progress[1] > plant_timeout:
-                # Silent: the status topic can lag when a dead reader is still matched, so
-                # ask the plant itself.
+            if time.monotonic() - asked[0] > plant_timeout:
+                # No per-sample message comes here, and the status topic can lag when a
+                # dead reader is still matched: ask the plant itself, once a period.
                 status = self.ask_plant(trial, plant_timeout)
                 if ended(status):
                     return True
@@ -312,7 +329,7 @@ class GraphBackend:
                     raise AttemptAborted(
                         f'trial {trial}: the plant is not running it (it reports '
                         f'{status.state} for trial {status.trial})')
-                progress[:] = [node.samples_seen, time.monotonic()]
+                asked[0] = time.monotonic()
             return False
 
         self.spin_until(finished, float(node.options['trial_timeout']),
@@ -337,10 +354,8 @@ class GraphBackend:
         with TrialBagWriter(bag_dir / f'trial_{record.trial:04d}', storage) as bag:
             for topic, msgtype, qos in BAG_TOPICS:
                 bag.add_topic(topic, msgtype, qos)
-            # In sample order, then topic order: the same bag whatever the order the
-            # manager's callbacks ran in.
-            for topic, stamp_ns, data in sorted(self.node.bag_buffer, key=lambda m: (
-                    m[1], TOPIC_RANK[m[0]], bytes(m[2]))):
+            for topic, stamp_ns, data in bag_messages(record, self.plant_record,
+                                                      self.stamps):
                 bag.write(topic, stamp_ns, data, canonical=True)
             if self.final_status is not None:
                 bag.write(api.TRIAL_STATUS, end_ns, serialize_message(self.final_status))
@@ -349,3 +364,27 @@ class GraphBackend:
     def after_commit(self, entry: dict) -> None:
         """Publish the committed trial's summary (latched)."""
         self.node.summary_pub.publish(self.summary_msg)
+
+
+def bag_messages(record: TrialRecord, plant: RecordTable, stamps: np.ndarray):
+    """
+    Yield ``(topic, stamp_ns, cdr)`` of every sample, as the nodes sent them (or would).
+
+    States as the plant published them (with the force applied before each sample), the
+    reference and the diagnostics as per-sample JointStates, the commands of each axis:
+    the same bytes as the per-sample messages, rebuilt from the whole-trial records, in
+    sample order and then topic order.
+    """
+    forces = plant.data[:, 8:11].tolist()
+    for k, stamp in enumerate(stamps.tolist()):
+        yield api.JOINT_STATES, stamp, STATE_LAYOUT.encode(
+            stamp, record.position[k].tolist(), record.velocity[k].tolist(), forces[k])
+        r, r_dot = float(record.reference[k]), float(record.reference_rate[k])
+        yield api.REFERENCE, stamp, REFERENCE_LAYOUT.encode(stamp, (r, r, r),
+                                                            (r_dot, r_dot, r_dot))
+        diagnostics = record.diagnostics[k].tolist()
+        for j, layout in enumerate(COMMAND_LAYOUTS):
+            yield api.COMMAND, stamp, layout.encode(stamp, effort=(diagnostics[j][-1],))
+        for j, axis in enumerate(api.AXES):
+            yield api.diagnostics_topic(axis), stamp, DIAGNOSTICS_LAYOUT.encode(
+                stamp, diagnostics[j])

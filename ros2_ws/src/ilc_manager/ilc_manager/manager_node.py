@@ -2,9 +2,9 @@
 The ``ilc_manager`` node: owns the learning memory and runs the trials.
 
 A thin node: it declares the scenario and its run options as parameters, opens the
-topics, clients and subscriptions, and records every sample of the running attempt into
-a :class:`~ilc_manager.trial.TrialRecorder` (callbacks only record, never call a
-service). The sequence of a trial is :class:`~ilc_manager.graph_backend.GraphBackend`;
+topics, clients and subscriptions, and keeps the whole-trial records the plant and the
+controllers send when a trial completes (callbacks only store, never call a service;
+the manager takes no per-sample message). The sequence of a trial is :class:`~ilc_manager.graph_backend.GraphBackend`;
 the experiment loop (attempts, learning, the per-trial commit) is
 :func:`~ilc_manager.experiment.run_experiment`, the same as offline.
 """
@@ -15,19 +15,18 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String, UInt32
+from std_msgs.msg import Float64MultiArray, String, UInt32
+from trajectory_msgs.msg import JointTrajectory
 from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
-from gantry_common.cdr import JointStateLayout
-from gantry_common.integrity import CONFLICT, NEW, SampleLedger
-from gantry_common.messages import (COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, REFERENCE_LAYOUT,
-                                    STATE_LAYOUT)
+from gantry_common.messages import record_from_message
+from gantry_common.records import RecordError, RecordTable
 from gantry_common.node_main import declare_node_options, run_node
 from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
@@ -35,7 +34,7 @@ from gantry_common.spec import ConfigError
 from gantry_common.timing import Timing
 from gantry_sim.plant import PlantParams
 from gantry_sim.reference import ReferenceParams
-from gist_controller.law import AxisOutput, ControllerGains
+from gist_controller.law import ControllerGains
 from gist_controller.memory import InvalidMemory
 from ilc_manager.bag_writer import BAG_STORAGES
 from ilc_manager.experiment import TrialFailed, run_experiment
@@ -43,7 +42,6 @@ from ilc_manager.graph_backend import GraphBackend
 from ilc_manager.learning import LearningOptions
 from ilc_manager.results import ResultsError, open_results
 from ilc_manager.scenario import Scenario
-from ilc_manager.trial import TrialRecorder
 
 MANAGER_OPTIONS = {
     'trials': (8, 'Number of trials to run, then exit'),
@@ -102,6 +100,8 @@ class ManagerNode(Node):
         self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
         self.summary_pub = self.create_publisher(String, api.TRIAL_SUMMARY, latched_qos())
         self.abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
+        self.trajectory_pub = self.create_publisher(JointTrajectory, api.REFERENCE_TRAJECTORY,
+                                                    latched_qos())
         self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
         self.plant_start = self.create_client(Trigger, api.START_TRIAL)
         self.plant_status_client = self.create_client(Trigger, api.PLANT_STATUS)
@@ -112,95 +112,40 @@ class ManagerNode(Node):
         self.plant_status: DiagnosticStatus | None = None
         self.failure = ''  # why the experiment failed, once it has
         self.wakeup: Future | None = None
-        self.samples_seen = 0
-        self.recorder: TrialRecorder | None = None
-        self.ledger = SampleLedger()
-        self.bag_buffer: list[tuple[str, int, bytes]] = []
-        for topic, callback in ((api.JOINT_STATES, self._on_state),
-                                (api.REFERENCE, self._on_reference),
-                                (api.COMMAND, self._on_command)):
-            self.create_subscription(JointState, topic, callback, sample_qos(), raw=True)
+        self.expected_trial: int | None = None
+        self.records: dict[str, RecordTable] = {}
+        self.record_problems: list[str] = []
         self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
-        for j, axis in enumerate(api.AXES):
-            topic = api.diagnostics_topic(axis)
+        for name, topic in (('plant', api.PLANT_RECORD),
+                            *((axis, api.record_topic(axis)) for axis in api.AXES)):
             self.create_subscription(
-                JointState, topic, lambda data, j=j, topic=topic: self._on_diag(j, topic, data),
-                sample_qos(), raw=True)
+                Float64MultiArray, topic,
+                lambda msg, name=name, topic=topic: self._on_record(name, topic, msg),
+                latched_qos())
 
-    # Recording callbacks: they only store, never call a service ------------------------
-    # Samples arrive raw (CDR): decoded with fixed layouts, kept as bytes for the bag.
+    # Callbacks: they only store, never call a service ---------------------------------
 
     def begin_recording(self, trial: int) -> None:
-        """Record a new attempt of ``trial`` from its first sample, with nothing seen."""
-        self.recorder = TrialRecorder(trial, self.scenario.timing.samples_per_trial)
-        self.recorder.expect_commands()
-        self.ledger = SampleLedger()
-        self.bag_buffer = []
+        """Expect the records of a new attempt of ``trial``, with none received."""
+        self.expected_trial = trial
+        self.records = {}
+        self.record_problems = []
 
-    def _fault(self, reason: str) -> None:
-        """Note corrupt data and ask the plant to stop the attempt (once per reason)."""
-        if self.recorder is None:
+    def _on_record(self, name: str, topic: str, msg: Float64MultiArray) -> None:
+        if self.expected_trial is None:
             return
-        first = not self.recorder.conflicts
-        self.recorder.add_conflict(reason)
-        if first:
-            self.get_logger().error(f'trial {self.recorder.trial}: {reason}')
-            self.abort_pub.publish(String(data=f'{api.MANAGER_NODE}: {reason}'))
-            self.wake()
-
-    def _accept(self, topic: str, key: object, data: bytes, layout: JointStateLayout):
-        """Return (k, decoded) for a sample seen the first time, else None."""
-        if self.recorder is None:
-            return None
-        decoded = layout.decode(data)
-        if decoded is None:
-            self._fault(f'malformed message on {topic}')
-            return None
-        k = self.scenario.timing.sample_of(decoded[0])
-        if k is None or not 0 <= k < self.recorder.samples:
-            return None
-        verdict = self.ledger.offer(key, k, bytes(data))
-        if verdict == CONFLICT:
-            self._fault(f'conflicting {topic} for sample {k}')
-        if verdict != NEW:
-            return None
-        self.bag_buffer.append((topic, decoded[0], data))
-        return k, decoded
-
-    def _on_state(self, data: bytes) -> None:
-        accepted = self._accept(api.JOINT_STATES, api.JOINT_STATES, data, STATE_LAYOUT)
-        if accepted is not None:
-            k, (_, position, velocity, _) = accepted
-            self.samples_seen += 1
-            self.recorder.add_state(k, self.scenario.timing.time_of(k), position, velocity)
-
-    def _on_reference(self, data: bytes) -> None:
-        accepted = self._accept(api.REFERENCE, api.REFERENCE, data, REFERENCE_LAYOUT)
-        if accepted is not None:
-            # Every axis has the same reference; take the first.
-            k, (_, r, r_dot, _) = accepted
-            if not r[0] == r[1] == r[2] or not r_dot[0] == r_dot[1] == r_dot[2]:
-                self._fault(f'reference of sample {k} differs between the axes')
-            self.recorder.add_reference(k, r[0], r_dot[0])
-
-    def _on_command(self, data: bytes) -> None:
-        if self.recorder is None:
-            return
-        for j, layout in enumerate(COMMAND_LAYOUTS):
-            if layout.decode(data) is not None:
-                accepted = self._accept(api.COMMAND, (api.COMMAND, j), data, layout)
-                if accepted is not None:
-                    k, (_, _, _, effort) = accepted
-                    self.recorder.add_command(k, j, effort[0])
-                return
-        self._fault(f'malformed message on {api.COMMAND}')
-
-    def _on_diag(self, axis: int, topic: str, data: bytes) -> None:
-        accepted = self._accept(topic, topic, data, DIAGNOSTICS_LAYOUT)
-        if accepted is not None:
-            k, (_, values, _, _) = accepted
-            self.recorder.add_output(k, axis, AxisOutput(*values))
+        try:
+            table = record_from_message(msg, f'topic {topic}')
+        except RecordError as exc:
+            self.record_problems.append(str(exc))
+        else:
+            if table.data.size and table.trial != self.expected_trial:
+                return  # another trial's (a latched one): not this attempt's
+            previous = self.records.setdefault(name, table)
+            if previous is not table and not np.array_equal(previous.data, table.data):
+                self.record_problems.append(f'topic {topic}: two different records')
+        self.wake()
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         self.plant_status = msg
