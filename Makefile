@@ -31,8 +31,7 @@ setup: $(VENV)/.installed
 build: $(VENV)/.built
 
 bench: build
-	$(VPY) bench/offline_speed.py
-	$(VPY) bench/graph_speed.py
+	$(VPY) bench/speed.py
 
 # The venv, made with a supported interpreter.
 $(VENV)/bin/python:

@@ -10,6 +10,7 @@ with no missed or duplicated sample.
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -159,3 +160,45 @@ def test_learning_options_act_the_same_on_the_graph(tmp_path, domain_id):
     assert iterations(graph) == iterations(offline)
     summary = json.loads((graph / 'summary.json').read_text())
     assert summary['config']['learning']['gain_decay'] == 0.7
+
+
+def test_live_diagnostics_publish_every_sample_and_change_nothing(ros, tmp_path, domain_id):
+    """With live_diagnostics each controller publishes N diagnostics; the numbers agree."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from gantry_common.qos import sample_qos
+    harness = ros()
+    watcher = harness.add(Node('diagnostics_watcher', context=harness.context))
+    seen = {axis: [] for axis in api.AXES}
+    for axis in api.AXES:
+        watcher.create_subscription(JointState, api.diagnostics_topic(axis),
+                                    seen[axis].append, sample_qos())
+    overrides = ['samples_per_trial:=300']
+    offline = tmp_path / 'offline'
+    assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(offline), '--quiet',
+                     '--set', overrides[0]]) == 0
+    import threading
+    live = tmp_path / 'live'
+    stop = threading.Event()
+
+    def spin() -> None:  # the watcher listens while the graph runs in this thread
+        while not stop.is_set():
+            harness.executor.spin_once(timeout_sec=0.01)
+
+    listener = threading.Thread(target=spin, daemon=True)
+    listener.start()
+    try:
+        assert run_graph(default_scenario_path(), overrides, 1, live, 'one_process',
+                         domain_id=domain_id, bag_storage='none', live_diagnostics=True) == 0
+        deadline = time.monotonic() + 10.0
+        while not all(len(v) == 300 for v in seen.values()) and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        stop.set()
+        listener.join()
+    assert all(len(v) == 300 for v in seen.values()), {a: len(v) for a, v in seen.items()}
+    series = read_series(live / 'series' / 'trial_0001.csv')
+    for axis in api.AXES:
+        assert [m.position[-1] for m in seen[axis]] == series[f'{axis}_u'].tolist()
+    assert iterations(live) == iterations(offline)

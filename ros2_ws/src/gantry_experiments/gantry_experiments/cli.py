@@ -94,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--resume', action='store_true',
                         help='complete an unfinished run in --out (same configuration) from '
                         'its persisted memory')
+    parser.add_argument('--live-diagnostics', action='store_true',
+                        help='graph only: controllers also publish the law internals of every '
+                        'sample on /gantry/<axis>/diagnostics (for live plots)')
     parser.add_argument('--respawn', action='store_true',
                         help='graph only: restart a plant or controller process that dies; '
                         'the aborted trial is run again')
@@ -136,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
             status = run_graph(args.config or default_scenario_path(), args.overrides,
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
-                               respawn=args.respawn, report=report)
+                               respawn=args.respawn, report=report,
+                               live_diagnostics=args.live_diagnostics)
             if status != 0:
                 reason = report.failure
                 if not reason and (args.out / SUMMARY).is_file():

@@ -88,7 +88,8 @@ class NodeSpec:
 
 
 def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
-                manager_args: Sequence[str]) -> list[NodeSpec]:
+                manager_args: Sequence[str],
+                controller_args: Sequence[str] = ()) -> list[NodeSpec]:
     """Return the five nodes of :func:`gantry_common.interface.expected_graph` with arguments."""
     common = ['--params-file', str(params_file), '-p', f'executor:={executor}']
     for text in overrides:
@@ -97,7 +98,8 @@ def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
     for node in api.expected_graph():
         args = list(common)
         if node.axis is not None:
-            args += ['-r', f'__node:={node.name}', '-p', f"axis:='{node.axis}'"]
+            args += ['-r', f'__node:={node.name}', '-p', f"axis:='{node.axis}'",
+                     *controller_args]
         if node.name == api.MANAGER_NODE:
             args += list(manager_args)
         nodes.append(NodeSpec(node.package, node.executable, node.name, args))
@@ -212,10 +214,11 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
 
 def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: str,
                     manager_args: Sequence[str], domain_id: int,
-                    report: RunReport | None = None) -> int:
+                    report: RunReport | None = None, live_diagnostics: bool = False) -> int:
     """Run all five nodes in this process on one executor; return the manager's status."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.parameter import Parameter
 
     from gantry_common.node_main import StopSignals, init_without_signal_handlers, make_executor
     from gantry_sim.plant_node import PlantNode
@@ -239,7 +242,8 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
             if spec.name == api.PLANT_NODE:
                 nodes.append(PlantNode(context=context))
             elif spec.axis is not None:
-                nodes.append(ControllerNode(spec.name, context=context))
+                nodes.append(ControllerNode(spec.name, context=context, parameter_overrides=[
+                    Parameter('live_diagnostics', value=live_diagnostics)]))
         manager = ManagerNode(context=context, cli_args=['--ros-args', *manager_args])
         nodes.append(manager)
         stop.attach(manager)
@@ -262,7 +266,7 @@ def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Pat
               layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
               domain_id: int | None = None, bag_storage: str = 'mcap',
               timeout: float = 3600.0, resume: bool = False, respawn: bool = False,
-              report: RunReport | None = None) -> int:
+              report: RunReport | None = None, live_diagnostics: bool = False) -> int:
     """Run the experiment on the node graph; return the manager's exit status."""
     if layout not in LAYOUTS:
         raise GraphError(f'layout {layout!r}: must be one of {", ".join(LAYOUTS)}')
@@ -271,8 +275,9 @@ def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Pat
                     '-p', f'bag_storage:={bag_storage}', '-p', f'resume:={str(resume).lower()}']
     if layout == 'one_process':
         return run_one_process(params_file, overrides, executor, manager_args, domain_id,
-                               report)
-    nodes = graph_nodes(params_file, overrides, executor, manager_args)
+                               report, live_diagnostics)
+    nodes = graph_nodes(params_file, overrides, executor, manager_args,
+                        ['-p', 'live_diagnostics:=true'] if live_diagnostics else [])
     log_dir = Path(out).resolve() / LOG_DIR
     return run_processes(nodes, graph_environment(domain_id), log_dir, timeout,
                          respawn=respawn, report=report)
