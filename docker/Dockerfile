@@ -30,8 +30,10 @@ RUN apt-get update \
     && rosdep install --from-paths src --ignore-src --rosdistro "$ROS_DISTRO" -y \
     && rm -rf /var/lib/apt/lists/*
 
-# What has no rosdep key (rosbags, matplotlib) comes from PyPI, at the versions of
-# requirements/lock-py312.txt; the lock also pins what they pull in.
+# What has no rosdep key (rosbags, matplotlib, numba, dask) comes from PyPI, at the versions of
+# requirements/lock-py312.txt; the lock also pins what they pull in (llvmlite for numba).
+# numba 0.68.1 accepts apt's numpy 1.26 (it requires numpy >= 1.22, < 2.6), so the numpy
+# constraint below holds.
 #
 # Why a venv with --system-site-packages and not `pip install --break-system-packages`:
 # the venv sees apt's Python packages (numpy, yaml; ROS's own come through PYTHONPATH), and
@@ -51,7 +53,7 @@ RUN python3 -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version'
     && python3 -c 'import numpy; print("numpy==" + numpy.__version__)' > /tmp/numpy-apt.txt \
     && /opt/venv/bin/python3 -m pip install --no-cache-dir \
         -c /tmp/constraints.txt -c /tmp/numpy-apt.txt \
-        rosbags==0.11.9 matplotlib==3.11.2 \
+        rosbags==0.11.9 matplotlib==3.11.2 numba==0.68.1 dask==2026.11.0 distributed==2026.11.0 \
     && rm /tmp/lock-py312.txt /tmp/constraints.txt /tmp/numpy-apt.txt
 
 RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
@@ -62,7 +64,7 @@ RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
     && [ "$(head -n 1 install/gantry_sim/lib/gantry_sim/plant)" = '#!/opt/venv/bin/python3' ] \
     && source install/setup.bash \
     && ros2 pkg executables ilc_manager | grep -x 'ilc_manager manager' \
-    && /opt/venv/bin/python3 -c 'import rosbags, matplotlib, numpy, yaml, rclpy'
+    && /opt/venv/bin/python3 -c 'import rosbags, matplotlib, numba, numpy, yaml, rclpy'
 
 # The venv first on PATH, so `python3` in the container is the nodes' interpreter; the ros2
 # CLI keeps its own #!/usr/bin/python3.

@@ -2,7 +2,8 @@
 The cores are ROS-free: they import with rclpy and every ROS package blocked.
 
 Each core module is imported in a fresh interpreter in which importing rclpy, any
-message package or rosbags fails; only numpy, scipy and the standard library are allowed
+message package or rosbags fails; only numpy, scipy, numba (with its llvmlite; the compiled
+kernels, see gantry_common.jit) and the standard library are allowed
 """
 
 import subprocess
@@ -16,14 +17,16 @@ CORES = [
     'gist_controller.law', 'gist_controller.memory', 'gist_controller.runtime',
     'gist_controller.baselines',
     'gantry_common.integrity', 'gantry_common.status', 'gantry_common.filters',
-    'gantry_sim.session',
+    'gantry_common.records', 'gantry_sim.session', 'ilc_manager.trial_records',
     'ilc_manager.metrics', 'ilc_manager.trial', 'ilc_manager.learning', 'ilc_manager.experiment',
     'ilc_manager.scenario', 'gantry_experiments.offline',
+    'gantry_common.jit', 'gantry_sim.kernels', 'gist_controller.kernels',
+    'gantry_experiments.trial_kernel',
 ]
 
 BLOCKER = '''
 import importlib.abc, sys
-ALLOWED_THIRD_PARTY = {'numpy', 'scipy', 'yaml'}
+ALLOWED_THIRD_PARTY = {'numpy', 'scipy', 'yaml', 'numba', 'llvmlite'}
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         top = name.split('.')[0]

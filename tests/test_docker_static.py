@@ -59,7 +59,8 @@ DEFAULT_NODE_NAMES = {('gantry_sim', 'plant'): api.PLANT_NODE,
 ROSDEP_KEYS = frozenset({
     # ROS 2 Jazzy packages (rosdistro jazzy/distribution.yaml).
     'rclpy', 'sensor_msgs', 'std_msgs', 'std_srvs', 'rosgraph_msgs', 'diagnostic_msgs',
-    'rcl_interfaces', 'builtin_interfaces', 'geometry_msgs', 'launch', 'launch_ros',
+    'rcl_interfaces', 'builtin_interfaces', 'geometry_msgs', 'trajectory_msgs', 'launch',
+    'launch_ros',
     'ament_index_python', 'ament_copyright', 'ament_flake8', 'ament_pep257',
     'rosbag2_storage_mcap',
     # System keys (rosdistro rosdep/python.yaml) for Ubuntu 24.04.
@@ -77,9 +78,13 @@ MODULE_KEYS = {
     'hypothesis': 'python3-hypothesis',
     'rosbags': PIP,
     'matplotlib': PIP,
+    'numba': PIP,  # no rosdep key on Ubuntu 24.04; its llvmlite comes with it (the lock)
+    'dask': PIP,
+    'distributed': PIP,
 }
 """Third-party module -> rosdep key (or PIP). A ROS package's module is its own key."""
-PIP_DISTRIBUTIONS = {'rosbags': 'rosbags', 'matplotlib': 'matplotlib'}
+PIP_DISTRIBUTIONS = {'rosbags': 'rosbags', 'matplotlib': 'matplotlib', 'numba': 'numba',
+                     'dask': 'dask', 'distributed': 'distributed'}
 """Module installed by pip -> its distribution name on PyPI."""
 DEPEND_TAGS = ('depend', 'build_depend', 'build_export_depend', 'buildtool_depend',
                'exec_depend', 'test_depend')

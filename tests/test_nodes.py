@@ -383,6 +383,9 @@ def test_controller_stops_when_the_plant_aborts(ros):
     scenario = load_scenario(overrides=SHORT)
     offer(harness, probe, node, LearningMemory.zeros(5, scenario.learning_fingerprint()))
     assert harness.call(probe.x1_reset).success
+    assert harness.call(probe.x1_reset).success  # again before sample 0: a fresh reset
+    probe.state_pub.publish(STATE.encode(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
+    harness.spin_until(lambda: probe.commands, what='the command of sample 0')
     answer = harness.call(probe.x1_reset)
     assert not answer.success and 'running' in answer.message
     status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=api.PLANT_NODE,

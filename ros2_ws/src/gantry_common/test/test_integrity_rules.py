@@ -48,9 +48,9 @@ def test_a_restarted_node_is_not_foreign_but_an_unknown_writer_is():
     observed = clean_graph()
     observed[api.COMMAND].append(('gist_controller_y', '/'))
     assert foreign_publishers(observed) == []
-    observed[api.REFERENCE].append((UNKNOWN_NODE, '_NODE_NAMESPACE_UNKNOWN_'))
+    observed[api.PLANT_RECORD].append((UNKNOWN_NODE, '_NODE_NAMESPACE_UNKNOWN_'))
     (problem,) = foreign_publishers(observed)
-    assert api.REFERENCE in problem and 'no known node' in problem
+    assert api.PLANT_RECORD in problem and 'no known node' in problem
 
 
 def test_the_ledger_tells_redeliveries_from_conflicts():

@@ -7,7 +7,9 @@ Example::
     gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
 
 Every method runs through :func:`gantry_experiments.offline.run_offline` on the same scenario
-(plant, reference, timing) and is scored by the same :class:`TrialRecord` metrics:
+(plant, reference, timing) and is scored by the same :class:`TrialRecord` metrics; the
+methods run as Dask tasks (:mod:`gantry_experiments.parallel`: ``--jobs`` local workers, one
+per core by default, 0 = serially; ``--scheduler``; ``--batch-size``; ``--quiet``):
 
 =============  ==============================================================
 ``pid``        PID, feedforward-free, pole placement (see below); no learning
@@ -57,7 +59,6 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -70,6 +71,7 @@ from gist_controller.baselines import (PidAxisController, PidGains, pd_ilc_updat
 # LABELS moved out with plot_metric; re-exported for compare.LABELS.
 from gantry_experiments.compare_output import (LABELS as LABELS, _fmt, per_iteration_table,
                                                plot_convergence, plot_metric, write_table)
+from gantry_experiments import parallel
 from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.scenario import Scenario
 from ilc_manager.learning import LearningOptions
@@ -244,13 +246,10 @@ def summary_row(result: dict[str, Any]) -> dict[str, Any]:
 
 
 def run_all(scenario: Scenario, trials: int, methods: Sequence[str] = METHODS,
-            jobs: int = 1) -> list[dict[str, Any]]:
-    """Run every method (in ``jobs`` processes); results in the order of ``methods``."""
-    if jobs <= 1:
-        return [run_method(m, scenario, trials) for m in methods]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_method, m, scenario, trials) for m in methods]
-        return [f.result() for f in futures]
+            runner: parallel.Runner | None = None) -> list[dict[str, Any]]:
+    """Run every method on ``runner`` (default: serially); results in ``methods`` order."""
+    runner = runner or parallel.Runner()
+    return runner.map(run_method, [(m, scenario, trials) for m in methods], 'methods')
 
 
 CONVERGENCE_NOTE = (
@@ -302,13 +301,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
     parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
-    parser.add_argument('--jobs', type=int, default=1, help='worker processes (default 1)')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
     parser.add_argument('--config', type=Path, default=None, help='scenario YAML')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--no-figures', action='store_true', help='tables only')
+    parallel.add_arguments(parser)
     return parser
 
 
@@ -323,9 +322,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     methods = [m.strip() for m in args.methods.split(',') if m.strip()]
     bad = [m for m in methods if m not in METHODS]
-    if args.trials < 1 or args.jobs < 1 or bad or not methods:
-        print(f'gantry-compare: need --trials >= 1, --jobs >= 1 and methods from '
-              f'{", ".join(METHODS)}', file=sys.stderr)
+    plan = parallel.plan_from(args)
+    if args.trials < 1 or parallel.plan_error(plan) or bad or not methods:
+        print(f'gantry-compare: need --trials >= 1, --jobs >= 0, --batch-size >= 1 and '
+              f'methods from {", ".join(METHODS)}', file=sys.stderr)
         return 2
     try:
         scenario = load_scenario(args.config, args.overrides)
@@ -333,7 +333,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f'gantry-compare: {exc}', file=sys.stderr)
         return 2
-    results = run_all(scenario, args.trials, methods, args.jobs)
+    try:
+        with parallel.connect(plan) as runner:
+            results = run_all(scenario, args.trials, methods, runner)
+    except KeyboardInterrupt:
+        print('gantry-compare: interrupted; nothing written', file=sys.stderr)
+        return 130
     write_comparison(args.out, scenario, args.trials, results, not args.no_figures)
     for s in (summary_row(r) for r in results):
         print(f'{s["method"]:>10}: converge {_fmt(s["iterations_to_converge"]) or "never":>5}, '

@@ -4,9 +4,14 @@ The offline backend: plant, three controllers and the learning memory in one loo
 Per sample k the loop does what the node graph does, in the same order and through the
 same functions: the plant measures, the reference is sampled, each axis controller
 steps with its memory sample, and the plant integrates one period under u(k) through
-:func:`gantry_sim.session.safe_step`. :class:`OfflineBackend` runs it under the one
-experiment loop, :func:`ilc_manager.experiment.run_experiment`; :func:`run_offline` runs
-trials without a results folder, for the comparisons and sweeps.
+:func:`gantry_sim.session.safe_step`. When every controller is the built-in GIST law or
+PID, the whole trial is instead one call of the compiled
+:func:`gantry_experiments.trial_kernel.run_trial`, which runs the same kernels in the same
+order (the same floats, about 6 times faster than stepping the compiled kernels sample by
+sample from Python); any other controller object is stepped sample by sample.
+:class:`OfflineBackend` runs it under the one experiment loop,
+:func:`ilc_manager.experiment.run_experiment`; :func:`run_offline` runs trials without a
+results folder, for the comparisons and sweeps.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from ilc_manager.memory import LearningMemory
 from ilc_manager.results import ResultsFolder
 from ilc_manager.scenario import Scenario
 from ilc_manager.trial import TrialRecord, TrialRecorder
+from gantry_experiments.trial_kernel import compiled_laws, run_compiled_trial
 
 
 class AxisController(Protocol):
@@ -44,9 +50,16 @@ class OfflineLoop:
     """The plant and the three controllers of one experiment, stepped in one process."""
 
     def __init__(self, scenario: Scenario,
-                 controllers: Sequence[AxisController] | None = None) -> None:
-        """Build the plant and one controller per axis (by default the GIST law)."""
+                 controllers: Sequence[AxisController] | None = None,
+                 per_sample: bool = False) -> None:
+        """
+        Build the plant and one controller per axis (by default the GIST law).
+
+        ``per_sample`` forces the per-sample loop even for the built-in laws (the loop
+        the node graph mirrors; the tests compare the two).
+        """
         self.scenario = scenario
+        self.per_sample = per_sample
         self.plant = GantryPlant(scenario.plant, scenario.timing)
         if controllers is None:
             controllers = [GistAxisController(scenario.controller,
@@ -56,16 +69,37 @@ class OfflineLoop:
         self.controllers = list(controllers)
 
     def run_trial(self, memory: LearningMemory) -> TrialRecord:
-        """Run trial ``memory.trial`` with feedforward m_i = ``memory``."""
+        """
+        Run trial ``memory.trial`` with feedforward m_i = ``memory``.
+
+        In one compiled call the controller objects are reset but not stepped (the kernel
+        keeps the laws' state); the plant is left at the trial's end state either way.
+        """
         timing = self.scenario.timing
         reference = self.scenario.reference
         n = timing.samples_per_trial
         memory.check_for(memory.trial, n, self.scenario.learning_fingerprint(), 'offline')
         plant = self.plant
         plant.reset(memory.trial)
-        c1, c2, cy = self.controllers
         for controller in self.controllers:
             controller.reset()
+        laws = None if self.per_sample else compiled_laws(self.controllers)
+        if laws is not None:
+            record, violation = run_compiled_trial(plant, laws, reference, memory.trial,
+                                                   memory.profile)
+        else:
+            record, violation = self._run_per_sample(memory)
+        if violation is not None:
+            raise TrialAborted(f'trial {memory.trial} aborted: {violation}')
+        return record
+
+    def _run_per_sample(self, memory: LearningMemory) -> tuple[TrialRecord | None, str | None]:
+        """Step the reset plant and controllers through the trial; return (record, violation)."""
+        timing = self.scenario.timing
+        reference = self.scenario.reference
+        n = timing.samples_per_trial
+        plant = self.plant
+        c1, c2, cy = self.controllers
         recorder = TrialRecorder(memory.trial, n)
         m = memory.profile.tolist()
         for k in range(n):
@@ -84,8 +118,8 @@ class OfflineLoop:
             recorder.add_output(k, 2, oy)
             violation = safe_step(plant, (o1.u, o2.u, oy.u))
             if violation is not None:
-                raise TrialAborted(f'trial {memory.trial} aborted: {violation}')
-        return recorder.finish()
+                return None, violation
+        return recorder.finish(), None
 
 
 def run_offline(scenario: Scenario, trials: int,

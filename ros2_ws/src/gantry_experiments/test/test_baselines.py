@@ -214,7 +214,9 @@ def _read_csv(path):
 def test_compare_writes_tables_and_figures(tmp_path):
     """gantry-compare on tiny settings: every method, one table and figure per metric."""
     out = tmp_path / 'cmp'
-    assert compare.main(['--out', str(out), '--trials', '2', '--set', TINY[0]]) == 0
+    # --jobs 0: serially, as before the Dask runner (test_dask_sweep runs compare on Dask).
+    assert compare.main(['--out', str(out), '--trials', '2', '--set', TINY[0], '--jobs', '0',
+                         '--quiet']) == 0
     for name in ('accuracy_rmse', 'accuracy_maxae', 'chattering', 'peak_current',
                  'convergence'):
         assert (out / f'{name}.md').is_file() and (out / f'{name}.csv').is_file()
@@ -235,7 +237,7 @@ def test_sweep_runs_in_parallel_and_writes_its_table(tmp_path):
     """gantry-sweep on tiny settings with 2 jobs: one row per scenario."""
     out = tmp_path / 'sweep'
     assert sweep.main(['--out', str(out), '--trials', '2', '--jobs', '2',
-                       '--set', TINY[0]]) == 0
+                       '--set', TINY[0], '--quiet']) == 0
     rows = _read_csv(out / 'sweep.csv')
     assert [r['scenario'] for r in rows] == list(sweep.PERTURBATIONS)
     nominal = rows[0]

@@ -16,19 +16,25 @@ cross-arm angle ``T = atan((y1 - y2) / L)``. The paper prints ``+v`` on X1 and `
 on X2 for ``v = Kv (y1 - y2)``, which pushes the carriages apart; ``flexure_sign =
 'literal'`` runs that sign as printed. The lumped disturbance is friction plus cogging:
 ``d_j = -Fc_j tanh(y_j' / vs) - A_j sin(2 pi y_j / p)``.
+
+The arithmetic is written once, in the compiled kernels of :mod:`gantry_sim.kernels`
+(``GANTRY_JIT=0`` runs them as plain Python); this module holds the parameters, the
+seeded non-repeating force (drawn here, with numpy) and the per-sample API of the node
+and of the offline loop.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
 from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError, param, validate_fields
 from gantry_common.timing import Timing
+from gantry_sim import kernels
 
 State = tuple[float, float, float, float, float, float]
 Triple = tuple[float, float, float]
@@ -97,81 +103,62 @@ def cross_arm_angle(y1: float, y2: float, params: PlantParams) -> float:
     return math.atan((y1 - y2) / params.cross_arm_length)
 
 
+def plant_kernel_params(params: PlantParams, sample_time: float) -> np.ndarray:
+    """
+    Return the kernels' parameter array ``pp`` (layout: :mod:`gantry_sim.kernels`).
+
+    The derived constants (inverse masses, ``Ge / me``, the signed flexure coefficient,
+    ``1 / L``, ``1 / vs``, ``2 pi / p``) are computed here, once per plant.
+    """
+    pp = np.zeros(kernels.PLANT_LEN)
+    pp[kernels.PP_INV_M1] = 1.0 / params.mass_x1
+    pp[kernels.PP_INV_M2] = 1.0 / params.mass_x2
+    pp[kernels.PP_INV_ME] = 1.0 / params.m_e
+    pp[kernels.PP_G1] = params.gamma_1
+    pp[kernels.PP_G2] = params.gamma_2
+    pp[kernels.PP_GE_OVER_ME] = params.gamma_e / params.m_e
+    # The flexure force on X1 is kv_x1 * (y1 - y2); X2 gets the opposite.
+    pp[kernels.PP_KV_X1] = -params.k_v if params.flexure_sign == 'restoring' else params.k_v
+    pp[kernels.PP_INV_L] = 1.0 / params.cross_arm_length
+    pp[kernels.PP_FC1:kernels.PP_FCY + 1] = params.coulomb_friction
+    pp[kernels.PP_AMP1:kernels.PP_AMPY + 1] = params.cogging_amplitude
+    pp[kernels.PP_INV_VS] = 1.0 / params.friction_velocity
+    pp[kernels.PP_WAVE] = 2.0 * math.pi / params.cogging_period
+    pp[kernels.PP_KF] = params.k_f
+    pp[kernels.PP_TS] = sample_time
+    pp[kernels.PP_SUBSTEPS] = params.substeps
+    pp[kernels.PP_ENC_Q] = params.encoder_resolution
+    pp[kernels.PP_TRAVEL] = params.travel_limit
+    pp[kernels.PP_CURRENT] = params.current_limit
+    return pp
+
+
 Rhs = Callable[..., State]
-"""``rhs(y1, y2, yy, v1, v2, vy, f1, f2, fy) -> x'``: scalars in, so RK4 needs no tuples."""
+"""``rhs(y1, y2, yy, v1, v2, vy, f1, f2, fy) -> x'``: scalars in, a 6-tuple out."""
 
 
 def make_rhs(params: PlantParams) -> Rhs:
     """
-    Return the right-hand side ``x' = f(x, F)`` with every constant bound in a closure.
+    Return the right-hand side ``x' = f(x, F)`` with the constants of ``params`` bound.
 
-    ``F`` is the total input force per axis in N (``Kf u`` plus any external force).
-    This is the single implementation of the equations of motion. ``Me yy'' = F -
-    (Ge / cos T) yy' + d`` with ``Me = me / cos T`` gives ``yy'' = (F + d) cos T / me -
-    (Ge / me) yy'``, and ``cos(atan(z)) = 1 / sqrt(1 + z^2)``.
+    ``F`` is the total input force per axis in N (``Kf u`` plus any external force). It
+    calls :func:`gantry_sim.kernels.rhs`, the one implementation of the equations.
     """
-    tanh = math.tanh
-    sin = math.sin
-    sqrt = math.sqrt
-    inv_m1 = 1.0 / params.mass_x1
-    inv_m2 = 1.0 / params.mass_x2
-    inv_me = 1.0 / params.m_e
-    g1 = params.gamma_1
-    g2 = params.gamma_2
-    ge_over_me = params.gamma_e / params.m_e
-    # The flexure force on X1 is kv_x1 * (y1 - y2); X2 gets the opposite.
-    kv_x1 = -params.k_v if params.flexure_sign == 'restoring' else params.k_v
-    inv_l = 1.0 / params.cross_arm_length
-    fc1, fc2, fcy = params.coulomb_friction
-    amp1, amp2, ampy = params.cogging_amplitude
-    inv_vs = 1.0 / params.friction_velocity
-    wave = 2.0 * math.pi / params.cogging_period
+    # Ts is not a constant of the right-hand side: any value will do here.
+    constants = tuple(plant_kernel_params(params, 0.0)[:kernels.RHS_LEN].tolist())
+    kernel = kernels.rhs
 
     def rhs(y1: float, y2: float, yy: float, v1: float, v2: float, vy: float,
             f1: float, f2: float, fy: float) -> State:
-        skew = y1 - y2
-        flex = kv_x1 * skew
-        z = skew * inv_l
-        cos_theta = 1.0 / sqrt(1.0 + z * z)
-        return (
-            v1, v2, vy,
-            (f1 - g1 * v1 + flex - fc1 * tanh(v1 * inv_vs) - amp1 * sin(wave * y1)) * inv_m1,
-            (f2 - g2 * v2 - flex - fc2 * tanh(v2 * inv_vs) - amp2 * sin(wave * y2)) * inv_m2,
-            (fy - fcy * tanh(vy * inv_vs) - ampy * sin(wave * yy)) * cos_theta * inv_me
-            - ge_over_me * vy,
-        )
+        return kernel(float(y1), float(y2), float(yy), float(v1), float(v2), float(vy),
+                      float(f1), float(f2), float(fy), *constants)
 
     return rhs
 
 
 def derivatives(x: State, force: Triple, params: PlantParams) -> State:
-    """Return ``x'`` for state x and input forces (N); the pure form of :func:`make_rhs`."""
+    """Return ``x'`` for state x and input forces (N)."""
     return make_rhs(params)(*x, *force)
-
-
-def rk4_period(rhs: Rhs, x: State, force: Triple, period: float, substeps: int) -> State:
-    """Integrate one sample period with classic RK4 in ``substeps`` equal steps."""
-    f = rhs
-    f1, f2, fy = force
-    h = period / substeps
-    half = 0.5 * h
-    sixth = h / 6.0
-    x0, x1, x2, x3, x4, x5 = x
-    for _ in range(substeps):
-        a0, a1, a2, a3, a4, a5 = f(x0, x1, x2, x3, x4, x5, f1, f2, fy)
-        b0, b1, b2, b3, b4, b5 = f(x0 + half * a0, x1 + half * a1, x2 + half * a2,
-                                   x3 + half * a3, x4 + half * a4, x5 + half * a5, f1, f2, fy)
-        c0, c1, c2, c3, c4, c5 = f(x0 + half * b0, x1 + half * b1, x2 + half * b2,
-                                   x3 + half * b3, x4 + half * b4, x5 + half * b5, f1, f2, fy)
-        d0, d1, d2, d3, d4, d5 = f(x0 + h * c0, x1 + h * c1, x2 + h * c2,
-                                   x3 + h * c3, x4 + h * c4, x5 + h * c5, f1, f2, fy)
-        x0 += sixth * (a0 + 2.0 * (b0 + c0) + d0)
-        x1 += sixth * (a1 + 2.0 * (b1 + c1) + d1)
-        x2 += sixth * (a2 + 2.0 * (b2 + c2) + d2)
-        x3 += sixth * (a3 + 2.0 * (b3 + c3) + d3)
-        x4 += sixth * (a4 + 2.0 * (b4 + c4) + d4)
-        x5 += sixth * (a5 + 2.0 * (b5 + c5) + d5)
-    return (x0, x1, x2, x3, x4, x5)
 
 
 def non_repeating_force(params: PlantParams, timing: Timing, trial: int) -> np.ndarray | None:
@@ -189,6 +176,20 @@ def non_repeating_force(params: PlantParams, timing: Timing, trial: int) -> np.n
     return rng.normal(0.0, params.random_force_std, size=(timing.samples_per_trial, 3))
 
 
+def envelope_message(code: int, sample: int, currents: Sequence[float] | None,
+                     state: Sequence[float], params: PlantParams) -> str | None:
+    """Return the text of an envelope code of :func:`gantry_sim.kernels.envelope_code`."""
+    if code == kernels.ENV_OK:
+        return None
+    if code < kernels.ENV_TRAVEL:
+        j = code - kernels.ENV_CURRENT
+        return (f'current limit: {AXES[j]} commanded {currents[j]!r} A, beyond '
+                f'+-{params.current_limit} A at sample {sample}')
+    j = code - kernels.ENV_TRAVEL
+    return (f'travel limit: {AXES[j]} at {state[j]!r} m, beyond +-{params.travel_limit} m '
+            f'at sample {sample}')
+
+
 class Measurement(NamedTuple):
     """What the sensors report at one sample: positions (m), velocities (m/s)."""
 
@@ -202,7 +203,7 @@ class GantryPlant:
 
     One trial: :meth:`reset`, then for k = 0..N-1 :meth:`measure` (the sample taken
     before u(k) acts) and :meth:`step` with u(k). The node and the offline runner call
-    exactly these methods in this order.
+    exactly these methods in this order; each is one call of a compiled kernel.
     """
 
     def __init__(self, params: PlantParams, timing: Timing) -> None:
@@ -210,19 +211,35 @@ class GantryPlant:
         self.params = params
         self.timing = timing
         self.rhs = make_rhs(params)
-        self.state: State = ZERO_STATE
+        # The kernels' pp (read only); the offline trial kernel takes it from here.
+        self.kernel_params = plant_kernel_params(params, timing.sample_time)
+        self._x = np.zeros(6)
+        self._last_pos = np.zeros(3)
+        self._pos = np.zeros(3)
+        self._vel = np.zeros(3)
         self.applied_force: Triple = (0.0, 0.0, 0.0)
         self.sample = 0
-        self._extra: np.ndarray | None = None
-        self._last_measured: Triple = (0.0, 0.0, 0.0)
+        # The non-repeating force of the current trial, (N, 3) in N, or None.
+        self.extra_force: np.ndarray | None = None
+        kernels.warm_up(self.kernel_params)
+
+    @property
+    def state(self) -> State:
+        """Return the state ``(y1, y2, yy, v1, v2, vy)`` (m, m/s)."""
+        return tuple(self._x.tolist())
+
+    @state.setter
+    def state(self, value: Sequence[float]) -> None:
+        """Set the state (six floats)."""
+        self._x[:] = value
 
     def reset(self, trial: int) -> None:
         """Return to the initial state (all zeros) for trial number ``trial`` (from 1)."""
-        self.state = ZERO_STATE
+        self._x[:] = 0.0
         self.applied_force = (0.0, 0.0, 0.0)
         self.sample = 0
-        self._extra = non_repeating_force(self.params, self.timing, trial)
-        self._last_measured = (0.0, 0.0, 0.0)
+        self.extra_force = non_repeating_force(self.params, self.timing, trial)
+        self._last_pos[:] = 0.0
 
     def measure(self) -> Measurement:
         """
@@ -231,46 +248,35 @@ class GantryPlant:
         With an encoder quantum q the positions are rounded to q, and the velocity is
         the backward difference of the quantised positions, as a drive would estimate.
         """
-        y1, y2, yy, v1, v2, vy = self.state
-        q = self.params.encoder_resolution
-        if q == 0.0:
-            return Measurement((y1, y2, yy), (v1, v2, vy))
-        pos = (round(y1 / q) * q, round(y2 / q) * q, round(yy / q) * q)
-        prev = self._last_measured
-        ts = self.timing.sample_time
-        vel = ((pos[0] - prev[0]) / ts, (pos[1] - prev[1]) / ts, (pos[2] - prev[2]) / ts)
-        return Measurement(pos, vel)
+        kernels.measure(self.kernel_params, self._x, self._last_pos, self._pos, self._vel)
+        return Measurement(tuple(self._pos.tolist()), tuple(self._vel.tolist()))
 
-    def envelope_violation(self, current: Triple | None = None) -> str | None:
+    def envelope_violation(self, current: Sequence[float] | None = None) -> str | None:
         """
         Return why the state or the commands leave the safety envelope, or None.
 
         Checked before each step (commands) and after it (positions); a violation trips
         the trial to the safe state: zero force.
         """
-        limit = self.params.current_limit
-        if current is not None:
-            for axis, u in zip(AXES, current):
-                if not abs(u) <= limit:
-                    return (f'current limit: {axis} commanded {u!r} A, beyond +-{limit} A '
-                            f'at sample {self.sample}')
-        travel = self.params.travel_limit
-        for axis, y in zip(AXES, self.state[:3]):
-            if not abs(y) <= travel:
-                return (f'travel limit: {axis} at {y!r} m, beyond +-{travel} m at sample '
-                        f'{self.sample}')
-        return None
+        if current is None:
+            code = kernels.envelope_code(self.kernel_params, self._x, 0.0, 0.0, 0.0, False)
+        else:
+            code = kernels.envelope_code(self.kernel_params, self._x, float(current[0]),
+                                         float(current[1]), float(current[2]), True)
+        if code == kernels.ENV_OK:
+            return None
+        return envelope_message(code, self.sample, current, self.state, self.params)
 
-    def step(self, current: Triple) -> None:
+    def step(self, current: Sequence[float]) -> None:
         """Apply the currents u(k) (A) over one period and advance to sample k + 1."""
-        kf = self.params.k_f
-        force = (kf * current[0], kf * current[1], kf * current[2])
-        if self._extra is not None:
-            e = self._extra[self.sample]
-            force = (force[0] + float(e[0]), force[1] + float(e[1]), force[2] + float(e[2]))
-        if self.params.encoder_resolution != 0.0:
-            self._last_measured = self.measure().position
+        u1, u2, uy = float(current[0]), float(current[1]), float(current[2])
+        extra = self.extra_force
+        if extra is None:
+            force = kernels.plant_step(self.kernel_params, self._x, self._last_pos,
+                                       u1, u2, uy, 0.0, 0.0, 0.0, False)
+        else:
+            e1, e2, ey = extra[self.sample].tolist()
+            force = kernels.plant_step(self.kernel_params, self._x, self._last_pos,
+                                       u1, u2, uy, e1, e2, ey, True)
         self.applied_force = force
-        self.state = rk4_period(self.rhs, self.state, force, self.timing.sample_time,
-                                self.params.substeps)
         self.sample += 1

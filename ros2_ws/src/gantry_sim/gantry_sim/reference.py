@@ -2,7 +2,8 @@
 The point-to-point reference: a quintic (minimum-jerk) S-curve.
 
 ``r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)`` with ``tau = min(t / T_move, 1)``;
-the velocity is its analytic derivative. All three carriages track the same r.
+the velocity is its analytic derivative. All three carriages track the same r. The
+arithmetic is :func:`gantry_sim.kernels.reference_sample`, compiled.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from gantry_common.spec import param, validate_fields
 from gantry_common.timing import Timing
+from gantry_sim import kernels
 
 
 @dataclass(frozen=True)
@@ -29,15 +31,7 @@ class ReferenceParams:
 
 def reference_sample(t: float, params: ReferenceParams) -> tuple[float, float]:
     """Return ``(r, r_dot)`` at time t (m, m/s)."""
-    tau = t / params.move_time
-    if tau >= 1.0:
-        return params.distance, 0.0
-    if tau <= 0.0:
-        return 0.0, 0.0
-    tau2 = tau * tau
-    r = params.distance * tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
-    r_dot = params.distance / params.move_time * 30.0 * tau2 * (1.0 - 2.0 * tau + tau2)
-    return r, r_dot
+    return kernels.reference_sample(float(t), params.distance, params.move_time)
 
 
 def reference_profile(params: ReferenceParams, timing: Timing) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,8 @@ the closed-loop poles.
 a one-sample lead ``delta`` (u(k) first shows in y(k + 1)) and ``Q`` the zero-phase
 low-pass :func:`gantry_common.filters.zero_phase_lowpass` (scipy).
 
-Every function is pure numpy / scipy / standard library; no ROS.
+Every function is pure numpy / scipy / standard library; no ROS. The PID's per-sample
+arithmetic is :func:`gist_controller.kernels.pid_step`, compiled.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gantry_common.filters import butterworth2, zero_phase_lowpass  # noqa: F401
+from gist_controller import kernels
 from gist_controller.law import AxisOutput
 
 
@@ -70,6 +72,20 @@ def pole_placement_pid(mass: float, damping: float, k_f: float,
                     tau_d=1.0 / (10.0 * w))
 
 
+def pid_kernel_params(gains: PidGains, sample_time: float, u_max: float,
+                      lam: float) -> np.ndarray:
+    """Return the PID parameter array of :mod:`gist_controller.kernels`."""
+    row = np.zeros(kernels.LAW_LEN)
+    row[kernels.PG_KP] = gains.kp
+    row[kernels.PG_KI] = gains.ki
+    row[kernels.PG_KD] = gains.kd
+    row[kernels.PG_ALPHA] = sample_time / (sample_time + gains.tau_d)
+    row[kernels.PG_TS] = sample_time
+    row[kernels.PG_UMAX] = u_max
+    row[kernels.PG_LAM] = lam
+    return row
+
+
 class PidAxisController:
     """
     A discrete PID for one carriage, with the same step interface as the GIST law.
@@ -78,8 +94,11 @@ class PidAxisController:
     variable, only so that RMSSV is comparable), ``phi = rho = 0.0`` (not used),
     ``v`` = the integrator state ``z = sum Ts e`` (m*s), ``u_st`` = the PID feedback
     current ``u_fb``, ``u_ilc`` = the feedforward sample f_i(k) (the memory), ``u`` = the
-    saturated command.
+    saturated command. Each step is one call of :func:`gist_controller.kernels.pid_step`.
     """
+
+    kernel_law = kernels.LAW_PID
+    """The law kind of the offline trial kernel."""
 
     def __init__(self, gains: PidGains, sample_time: float, u_max: float,
                  lam: float) -> None:
@@ -88,33 +107,38 @@ class PidAxisController:
         self.sample_time = sample_time
         self.u_max = u_max
         self.lam = lam
-        self.alpha = sample_time / (sample_time + gains.tau_d)
-        self.z = 0.0
-        self.d = 0.0
-        self.k = 0
+        # The kernels' parameters (read only: fixed at construction) and state.
+        self.kernel_params = pid_kernel_params(gains, sample_time, u_max, lam)
+        self.alpha = float(self.kernel_params[kernels.PG_ALPHA])
+        self._state = np.zeros(kernels.LAW_STATE_LEN)
+        kernels.warm_up(kernels.LAW_PID, self.kernel_params)
+        kernels.pid_reset(self._state)
+
+    @property
+    def z(self) -> float:
+        """Return the integrator state z (m*s)."""
+        return float(self._state[kernels.PS_Z])
+
+    @property
+    def d(self) -> float:
+        """Return the filtered error rate (m/s)."""
+        return float(self._state[kernels.PS_D])
+
+    @property
+    def k(self) -> int:
+        """Return the number of samples stepped in this trial."""
+        return int(self._state[kernels.PS_K])
 
     def reset(self) -> None:
         """Start a trial: integrator and derivative filter at zero."""
-        self.z = 0.0
-        self.d = 0.0
-        self.k = 0
+        kernels.pid_reset(self._state)
 
     def step(self, y: float, y_dot: float, r: float, r_dot: float,
              memory: float) -> AxisOutput:
         """Return the command for this sample (memory = the feedforward f_i(k), A)."""
-        g = self.gains
-        e = y - r
-        e_dot = y_dot - r_dot
-        self.d += self.alpha * (e_dot - self.d)
-        z = self.z
-        u_fb = -(g.kp * e + g.ki * z + g.kd * self.d)
-        raw = u_fb + memory
-        u = min(max(raw, -self.u_max), self.u_max)
-        # Conditional integration: no wind-up while saturated in the integrating direction.
-        if raw == u or (raw > u and e > 0.0) or (raw < u and e < 0.0):
-            self.z = z + self.sample_time * e
-        self.k += 1
-        return AxisOutput(self.lam * e + e_dot, 0.0, 0.0, z, u_fb, memory, u)
+        return AxisOutput(*kernels.pid_step(self.kernel_params, self._state, float(y),
+                                            float(y_dot), float(r), float(r_dot),
+                                            float(memory)))
 
 
 def lead(signal: np.ndarray, delta: int) -> np.ndarray:

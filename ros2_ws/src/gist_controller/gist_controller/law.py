@@ -13,17 +13,21 @@ Per sample k, with ``e = y - r`` (the paper's simulation section defines errors 
     u     = sat(u_st + u_ilc, u_max)
 
 ``m_i`` is the memory of the previous trial; after the trial the memory becomes the
-u_ilc profile just applied. The law uses no plant model.
+u_ilc profile just applied. The law uses no plant model. Its arithmetic is written once, in
+the compiled kernels of :mod:`gist_controller.kernels` (``GANTRY_JIT=0``: plain Python).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from gantry_common.interface import DIAGNOSTIC_FIELDS as INTERFACE_FIELDS
 from gantry_common.spec import param, validate_fields
+from gist_controller import kernels
+from gist_controller.kernels import phi_of, rho_of, sgn  # noqa: F401 (the law's API)
 
 
 @dataclass(frozen=True)
@@ -50,20 +54,19 @@ class ControllerGains:
         validate_fields(self, 'controller')
 
 
-def sgn(x: float) -> float:
-    """Return the signum of x, 0 for x = 0."""
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
-def phi_of(s: float, kc: float) -> float:
-    """Return phi(s) = |s|^(1/2) sgn(s) + kc s."""
-    return math.sqrt(abs(s)) * sgn(s) + kc * s
-
-
-def rho_of(s: float, kc: float) -> float:
-    """Return rho(s) = 1/2 sgn(s) + 3/2 kc |s|^(1/2) sgn(s) + kc^2 s."""
-    sign = sgn(s)
-    return 0.5 * sign + 1.5 * kc * math.sqrt(abs(s)) * sign + kc * kc * s
+def gist_kernel_params(gains: ControllerGains, sample_time: float) -> np.ndarray:
+    """Return the GIST parameter array of :mod:`gist_controller.kernels` (Ts in s)."""
+    row = np.zeros(kernels.LAW_LEN)
+    row[kernels.GG_LAM] = gains.lam
+    row[kernels.GG_K1] = gains.k1
+    row[kernels.GG_K2] = gains.k2
+    row[kernels.GG_KC] = gains.kc
+    row[kernels.GG_Q] = gains.q
+    row[kernels.GG_BETA] = gains.beta
+    row[kernels.GG_EPS] = gains.epsilon
+    row[kernels.GG_UMAX] = gains.u_max
+    row[kernels.GG_TS] = sample_time
+    return row
 
 
 class AxisOutput(NamedTuple):
@@ -88,22 +91,63 @@ class GistAxisController:
     """
     The law's state for one carriage: the integral v and the last u_ilc.
 
-    A trial is :meth:`reset` followed by one :meth:`step` per sample k = 0..N-1.
+    A trial is :meth:`reset` followed by one :meth:`step` per sample k = 0..N-1; each
+    step is one call of :func:`gist_controller.kernels.gist_step`.
     """
+
+    kernel_law = kernels.LAW_GIST
+    """The law kind of the offline trial kernel."""
 
     def __init__(self, gains: ControllerGains, sample_time: float) -> None:
         """Hold the gains and the sample period Ts (s)."""
-        self.gains = gains
-        self.sample_time = sample_time
-        self.v = 0.0
-        self.k = 0
-        self._last_u_ilc = 0.0
+        self._gains = gains
+        self._sample_time = sample_time
+        # The kernels' parameters (read only; rebuilt when the gains change) and state.
+        self.kernel_params = gist_kernel_params(gains, sample_time)
+        self._state = np.zeros(kernels.LAW_STATE_LEN)
+        kernels.warm_up(kernels.LAW_GIST, self.kernel_params)
+        kernels.gist_reset(self._state)
+
+    @property
+    def gains(self) -> ControllerGains:
+        """Return the gains."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: ControllerGains) -> None:
+        """Replace the gains (the runtime does so between trials only)."""
+        self._gains = gains
+        self.kernel_params = gist_kernel_params(gains, self._sample_time)
+
+    @property
+    def sample_time(self) -> float:
+        """Return Ts (s)."""
+        return self._sample_time
+
+    @sample_time.setter
+    def sample_time(self, sample_time: float) -> None:
+        """Replace Ts (s)."""
+        self._sample_time = sample_time
+        self.kernel_params = gist_kernel_params(self._gains, sample_time)
+
+    @property
+    def v(self) -> float:
+        """Return the integral state v."""
+        return float(self._state[kernels.GS_V])
+
+    @v.setter
+    def v(self, value: float) -> None:
+        """Set the integral state v."""
+        self._state[kernels.GS_V] = value
+
+    @property
+    def k(self) -> int:
+        """Return the number of samples stepped in this trial."""
+        return int(self._state[kernels.GS_K])
 
     def reset(self) -> None:
         """Start a trial: v = 0 and sample index 0."""
-        self.v = 0.0
-        self.k = 0
-        self._last_u_ilc = 0.0
+        kernels.gist_reset(self._state)
 
     def step(self, y: float, y_dot: float, r: float, r_dot: float,
              memory: float) -> AxisOutput:
@@ -113,18 +157,6 @@ class GistAxisController:
         ``y, y_dot`` are the measurement (m, m/s), ``r, r_dot`` the reference sample and
         ``memory`` the previous trial's u_ilc at this sample, m_i(k) (A).
         """
-        g = self.gains
-        s = g.lam * (y - r) + (y_dot - r_dot)
-        phi = phi_of(s, g.kc)
-        rho = rho_of(s, g.kc)
-        v = self.v
-        u_st = -g.k1 * phi + g.k2 * v
-        if abs(s) > g.epsilon:
-            u_ilc = memory - 2.0 * g.q * g.beta * rho
-        else:
-            u_ilc = memory if self.k == 0 else self._last_u_ilc
-        u = min(max(u_st + u_ilc, -g.u_max), g.u_max)
-        self.v = v - self.sample_time * rho
-        self._last_u_ilc = u_ilc
-        self.k += 1
-        return AxisOutput(s, phi, rho, v, u_st, u_ilc, u)
+        return AxisOutput(*kernels.gist_step(self.kernel_params, self._state, float(y),
+                                             float(y_dot), float(r), float(r_dot),
+                                             float(memory)))

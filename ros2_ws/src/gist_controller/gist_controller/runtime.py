@@ -98,7 +98,10 @@ class AxisRuntime:
 
     def reset(self) -> tuple[bool, str]:
         """Start the announced trial with the offered memory; return (success, message)."""
-        if self.running:
+        # A reset again before the first sample is accepted: when the answer to the first
+        # one is lost (a service response can be, before its reader is matched), the
+        # manager asks again, and nothing of the trial has happened yet.
+        if self.running and (self.next_sample > 0 or self.announced_trial != self.trial):
             return False, (f'trial {self.trial} is running (sample {self.next_sample}); '
                            'reset refused')
         if self.announced_trial is None:

@@ -560,3 +560,16 @@ def test_stop_when_idle_is_harmless():
     rt.announce(1)
     rt.offer_memory(document(1, profile(1)), 'test')
     assert rt.reset()[0]
+
+
+def test_a_repeated_reset_before_the_first_sample_is_accepted():
+    """
+    A lost answer makes the manager ask again: before sample 0 that is a fresh reset.
+    """
+    samples = signals(16)
+    rt, prof = ready('x1', 1)
+    ok, message = rt.reset()
+    assert ok, message
+    run(rt, samples[:1])
+    ok, message = rt.reset()
+    assert not ok and 'running (sample 1)' in message

@@ -246,9 +246,13 @@ class GraphBackend:
                         f'the plant to report ready for trial {trial}')
         instance = self.topic_status().instance
         node.begin_recording(trial)
-        response = self.call(node.plant_start, 'plant start_trial')
+        try:
+            response = self.call(node.plant_start, 'plant start_trial')
+        except TrialFailed as exc:
+            # The answer may be lost while the plant did start: run the attempt again.
+            raise AttemptAborted(f'trial {trial}: {exc}') from None
         if not response.success:
-            raise TrialFailed(f'plant refused to start trial {trial}: {response.message}')
+            raise AttemptAborted(f'plant refused to start trial {trial}: {response.message}')
         final = self.wait_for_end(trial, instance)
         # The records are sent as the trial completes; they may trail the status.
         names = ('plant', *api.AXES)

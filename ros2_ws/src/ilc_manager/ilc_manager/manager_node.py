@@ -4,9 +4,10 @@ The ``ilc_manager`` node: owns the learning memory and runs the trials.
 A thin node: it declares the scenario and its run options as parameters, opens the
 topics, clients and subscriptions, and keeps the whole-trial records the plant and the
 controllers send when a trial completes (callbacks only store, never call a service;
-the manager takes no per-sample message). The sequence of a trial is :class:`~ilc_manager.graph_backend.GraphBackend`;
-the experiment loop (attempts, learning, the per-trial commit) is
-:func:`~ilc_manager.experiment.run_experiment`, the same as offline.
+the manager takes no per-sample message). The sequence of a trial is
+:class:`~ilc_manager.graph_backend.GraphBackend`; the experiment loop (attempts,
+learning, the per-trial commit) is :func:`~ilc_manager.experiment.run_experiment`, the
+same as offline.
 """
 
 from __future__ import annotations
