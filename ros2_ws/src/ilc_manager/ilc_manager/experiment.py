@@ -96,10 +96,10 @@ def run_experiment(scenario: Scenario, backend: TrialBackend, folder: ResultsFol
     """
     update = scenario_update(scenario) if update is None else update
     say = log or (lambda line: None)
-    start = time.perf_counter()
     memory = first
     try:
         backend.prepare()
+        start = time.perf_counter()  # progress times count the trials, not the start-up
         while folder.trials_done < trials:
             attempt = run_attempts(backend, memory, folder, say)
             next_memory = update(attempt.record, memory)
