@@ -320,3 +320,29 @@ def test_report_is_regenerated(run_dir, reported):
     assert report.write_report(run_dir) == reported
     assert not [p for p in run_dir.iterdir() if p.name.endswith('.tmp')]
     assert re.search(r'^\| 3 \| ', reported.read_text(), re.MULTILINE)
+
+
+def test_fig4_and_fig5_detail_show_iteration_6_when_the_run_has_it(tmp_path):
+    """
+    As in the paper: Fig. 4 and the bottom row of Fig. 5 are iteration 6, and say so.
+    """
+    out = tmp_path / 'eight'
+    assert experiment_main(['--backend', 'offline', '--trials', '8', '--out', str(out),
+                            '--quiet', '--set', f'samples_per_trial:={SAMPLES}']) == 0
+    run = report.load_run(out)
+    assert run.last == 8 and run.detail == 6
+    figures = report.make_figures(run)
+    assert 'iteration 6' in figures['trajectory']._suptitle.get_text()
+    bottom = [ax.get_title() for ax in figures['tracking'].axes
+              if ax.get_title().startswith('Tracking error in iteration')]
+    assert bottom == ['Tracking error in iteration 6 (X-axis)',
+                      'Tracking error in iteration 6 (Y-axis)']
+    assert 'Fig. 4 - Trajectory error in iteration 6' in report.report_markdown(run)
+
+
+def test_a_run_shorter_than_6_details_its_last_iteration(run_dir):
+    """
+    Without an iteration 6, Fig. 4 and Fig. 5's bottom row show the last one.
+    """
+    run = report.load_run(run_dir)
+    assert run.detail == run.last == TRIALS

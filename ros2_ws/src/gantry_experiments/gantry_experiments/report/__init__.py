@@ -9,9 +9,11 @@ Example::
 It writes ``report.md`` into the folder, with these PNG figures beside it:
 
 - ``fig3_reference.png``: the reference profile r and r_dot;
-- ``fig4_trajectory_error.png``: the last iteration's path on the X-Y plane coloured by e_d;
+- ``fig4_trajectory_error.png``: iteration 6's path (the last one's if the run is shorter)
+  on the X-Y plane coloured by e_d, as in the paper;
 - ``fig5_tracking.png``: positions and errors of X and Y in iterations 1, 4 and 6 (or the
-  first, a middle and the last when the run has fewer), and the last iteration's errors;
+  first, a middle and the last when the run has fewer), and iteration 6's errors (or the
+  last's);
 - ``fig6_sliding_control.png``: sliding variable and control input of each carriage in the
   same iterations;
 - ``fig7_error_convergence.png`` and ``fig8_sliding_convergence.png``: every Table II index

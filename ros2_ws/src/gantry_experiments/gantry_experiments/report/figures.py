@@ -234,8 +234,8 @@ def make_figures(run: RunData) -> dict[str, Figure]:
     selected = select_iterations(run.iterations)
     return {
         'reference': figure_reference(run.records[run.iterations[0]]),
-        'trajectory': figure_trajectory(run.records[run.last]),
-        'tracking': figure_tracking(run.records, selected, run.last),
+        'trajectory': figure_trajectory(run.records[run.detail]),
+        'tracking': figure_tracking(run.records, selected, run.detail),
         'sliding': figure_sliding(run.records, selected),
         'error_convergence': figure_error_convergence(run.metrics),
         'sliding_convergence': figure_sliding_convergence(run.metrics),

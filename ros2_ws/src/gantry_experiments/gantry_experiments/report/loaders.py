@@ -24,6 +24,8 @@ from ilc_manager.trial import TrialRecord
 
 BAGS_DIR = 'bags'
 PAPER_ITERATIONS = (1, 4, 6)
+PAPER_DETAIL_ITERATION = 6
+"""The iteration of the paper's Fig. 4 and of the bottom row of its Fig. 5."""
 """The iterations of the paper's Figs. 5 and 6."""
 
 _BAG_NAME = re.compile(r'^trial_(\d{4,})$')
@@ -52,6 +54,11 @@ class RunData:
     def last(self) -> int:
         """Return the last iteration number."""
         return self.iterations[-1]
+
+    @property
+    def detail(self) -> int:
+        """Return the iteration of Fig. 4 and Fig. 5's bottom row: the 6th, else the last."""
+        return PAPER_DETAIL_ITERATION if PAPER_DETAIL_ITERATION in self.records else self.last
 
 
 # Loading ---------------------------------------------------------------------------------

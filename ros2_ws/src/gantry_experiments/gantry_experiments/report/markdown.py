@@ -79,11 +79,11 @@ def report_markdown(run: RunData) -> str:
     captions = {
         'reference': 'Fig. 3 - Reference profile: position r and velocity r_dot, the same '
                      'for all three carriages.',
-        'trajectory': f'Fig. 4 - Trajectory error in iteration {run.last}: the path '
+        'trajectory': f'Fig. 4 - Trajectory error in iteration {run.detail}: the path '
                       '(x = (y1+y2)/2, yy) on the X-Y plane, coloured by e_d = |x - yy|/sqrt(2).',
         'tracking': f'Fig. 5 - Tracking in iterations {", ".join(map(str, selected))}: '
                     'positions and errors of X and Y; bottom row: errors of iteration '
-                    f'{run.last}.',
+                    f'{run.detail}.',
         'sliding': 'Fig. 6 - Sliding variables (left) and control inputs (right) of the X1, '
                    f'X2 and Y carriages in iterations {", ".join(map(str, selected))}.',
         'error_convergence': 'Fig. 7 - RMSE and MaxAE of e_d, e_x and e_y against the '
