@@ -148,8 +148,11 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
                 assert plant.session.state == api.STATE_RUNNING and plant.plant.sample == 0
         else:
             runtime = controller.runtime
+            # A reset again before sample 0 of the same trial is a fresh reset.
+            idle = not runtime.running or (runtime.next_sample == 0
+                                           and runtime.announced_trial == runtime.trial)
             expected = (controller.connected() is None
-                        and not runtime.running and runtime.announced_trial is not None
+                        and idle and runtime.announced_trial is not None
                         and runtime.offered is not None
                         and runtime.reference is not None
                         and runtime.offered.trial == runtime.announced_trial)
