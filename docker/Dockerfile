@@ -30,7 +30,8 @@ RUN apt-get update \
     && rosdep install --from-paths src --ignore-src --rosdistro "$ROS_DISTRO" -y \
     && rm -rf /var/lib/apt/lists/*
 
-# What has no rosdep key (rosbags, matplotlib, numba, dask) comes from PyPI, at the versions of
+# What has no rosdep key (rosbags, matplotlib, numba, dask, optuna, foxglove-sdk,
+# websockets) comes from PyPI, at the versions of
 # requirements/lock-py312.txt; the lock also pins what they pull in (llvmlite for numba).
 # numba 0.68.1 accepts apt's numpy 1.26 (it requires numpy >= 1.22, < 2.6), so the numpy
 # constraint below holds.
@@ -54,6 +55,7 @@ RUN python3 -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version'
     && /opt/venv/bin/python3 -m pip install --no-cache-dir \
         -c /tmp/constraints.txt -c /tmp/numpy-apt.txt \
         rosbags==0.11.9 matplotlib==3.11.2 numba==0.68.1 dask==2026.11.0 distributed==2026.11.0 \
+        optuna==5.0.0 cmaes==0.13.1 foxglove-sdk==0.30.3 websockets==17.4 \
     && rm /tmp/lock-py312.txt /tmp/constraints.txt /tmp/numpy-apt.txt
 
 RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \

@@ -81,10 +81,14 @@ MODULE_KEYS = {
     'numba': PIP,  # no rosdep key on Ubuntu 24.04; its llvmlite comes with it (the lock)
     'dask': PIP,
     'distributed': PIP,
+    'optuna': PIP,
+    'foxglove': PIP,  # the foxglove-sdk distribution
+    'websockets': PIP,
 }
 """Third-party module -> rosdep key (or PIP). A ROS package's module is its own key."""
 PIP_DISTRIBUTIONS = {'rosbags': 'rosbags', 'matplotlib': 'matplotlib', 'numba': 'numba',
-                     'dask': 'dask', 'distributed': 'distributed'}
+                     'dask': 'dask', 'distributed': 'distributed', 'optuna': 'optuna',
+                     'foxglove': 'foxglove-sdk', 'websockets': 'websockets'}
 """Module installed by pip -> its distribution name on PyPI."""
 DEPEND_TAGS = ('depend', 'build_depend', 'build_export_depend', 'buildtool_depend',
                'exec_depend', 'test_depend')

@@ -30,6 +30,8 @@ setup(
             'gantry-report = gantry_experiments.report:main',
             'gantry-compare = gantry_experiments.compare:main',
             'gantry-sweep = gantry_experiments.sweep:main',
+            'gantry-tune = gantry_experiments.tune:main',
+            'live = gantry_experiments.live_node:main',
         ],
     },
 )
