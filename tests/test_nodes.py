@@ -366,7 +366,7 @@ def test_controller_gains_change_between_trials_only(ros):
     harness, node, probe = start_controller(ros)
     results = node.set_parameters([Parameter('controller.k1', value=0.5)])
     assert results[0].successful
-    assert node.runtime.law.gains.k1 == 0.1 and node.runtime.pending_gains.k1 == 0.5
+    assert node.runtime.gains.k1 == 0.1 and node.runtime.pending_gains.k1 == 0.5
     for bad in (-1.0, 0.0):  # -1 is outside the descriptor's range, 0 fails lam > 0
         results = node.set_parameters([Parameter('controller.lam', value=bad)])
         assert not results[0].successful, bad
@@ -374,7 +374,7 @@ def test_controller_gains_change_between_trials_only(ros):
     scenario = load_scenario(overrides=SHORT)
     offer(harness, probe, node, LearningMemory.zeros(5, scenario.learning_fingerprint()))
     assert harness.call(probe.x1_reset).success
-    assert node.runtime.law.gains.k1 == 0.5
+    assert node.runtime.gains.k1 == 0.5
 
 
 def test_controller_stops_when_the_plant_aborts(ros):

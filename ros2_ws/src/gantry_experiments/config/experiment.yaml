@@ -30,7 +30,8 @@
       travel_limit: 0.2             # m; a carriage beyond it trips the trial (zero force)
       current_limit: 10.0           # A; a command beyond it trips the trial (zero force)
       encoder_resolution: 0.0       # m; > 0 quantises the measured positions
-    controller:                     # the paper's gains (Section IV)
+    controller:                     # the law, and the GIST law's gains: the paper's (Section IV)
+      law: gist                     # gist, st, gst, pid, pid_ilc, or a plugin's law
       lam: 5.0                      # lambda, 1/s
       k1: 0.1
       k2: 0.1
@@ -39,6 +40,38 @@
       beta: 0.1
       epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
       u_max: 10.0                   # A
+    st:                             # classic super-twisting (law: st): the paper's gains
+      lam: 5.0
+      k1: 0.1
+      k2: 0.1
+      u_max: 10.0
+    gst:                            # generalized super-twisting (law: gst): the paper's gains
+      lam: 5.0
+      k1: 0.1
+      k2: 0.1
+      kc: 0.1
+      u_max: 10.0
+    pid:                            # PID by pole placement (law: pid)
+      bandwidth: 30.0               # Hz: triple closed-loop pole at -2 pi 30 rad/s
+      derivative_filter: 10.0       # tau_d = 1 / (10 * 2 pi bandwidth)
+      u_max: 10.0                   # A
+      lam: 5.0                      # 1/s, only for the reported s
+      # The design model: the nominal plant above. M1 = (me + mc)/2 + m1, M2 likewise, me;
+      # written as Python computes them, so the gains are the same floats.
+      model_mass: [9.669500000000001, 9.5275, 11.512]   # kg
+      model_damping: [172.7, 172.7, 172.7]             # N*s/m
+      model_k_f: 100.0              # N/A
+    pid_ilc:                        # that PID plus PD-type ILC (law: pid_ilc)
+      bandwidth: 30.0
+      derivative_filter: 10.0
+      u_max: 10.0
+      lam: 5.0
+      model_mass: [9.669500000000001, 9.5275, 11.512]
+      model_damping: [172.7, 172.7, 172.7]
+      model_k_f: 100.0
+      learning_gain: 1.0            # lp = kp, ld = kd of the PID (5 diverges in 10 trials)
+      lead: 1                       # samples: u(k) first shows in y(k + 1)
+      q_cutoff: 40.0                # Hz of the zero-phase Q-filter
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

@@ -6,8 +6,11 @@ Example::
     gantry-compare --out results/compare --trials 20
     gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
 
-Every method runs through :func:`gantry_experiments.offline.run_offline` on the same scenario
-(plant, reference, timing) and is scored by the same :class:`TrialRecord` metrics; the
+Every method is a law of :mod:`gist_controller.laws` with its gain block of the scenario
+(plus, for ``gist_ilc_q``, the memory shaping below), run through
+:func:`gantry_experiments.offline.run_offline` on the same scenario (plant, reference,
+timing) and scored by the same :class:`TrialRecord` metrics; a plugin law is a method by
+its own name. The
 methods run as Dask tasks (:mod:`gantry_experiments.parallel`: ``--jobs`` local workers, one
 per core by default, 0 = serially; ``--scheduler``; ``--batch-size``; ``--quiet``):
 
@@ -38,7 +41,7 @@ f (Hz)  RMSE (m)    MaxAE (m)   tv_u (A)   peak |u| (A)
 ======  ==========  ==========  =========  ============
 
 30 Hz is within 15 % of the best RMSE at 60 % of the chattering of 40 Hz, and a factor 2
-below the bandwidth at which quantisation noise takes over. **PD-ILC.** ``lp = kp``,
+below the bandwidth at which quantisation noise takes over. **PD-ILC** (``pid_ilc``). ``lp = kp``,
 ``ld = kd`` of that axis' PID (learning gain 1; 5 diverges within 10 trials), a
 one-sample lead and a zero-phase Q with a 40 Hz cutoff.
 
@@ -66,8 +69,8 @@ import numpy as np
 
 from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError
-from gist_controller.baselines import (PidAxisController, PidGains, pd_ilc_update,
-                                       pole_placement_pid)
+from gist_controller.baselines import design_pid_gains
+from gist_controller.laws import BUILT_IN_LAWS, law_names
 # LABELS moved out with plot_metric; re-exported for compare.LABELS.
 from gantry_experiments.compare_output import (LABELS as LABELS, _fmt, per_iteration_table,
                                                plot_convergence, plot_metric, write_table)
@@ -76,17 +79,9 @@ from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.scenario import Scenario
 from ilc_manager.learning import LearningOptions
 from ilc_manager.memory import InvalidMemory, LearningMemory
-from gantry_experiments.offline import MemoryUpdate, TrialAborted, run_offline
+from gantry_experiments.offline import TrialAborted, run_offline
 from ilc_manager.trial import TrialRecord
 
-PID_BANDWIDTH = 2.0 * math.pi * 30.0
-"""Closed-loop triple pole of the PID baseline, rad/s."""
-ILC_GAIN = 1.0
-"""PD-ILC learning gains as a fraction of the PID's kp and kd."""
-ILC_LEAD = 1
-"""PD-ILC lead, samples."""
-ILC_CUTOFF = 40.0
-"""Cutoff of the PD-ILC's zero-phase Q-filter, Hz."""
 CONVERGENCE_FACTOR = 2.0
 """The convergence band: RMSE within this factor of the run's best RMSE."""
 HOLD_ITERATIONS = 3
@@ -94,75 +89,27 @@ HOLD_ITERATIONS = 3
 SHAPED_LEARNING = LearningOptions(memory_filter_cutoff=10.0, gain_decay=0.7, start_trial=3)
 """The memory shaping of ``gist_ilc_q`` (chosen in the study of ``learning``)."""
 
-METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'gist_ilc', 'gist_ilc_q')
+METHOD_LAWS: dict[str, tuple[str, LearningOptions | None]] = {
+    'pid': ('pid', None), 'st': ('st', None), 'gst': ('gst', None),
+    'pid_ilc': ('pid_ilc', None), 'gist_ilc': ('gist', None),
+    'gist_ilc_q': ('gist', SHAPED_LEARNING),
+}
+"""Method -> (the law it runs, the learning options it imposes; None = the scenario's)."""
+METHODS = tuple(METHOD_LAWS)
 
 
-def axis_models(scenario: Scenario) -> list[tuple[float, float]]:
-    """Return the nominal (mass, damping) of X1, X2 and Y for the PID design."""
-    p = scenario.plant
-    return [(p.mass_x1, p.gamma_1), (p.mass_x2, p.gamma_2), (p.m_e, p.gamma_e)]
+def known_methods() -> tuple[str, ...]:
+    """Return the methods: the built-in ones, then every plugin law by its name."""
+    return METHODS + tuple(n for n in law_names() if n not in BUILT_IN_LAWS)
 
 
-def pid_gains(scenario: Scenario, bandwidth: float = PID_BANDWIDTH) -> list[PidGains]:
-    """Return the pole-placement PID gains of every axis."""
-    return [pole_placement_pid(m, g, scenario.plant.k_f, bandwidth)
-            for m, g in axis_models(scenario)]
-
-
-def pid_controllers(scenario: Scenario,
-                    bandwidth: float = PID_BANDWIDTH) -> list[PidAxisController]:
-    """Return one PID per axis, saturated at the scenario's u_max."""
-    c = scenario.controller
-    return [PidAxisController(g, scenario.timing.sample_time, c.u_max, c.lam)
-            for g in pid_gains(scenario, bandwidth)]
-
-
-def zero_update(scenario: Scenario) -> MemoryUpdate:
-    """Return the update of a method that does not learn: m_{i+1} = 0."""
-    fingerprint = scenario.learning_fingerprint()
-
-    def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
-        return LearningMemory(record.trial + 1, np.zeros_like(memory.profile), fingerprint)
-
-    return update
-
-
-def pd_ilc_memory_update(scenario: Scenario, gain: float = ILC_GAIN, lead: int = ILC_LEAD,
-                         cutoff: float = ILC_CUTOFF) -> MemoryUpdate:
-    """Return the PD-ILC update ``f_{i+1} = Q[f_i - L e_i]`` with L from the PID gains."""
-    fingerprint = scenario.learning_fingerprint()
-    gains = pid_gains(scenario)
-    lp = np.array([gain * g.kp for g in gains])
-    ld = np.array([gain * g.kd for g in gains])
-
-    def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
-        error = record.position - record.reference[:, None]
-        rate = record.velocity - record.reference_rate[:, None]
-        profile = pd_ilc_update(memory.profile, error, rate, lp, ld, lead, cutoff,
-                                scenario.timing.sample_time)
-        return LearningMemory(record.trial + 1, profile, fingerprint)
-
-    return update
-
-
-def method_setup(method: str, scenario: Scenario) -> tuple[Scenario, Any, MemoryUpdate | None]:
-    """Return ``(scenario, controllers, update)`` of one method (None = the defaults)."""
-    c = scenario.controller
-    if method == 'pid':
-        return scenario, pid_controllers(scenario), zero_update(scenario)
-    if method == 'pid_ilc':
-        return scenario, pid_controllers(scenario), pd_ilc_memory_update(scenario)
-    if method == 'st':
-        return dataclasses.replace(
-            scenario, controller=dataclasses.replace(c, kc=0.0, q=0.0)), None, None
-    if method == 'gst':
-        return dataclasses.replace(
-            scenario, controller=dataclasses.replace(c, q=0.0)), None, None
-    if method == 'gist_ilc':
-        return scenario, None, None
-    if method == 'gist_ilc_q':
-        return dataclasses.replace(scenario, learning=SHAPED_LEARNING), None, None
-    raise ValueError(f'unknown method {method!r}; one of {", ".join(METHODS)}')
+def method_scenario(method: str, scenario: Scenario) -> Scenario:
+    """Return ``scenario`` running ``method``'s law (its gains from the scenario's block)."""
+    law, learning = METHOD_LAWS.get(method, (method, None))
+    if method not in METHOD_LAWS and method not in law_names():
+        raise ValueError(f'unknown method {method!r}; one of {", ".join(known_methods())}')
+    out = scenario.with_law(law)
+    return out if learning is None else dataclasses.replace(out, learning=learning)
 
 
 def iteration_row(record: TrialRecord) -> dict[str, float]:
@@ -186,7 +133,7 @@ def run_method(method: str, scenario: Scenario, trials: int) -> dict[str, Any]:
     safety envelope) stops there with status ``diverged: ...`` and keeps the rows of the
     trials it finished.
     """
-    setup_scenario, controllers, update = method_setup(method, scenario)
+    setup_scenario = method_scenario(method, scenario)
     rows: list[dict[str, float]] = []
     status = 'complete'
 
@@ -196,8 +143,7 @@ def run_method(method: str, scenario: Scenario, trials: int) -> dict[str, Any]:
     start = time.perf_counter()
     try:
         with np.errstate(all='ignore'):
-            run_offline(setup_scenario, trials, on_trial, controllers=controllers,
-                        update=update)
+            run_offline(setup_scenario, trials, on_trial)
     except (TrialAborted, InvalidMemory, OverflowError, ValueError, ZeroDivisionError) as exc:
         status = f'diverged: {exc}'.splitlines()[0][:200]
     if rows and not all(math.isfinite(r['rmse']) for r in rows):
@@ -280,9 +226,12 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
     (out / 'compare.json').write_text(json.dumps({
         'format': 'gist-ilc-compare/1', 'trials': trials, 'config': scenario.to_dict(),
         'convergence_rule': CONVERGENCE_NOTE,
-        'pid': {'bandwidth_rad_s': PID_BANDWIDTH,
-                'gains': [dataclasses.asdict(g) for g in pid_gains(scenario)]},
-        'pd_ilc': {'gain': ILC_GAIN, 'lead': ILC_LEAD, 'q_cutoff_hz': ILC_CUTOFF},
+        'laws': {r['method']: METHOD_LAWS.get(r['method'], (r['method'], None))[0]
+                 for r in results},
+        'gains': {block: dataclasses.asdict(gains)
+                  for block, gains in sorted(scenario.law_blocks.items())},
+        'pid_gains': [dataclasses.asdict(g) for g in design_pid_gains(scenario.law_blocks['pid'])]
+        if 'pid' in scenario.law_blocks else None,
         'shaped_learning': dataclasses.asdict(SHAPED_LEARNING),
         'summary': summaries, 'results': list(results)}, indent=1) + '\n')
     if figures:
@@ -321,11 +270,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = build_parser().parse_args(argv)
     methods = [m.strip() for m in args.methods.split(',') if m.strip()]
-    bad = [m for m in methods if m not in METHODS]
+    bad = [m for m in methods if m not in known_methods()]
     plan = parallel.plan_from(args)
     if args.trials < 1 or parallel.plan_error(plan) or bad or not methods:
         print(f'gantry-compare: need --trials >= 1, --jobs >= 0, --batch-size >= 1 and '
-              f'methods from {", ".join(METHODS)}', file=sys.stderr)
+              f'methods from {", ".join(known_methods())}', file=sys.stderr)
         return 2
     try:
         scenario = load_scenario(args.config, args.overrides)

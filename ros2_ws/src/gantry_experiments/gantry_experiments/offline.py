@@ -4,8 +4,10 @@ The offline backend: plant, three controllers and the learning memory in one loo
 Per sample k the loop does what the node graph does, in the same order and through the
 same functions: the plant measures, the reference is sampled, each axis controller
 steps with its memory sample, and the plant integrates one period under u(k) through
-:func:`gantry_sim.session.safe_step`. When every controller is the built-in GIST law or
-PID, the whole trial is instead one call of the compiled
+:func:`gantry_sim.session.safe_step`. The controllers are the scenario's law
+(``controller.law``, :mod:`gist_controller.laws`), built as the nodes build them. When
+every controller is the GIST kernel (gist, st, gst) or the PID's (pid, pid_ilc), the
+whole trial is instead one call of the compiled
 :func:`gantry_experiments.trial_kernel.run_trial`, which runs the same kernels in the same
 order (the same floats, about 6 times faster than stepping the compiled kernels sample by
 sample from Python); any other controller object is stepped sample by sample.
@@ -22,7 +24,7 @@ from gantry_common.interface import AXES
 from gantry_sim.plant import GantryPlant
 from gantry_sim.reference import reference_sample
 from gantry_sim.session import safe_step
-from gist_controller.law import AxisOutput, GistAxisController
+from gist_controller.law import AxisOutput
 from ilc_manager.experiment import Attempt, AttemptAborted, MemoryUpdate, scenario_update
 from ilc_manager.memory import LearningMemory
 from ilc_manager.results import ResultsFolder
@@ -53,7 +55,7 @@ class OfflineLoop:
                  controllers: Sequence[AxisController] | None = None,
                  per_sample: bool = False) -> None:
         """
-        Build the plant and one controller per axis (by default the GIST law).
+        Build the plant and one controller per axis (by default the scenario's law).
 
         ``per_sample`` forces the per-sample loop even for the built-in laws (the loop
         the node graph mirrors; the tests compare the two).
@@ -62,8 +64,9 @@ class OfflineLoop:
         self.per_sample = per_sample
         self.plant = GantryPlant(scenario.plant, scenario.timing)
         if controllers is None:
-            controllers = [GistAxisController(scenario.controller,
-                                              scenario.timing.sample_time) for _ in AXES]
+            law, gains = scenario.law_definition, scenario.law_gains
+            controllers = [law.axis_controller(gains, i, scenario.timing.sample_time)
+                           for i in range(len(AXES))]
         if len(controllers) != len(AXES):
             raise ValueError(f'expected {len(AXES)} controllers, got {len(controllers)}')
         self.controllers = list(controllers)
@@ -158,7 +161,7 @@ class OfflineBackend:
 
     def __init__(self, scenario: Scenario,
                  controllers: Sequence[AxisController] | None = None) -> None:
-        """Build the loop of ``scenario`` (by default with the GIST law on every axis)."""
+        """Build the loop of ``scenario`` (by default with its law on every axis)."""
         self.loop = OfflineLoop(scenario, controllers)
 
     def prepare(self) -> None:

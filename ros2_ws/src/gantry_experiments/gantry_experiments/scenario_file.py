@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from gantry_common.spec import ConfigError
+from gist_controller.laws import law_of_block
 from ilc_manager.scenario import Scenario
 
 SHARED_BLOCK = '/**'
@@ -122,6 +123,15 @@ def parse_override(text: str) -> tuple[str, Any]:
     return name, value
 
 
+def _law_parameter(name: str, values: Iterable[str]) -> bool:
+    """Return True for ``controller.law`` or a gain of a law whose block the file lacks."""
+    if name == 'controller.law':
+        return True
+    head = name.partition('.')[0]
+    return (not any(v.startswith(head + '.') for v in values)
+            and law_of_block(head) is not None)
+
+
 def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load the ``/**`` block of a parameter file, apply ``name:=value`` overrides."""
     path = Path(path) if path is not None else default_scenario_path()
@@ -129,9 +139,10 @@ def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Sc
     if SHARED_BLOCK not in blocks:
         raise ConfigError(f'{path}: no {SHARED_BLOCK} block with the shared scenario')
     values = dict(blocks[SHARED_BLOCK])
+    in_file = frozenset(values)
     for text in overrides:
         name, value = parse_override(text)
-        if name not in values:
+        if name not in in_file and not _law_parameter(name, in_file):
             raise ConfigError(f'override {name}: unknown parameter')
         values[name] = value
     try:

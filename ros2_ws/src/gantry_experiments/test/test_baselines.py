@@ -252,19 +252,17 @@ def test_sweep_runs_in_parallel_and_writes_its_table(tmp_path):
 
 
 def test_baseline_memory_shapes():
-    """The PID method keeps m = 0; the PD-ILC update learns a non-zero feedforward."""
-    scenario = load_scenario(None, TINY)
+    """The PID law keeps m = 0; the PD-ILC law learns a non-zero feedforward."""
+    scenario = load_scenario(None, TINY).with_law('pid_ilc')
     fp = scenario.learning_fingerprint()
     memories = []
-    run_offline(scenario, 2, lambda r, m: memories.append(m),
-                controllers=compare.pid_controllers(scenario),
-                update=compare.pd_ilc_memory_update(scenario))
+    run_offline(scenario, 2, lambda r, m: memories.append(m))
     assert isinstance(memories[0], LearningMemory) and memories[0].fingerprint == fp
     assert np.any(memories[0].profile != 0.0)
-    zeros = compare.zero_update(scenario)
-    records = run_offline(scenario, 1, controllers=compare.pid_controllers(scenario),
-                          update=zeros)
-    assert not np.any(zeros(records[0], memories[0]).profile)
+    pid = scenario.with_law('pid')
+    memories = []
+    run_offline(pid, 2, lambda r, m: memories.append(m))
+    assert not np.any(memories[0].profile) and not np.any(memories[1].profile)
 
 
 def test_learning_options_are_validated():

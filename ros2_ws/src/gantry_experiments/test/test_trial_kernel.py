@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from gantry_common import jit
-from gantry_experiments import compare, trial_kernel
+from gantry_experiments import trial_kernel
 from gantry_experiments.offline import OfflineLoop, TrialAborted
 from gantry_experiments.scenario_file import load_scenario
 from gist_controller.law import GistAxisController
@@ -55,15 +55,15 @@ def variant(name: str) -> tuple:
         base, plant=dataclasses.replace(base.plant, **plant),
         learning=dataclasses.replace(base.learning, **learning))
     ts = scenario.timing.sample_time
-    controllers, update = None, scenario_update(scenario)
+    controllers = None
     if laws in ('pid', 'pid_ilc'):
-        controllers = compare.pid_controllers(scenario)
-        update = (compare.zero_update(scenario) if laws == 'pid'
-                  else compare.pd_ilc_memory_update(scenario))
+        scenario = scenario.with_law(laws)
     elif laws == 'mixed':
-        pid = compare.pid_controllers(scenario)
-        controllers = [GistAxisController(scenario.controller, ts), pid[1],
+        pid = scenario.with_law('pid')
+        controllers = [GistAxisController(scenario.controller, ts),
+                       pid.law_definition.axis_controller(pid.law_gains, 1, ts),
                        GistAxisController(scenario.controller, ts)]
+    update = scenario_update(scenario)
     return scenario, controllers, update, trials
 
 

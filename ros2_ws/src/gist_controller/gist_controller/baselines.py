@@ -38,11 +38,13 @@ arithmetic is :func:`gist_controller.kernels.pid_step`, compiled.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gantry_common.filters import butterworth2, zero_phase_lowpass  # noqa: F401
+from gantry_common.spec import param, validate_fields
 from gist_controller import kernels
 from gist_controller.law import AxisOutput
 
@@ -70,6 +72,62 @@ def pole_placement_pid(mass: float, damping: float, k_f: float,
         raise ValueError(f'bandwidth {w!r} rad/s is below what the damping gives; kd < 0')
     return PidGains(kp=3.0 * mass * w * w / k_f, ki=mass * w ** 3 / k_f, kd=kd,
                     tau_d=1.0 / (10.0 * w))
+
+
+@dataclass(frozen=True)
+class PidDesign:
+    """
+    The ``pid`` gain block: a pole-placement PID on a stated design model.
+
+    The design model (per axis X1, X2, Y: mass M, damping Gamma, and the motor constant
+    Kf) is what the PID is tuned on; the plant it runs against may differ from it (the
+    comparison's mismatch scenarios). The default file states the nominal plant's model.
+    """
+
+    bandwidth: float = param('Closed-loop triple pole at -2 pi bandwidth', 'Hz', low=0.0,
+                             low_open=True, read_only=False)
+    derivative_filter: float = param(
+        'Derivative filter tau_d = 1 / (derivative_filter * 2 pi bandwidth)', '', low=0.0,
+        low_open=True, read_only=False)
+    u_max: float = param('Current saturation |u| <= u_max', 'A', low=0.0, low_open=True,
+                         read_only=False)
+    lam: float = param('lambda of the reported s = lambda e + de/dt (not used by the law)',
+                       '1/s', low=0.0, low_open=True, read_only=False)
+    model_mass: tuple[float, ...] = param('Design model: moving mass of X1, X2, Y', 'kg',
+                                          low=0.0, low_open=True, length=3, read_only=False)
+    model_damping: tuple[float, ...] = param('Design model: viscous damping of X1, X2, Y',
+                                             'N*s/m', low=0.0, length=3, read_only=False)
+    model_k_f: float = param('Design model: motor force constant', 'N/A', low=0.0,
+                             low_open=True, read_only=False)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate_fields(self, 'pid')
+
+
+@dataclass(frozen=True)
+class PdIlcDesign(PidDesign):
+    """The ``pid_ilc`` gain block: that PID plus the PD-type ILC (see the module docstring)."""
+
+    learning_gain: float = param('PD-ILC gains lp, ld as this fraction of the kp, kd', '',
+                                 low=0.0, read_only=False)
+    lead: int = param('PD-ILC lead delta', 'samples', low=0, read_only=False)
+    q_cutoff: float = param("Cutoff of the PD-ILC's zero-phase Q-filter; 0 = Q is 1", 'Hz',
+                            low=0.0, read_only=False)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate_fields(self, 'pid_ilc')
+
+
+def design_pid_gains(design: PidDesign) -> list[PidGains]:
+    """Return the PID gains of X1, X2 and Y from a design block (pole placement)."""
+    w = 2.0 * math.pi * design.bandwidth
+    out = []
+    for mass, damping in zip(design.model_mass, design.model_damping):
+        g = pole_placement_pid(mass, damping, design.model_k_f, w)
+        out.append(PidGains(g.kp, g.ki, g.kd, 1.0 / (design.derivative_filter * w)))
+    return out
 
 
 def pid_kernel_params(gains: PidGains, sample_time: float, u_max: float,

@@ -1,5 +1,5 @@
 """
-The ``gist_controller`` node: the GIST law of one carriage (parameter ``axis``).
+The ``gist_controller`` node: the law of one carriage (parameters ``axis``, ``controller.law``).
 
 It takes the whole trial's reference once (the manager's latched trajectory) and its
 carriage's state of each sample, and publishes the stamped command u (A) of that sample;
@@ -35,10 +35,8 @@ from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.spec import ConfigError
 from gantry_common.timing import Timing
-from gist_controller.law import ControllerGains
+from gist_controller.law_params import LAW_PARAMETER, declare_law
 from gist_controller.runtime import AxisRuntime
-
-GAIN_PREFIX = 'controller.'
 
 
 class ControllerNode(Node):
@@ -54,7 +52,7 @@ class ControllerNode(Node):
             read_only=True, dynamic_typing=True,
             additional_constraints='one of: ' + ', '.join(api.AXES)))
         declare_record(self, Timing, '')
-        declare_record(self, ControllerGains, 'controller')
+        law, gains = declare_law(self)
         axis = self.get_parameter('axis').value
         if isinstance(axis, bool):
             raise ConfigError("axis: got a boolean; YAML reads an unquoted y as true, so "
@@ -63,8 +61,9 @@ class ControllerNode(Node):
             raise ConfigError(f'axis = {axis!r}: must be one of {", ".join(api.AXES)} '
                               '(set it with -p axis:=x1)')
         timing = read_record(self, Timing, '')
-        self.runtime = AxisRuntime(axis, read_record(self, ControllerGains, 'controller'),
-                                   timing)
+        self.runtime = AxisRuntime(axis, law, gains, timing)
+        self._gain_prefix = law.block + '.'
+
         self.timing = timing
         self.axis = axis
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -96,12 +95,11 @@ class ControllerNode(Node):
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {}
         for p in params:
-            if not p.name.startswith(GAIN_PREFIX):
-                continue
-            changes[p.name[len(GAIN_PREFIX):]] = p.value
+            if p.name.startswith(self._gain_prefix) and p.name != LAW_PARAMETER:
+                changes[p.name[len(self._gain_prefix):]] = p.value
         if not changes:
             return SetParametersResult(successful=True)
-        current = self.runtime.pending_gains or self.runtime.law.gains
+        current = self.runtime.pending_gains or self.runtime.gains
         try:
             gains = dataclasses.replace(current, **changes)
         except (ConfigError, TypeError) as exc:

@@ -25,22 +25,25 @@ from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATE
                                      STATE_ABORTED)
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.timing import Timing
-from gist_controller.law import AxisOutput, ControllerGains, GistAxisController
+from gist_controller.law import AxisOutput
+from gist_controller.laws import Law
 from gist_controller.memory import InvalidMemory, LearningMemory, decode_memory
 
 
 class AxisRuntime:
     """The law of one axis plus the bookkeeping of trials, memory and samples."""
 
-    def __init__(self, axis: str, gains: ControllerGains, timing: Timing) -> None:
-        """Prepare the controller of ``axis``; it is idle until :meth:`reset`."""
+    def __init__(self, axis: str, law: Law, gains: object, timing: Timing) -> None:
+        """Prepare ``law`` with ``gains`` on ``axis``; it is idle until :meth:`reset`."""
         if axis not in AXES:
             raise ValueError(f'axis = {axis!r}: must be one of {", ".join(AXES)}')
         self.axis = axis
         self.index = AXES.index(axis)
         self.timing = timing
-        self.law = GistAxisController(gains, timing.sample_time)
-        self.pending_gains: ControllerGains | None = None
+        self.law = law
+        self.gains = gains
+        self.controller = law.axis_controller(gains, self.index, timing.sample_time)
+        self.pending_gains: object | None = None
         self.announced_trial: int | None = None
         self.offered: LearningMemory | None = None
         self.offer_error: str | None = None
@@ -92,8 +95,9 @@ class AxisRuntime:
         """Note the trial the manager announced."""
         self.announced_trial = trial
 
-    def set_gains(self, gains: ControllerGains) -> None:
+    def set_gains(self, gains: object) -> None:
         """Queue new gains; they take effect at the next reset, never mid-trial."""
+        self.law.check_gains(gains)
         self.pending_gains = gains
 
     def reset(self) -> tuple[bool, str]:
@@ -117,11 +121,12 @@ class AxisRuntime:
         except InvalidMemory as exc:
             return False, str(exc)
         if self.pending_gains is not None:
-            self.law.gains = self.pending_gains
-            self.pending_gains = None
+            self.controller = self.law.axis_controller(self.pending_gains, self.index,
+                                                       self.timing.sample_time)
+            self.gains, self.pending_gains = self.pending_gains, None
         self.trial = self.announced_trial
         self._memory = self.offered.axis(self.axis).tolist()
-        self.law.reset()
+        self.controller.reset()
         self.next_sample = 0
         self._record = RecordBuilder(CONTROLLER_RECORD_FIELDS, self.trial,
                                      self.timing.samples_per_trial)
@@ -168,7 +173,7 @@ class AxisRuntime:
                        f'position {position!r}, velocity {velocity!r}')
             return None
         r, r_dot = self.reference[0][k], self.reference[1][k]
-        out = self.law.step(position, velocity, r, r_dot, self._memory[k])
+        out = self.controller.step(position, velocity, r, r_dot, self._memory[k])
         self._record.set(k, 2, (position, velocity, r, r_dot, *out))
         self.next_sample += 1
         if self.next_sample == self.timing.samples_per_trial:

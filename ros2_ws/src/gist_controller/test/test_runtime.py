@@ -15,6 +15,7 @@ import pytest
 
 from gantry_common.interface import AXES
 from gist_controller.law import AxisOutput, GistAxisController
+from gist_controller.laws import BUILT_IN_LAWS
 from gist_controller.memory import encode_memory, LearningMemory
 from gist_controller.runtime import AxisRuntime
 from gantry_experiments.scenario_file import load_scenario
@@ -22,6 +23,7 @@ from gantry_experiments.scenario_file import load_scenario
 SCENARIO = load_scenario()
 TIMING = SCENARIO.timing
 GAINS = SCENARIO.controller
+GIST = BUILT_IN_LAWS['gist']
 N = TIMING.samples_per_trial
 TS_NS = TIMING.sample_time_ns
 OTHER_GAINS = dataclasses.replace(GAINS, lam=12.0, k1=0.4, k2=0.3, q=0.7, u_max=3.0)
@@ -84,7 +86,7 @@ def ready(axis='x1', trial=1, prof=None, gains=GAINS):
     Return a runtime reset for a trial with a memory, and that memory profile.
     """
     prof = profile(trial) if prof is None else prof
-    rt = AxisRuntime(axis, gains, TIMING)
+    rt = AxisRuntime(axis, GIST, gains, TIMING)
     offer_reference(rt)
     rt.announce(trial)
     rt.offer_memory(document(trial, prof), 'test')
@@ -119,14 +121,14 @@ def test_unknown_axis_is_refused():
     Only the gantry's axes have a controller.
     """
     with pytest.raises(ValueError, match='z'):
-        AxisRuntime('z', GAINS, TIMING)
+        AxisRuntime('z', GIST, GAINS, TIMING)
 
 
 def test_new_runtime_is_idle():
     """
     A new runtime runs nothing and ignores samples until a reset.
     """
-    rt = AxisRuntime('x2', GAINS, TIMING)
+    rt = AxisRuntime('x2', GIST, GAINS, TIMING)
     assert not rt.running
     assert rt.on_state(stamp(0), 0.0, 0.0) is None
     assert rt.on_state(stamp(1), 0.0, 0.0) is None
@@ -137,7 +139,7 @@ def test_reset_refused_without_an_announced_trial():
     """
     Reset needs an announced trial, even with a valid memory at hand.
     """
-    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     rt.offer_memory(document(1, profile(1)), 'test')
     ok, message = rt.reset()
     assert not ok
@@ -149,7 +151,7 @@ def test_reset_refused_without_a_memory():
     """
     Reset needs a memory document for the announced trial.
     """
-    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(1)
     ok, message = rt.reset()
@@ -176,7 +178,7 @@ def test_reset_refused_with_an_invalid_document(bad, words):
     """
     An invalid document is refused at reset, and the message carries the decoder's reason.
     """
-    rt = AxisRuntime('y', GAINS, TIMING)
+    rt = AxisRuntime('y', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(1)
     rt.offer_memory(bad(document(1, profile(1))), 'memory topic')
@@ -192,7 +194,7 @@ def test_invalid_document_replaces_a_valid_one():
     """
     The last offered document counts: a valid one followed by a tampered one is refused.
     """
-    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(1)
     text = document(1, profile(1))
@@ -208,7 +210,7 @@ def test_reset_refused_with_the_memory_of_another_trial():
     """
     A memory learned for trial 1 does not start trial 2 (nor the reverse).
     """
-    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(2)
     rt.offer_memory(document(1, profile(1)), 'test')
@@ -228,14 +230,14 @@ def test_reset_refused_with_a_memory_of_another_length():
     """
     short = load_scenario(overrides=['samples_per_trial:=10']).timing
     assert short.samples_per_trial == 10 != N
-    rt = AxisRuntime('x2', GAINS, TIMING)
+    rt = AxisRuntime('x2', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(1)
     rt.offer_memory(document(1, profile(1, 10)), 'test')
     ok, message = rt.reset()
     assert not ok
     assert '10 samples' in message and f'expected {N}' in message
-    rt = AxisRuntime('x2', GAINS, short)
+    rt = AxisRuntime('x2', GIST, GAINS, short)
     offer_reference(rt, REF_R[:10], REF_R_DOT[:10])
     rt.announce(1)
     rt.offer_memory(document(1, profile(1)), 'test')
@@ -248,7 +250,7 @@ def test_reset_accepted_with_announced_trial_and_matching_memory():
     """
     With the trial announced and its memory offered, reset succeeds and the trial runs.
     """
-    rt = AxisRuntime('y', GAINS, TIMING)
+    rt = AxisRuntime('y', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(4)
     rt.offer_memory(document(4, profile(4)), 'test')
@@ -313,7 +315,7 @@ def test_reset_refused_without_a_fit_reference():
     """
     No trajectory, one of another length, off the sample grid or non-finite: no reset.
     """
-    rt = AxisRuntime('x1', GAINS, TIMING)
+    rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     rt.announce(1)
     rt.offer_memory(document(1, profile(1)), 'test')
     ok, message = rt.reset()
@@ -519,7 +521,7 @@ def test_gains_before_the_first_reset_apply_to_the_first_trial():
     """
     samples = signals(13)
     prof = profile(1)
-    rt = AxisRuntime('y', GAINS, TIMING)
+    rt = AxisRuntime('y', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.set_gains(OTHER_GAINS)
     rt.announce(1)
@@ -553,7 +555,7 @@ def test_stop_when_idle_is_harmless():
     """
     stop() without a running trial changes nothing.
     """
-    rt = AxisRuntime('y', GAINS, TIMING)
+    rt = AxisRuntime('y', GIST, GAINS, TIMING)
     rt.stop()
     assert not rt.running
     offer_reference(rt)

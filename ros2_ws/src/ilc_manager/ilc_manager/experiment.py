@@ -74,12 +74,13 @@ MemoryUpdate = Callable[[TrialRecord, LearningMemory], LearningMemory]
 
 
 def scenario_update(scenario: Scenario) -> MemoryUpdate:
-    """Return the scenario's memory update (the paper's, unless ``learning`` shapes it)."""
+    """Return the scenario's memory update: its law's, shaped by its ``learning`` options."""
     fingerprint = scenario.learning_fingerprint()
+    law, gains = scenario.law_definition, scenario.law_gains
 
     def update(record: TrialRecord, memory: LearningMemory) -> LearningMemory:
         return shape_next_memory(record, memory, scenario.learning, scenario.timing,
-                                 fingerprint)
+                                 fingerprint, law, gains)
     return update
 
 

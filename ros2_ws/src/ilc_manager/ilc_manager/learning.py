@@ -1,8 +1,9 @@
 """
 Options that shape the stored memory between trials (beyond the paper; all off by default).
 
-The paper's update is ``m_{i+1} = u_ilc_i`` (the u_ilc profile trial i applied). With the
-options of the ``learning`` section, after trial i (counting from ``start_trial``)::
+The paper's update is ``m_{i+1} = u_ilc_i`` (the u_ilc profile trial i applied; another
+law proposes its own m_{i+1}, written u_ilc_i below). With the options of the ``learning``
+section, after trial i (counting from ``start_trial``)::
 
     delta_i  = u_ilc_i - m_i                               (what trial i learned)
     g_i      = gain_decay ** (i - start_trial + 1)         (iteration-varying gain)
@@ -18,12 +19,14 @@ both call :func:`next_memory`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from gantry_common.spec import param, validate_fields
 from gantry_common.timing import Timing
 from gantry_common.filters import zero_phase_lowpass
+from gist_controller.laws import Law, TrialSignals
 from ilc_manager.memory import LearningMemory
 from ilc_manager.trial import TrialRecord
 
@@ -75,14 +78,26 @@ def shape_memory(applied: np.ndarray, previous: np.ndarray, trial: int,
     return out
 
 
-def next_memory(record: TrialRecord, memory: LearningMemory, options: LearningOptions,
-                timing: Timing, fingerprint: str) -> LearningMemory:
-    """
-    Return m_{i+1} after ``record`` (trial i, run with ``memory`` = m_i).
+def trial_signals(record: TrialRecord, memory: LearningMemory,
+                  sample_time: float) -> TrialSignals:
+    """Return what a law's memory update sees of trial ``record.trial`` run with m_i."""
+    return TrialSignals(trial=record.trial,
+                        error=record.position - record.reference[:, None],
+                        error_rate=record.velocity - record.reference_rate[:, None],
+                        u_ilc=record.diagnostic('u_ilc'), memory=memory.profile,
+                        sample_time=sample_time)
 
-    With the options off this is ``record.next_memory(fingerprint)``, the same floats.
+
+def next_memory(record: TrialRecord, memory: LearningMemory, options: LearningOptions,
+                timing: Timing, fingerprint: str, law: Law, gains: Any) -> LearningMemory:
     """
-    nxt = record.next_memory(fingerprint)
+    Return m_{i+1} after ``record`` (trial i, run with ``memory`` = m_i) under ``law``.
+
+    The law proposes m_{i+1} (for GIST: the u_ilc profile applied, the same floats as
+    ``record.next_memory``); the options, when active, shape that proposal.
+    """
+    proposed = law.next_profile(gains, trial_signals(record, memory, timing.sample_time))
+    nxt = LearningMemory(record.trial + 1, proposed, fingerprint)
     if not options.active or record.trial < options.start_trial:
         return nxt
     profile = shape_memory(nxt.profile, memory.profile, record.trial, options,

@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gantry_law_example</name>
+  <version>0.1.0</version>
+  <description>An example control law plugin for the gantry: PD feedback plus P-type learning.</description>
+  <maintainer email="maintainers@users.noreply.gistilcon.example">GIST-ILC maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>gist_controller</exec_depend>
+  <exec_depend>gantry_common</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,36 @@
+"""
+The law's ROS parameters: ``controller.law`` and the gain block of the law it names.
+
+The controller nodes and the manager declare them through :func:`declare_law`, so both
+read the same law with the same validated gains (see :mod:`gist_controller.laws`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from gantry_common.ros_params import declare_record, read_record
+from gantry_common.spec import ConfigError
+from gist_controller.laws import DEFAULT_LAW, Law, law_named, law_names
+
+LAW_PARAMETER = 'controller.law'
+
+
+def declare_law(node: Node) -> tuple[Law, Any]:
+    """Declare ``controller.law`` and its law's gain block; return (law, gains), validated."""
+    node.declare_parameter(LAW_PARAMETER, DEFAULT_LAW, ParameterDescriptor(
+        description='The control law every controller runs (built in, or a plugin of the '
+        'entry-point group gantry.laws)', read_only=True,
+        additional_constraints='one of: ' + ', '.join(law_names())))
+    name = node.get_parameter(LAW_PARAMETER).value
+    if not isinstance(name, str):
+        raise ConfigError(f'{LAW_PARAMETER}: expected a law name, got {name!r}')
+    law = law_named(name)
+    first = next(f.name for f in dataclasses.fields(law.gains_type) if 'spec' in f.metadata)
+    if not node.has_parameter(f'{law.block}.{first}'):  # the manager declares controller.*
+        declare_record(node, law.gains_type, law.block)
+    return law, read_record(node, law.gains_type, law.block)
