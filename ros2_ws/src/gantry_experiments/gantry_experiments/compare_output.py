@@ -86,7 +86,7 @@ def plot_convergence(out: Path, summaries: Sequence[dict[str, Any]], factor: flo
     """
     Write ``convergence.png``: iterations to converge per method (empty bar: never).
 
-    ``factor`` is the convergence band of the title (compare.CONVERGENCE_FACTOR).
+    ``factor`` is the convergence band of the title (methods.CONVERGENCE_FACTOR).
     """
     import matplotlib
     matplotlib.use('Agg')

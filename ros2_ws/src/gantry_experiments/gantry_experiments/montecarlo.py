@@ -37,7 +37,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from gantry_experiments.compare import run_method, summary_row
+from gantry_experiments.methods import run_method, summary_row
 from gantry_experiments.compare_output import write_table
 from ilc_manager.scenario import Scenario
 

@@ -149,3 +149,9 @@ def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Sc
         return Scenario.from_parameters(values)
     except ConfigError as exc:
         raise ConfigError(f'{path}: {exc}') from None
+
+
+def check_new_folder(out: Path, prog: str) -> None:
+    """Raise ConfigError unless ``out`` is absent or an empty folder."""
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f'{out}: exists and is not an empty folder')

@@ -32,10 +32,9 @@ from typing import Any, Callable, Mapping, Sequence
 from gantry_sim.plant import PlantParams
 from gantry_common.spec import ConfigError
 from gantry_experiments import montecarlo, parallel
-from gantry_experiments.compare import (CONVERGENCE_NOTE, check_new_folder, run_method,
-                                        summary_row)
+from gantry_experiments.methods import CONVERGENCE_NOTE, run_method, summary_row
 from gantry_experiments.compare_output import write_table
-from gantry_experiments.scenario_file import load_scenario
+from gantry_experiments.scenario_file import check_new_folder, load_scenario
 from ilc_manager.scenario import Scenario
 
 

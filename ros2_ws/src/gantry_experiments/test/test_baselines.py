@@ -13,7 +13,7 @@ import pytest
 
 from gist_controller.baselines import (PidAxisController, butterworth2, lead, pd_ilc_update,
                                        pole_placement_pid, zero_phase_lowpass)
-from gantry_experiments import compare, sweep
+from gantry_experiments import compare, methods, sweep
 from gantry_experiments.scenario_file import load_scenario
 from ilc_manager.learning import LearningOptions, PAPER_LEARNING
 from ilc_manager.memory import LearningMemory
@@ -182,9 +182,9 @@ def test_learning_option_holds_the_converged_accuracy():
     """
     shaped = load_scenario(None, ['learning.memory_filter_cutoff:=10.0',
                                   'learning.gain_decay:=0.7', 'learning.start_trial:=3'])
-    assert shaped.learning == compare.SHAPED_LEARNING
-    rows = [compare.iteration_row(r) for r in run_offline(shaped, 20)]
-    paper = [compare.iteration_row(r) for r in run_offline(load_scenario(), 20)]
+    assert shaped.learning == methods.SHAPED_LEARNING
+    rows = [methods.iteration_row(r) for r in run_offline(shaped, 20)]
+    paper = [methods.iteration_row(r) for r in run_offline(load_scenario(), 20)]
     maxae = [r['maxae'] for r in rows[3:]]
     tv = [r['tv_u'] for r in rows[3:]]
     assert max(maxae) < 2e-5
@@ -192,13 +192,13 @@ def test_learning_option_holds_the_converged_accuracy():
     assert rows[-1]['rmse'] < 1e-5
     assert max(r['maxae'] for r in paper[3:]) > 1e-4
     assert paper[-1]['tv_u'] > 3 * paper[3]['tv_u']
-    assert compare.iterations_to_converge([r['rmse'] for r in rows]) is not None
-    assert compare.iterations_to_converge([r['rmse'] for r in paper]) is None
+    assert methods.iterations_to_converge([r['rmse'] for r in rows]) is not None
+    assert methods.iterations_to_converge([r['rmse'] for r in paper]) is None
 
 
 def test_convergence_rule():
     """First iteration from which RMSE stays within 2x the best, held >= 3 iterations."""
-    rule = compare.iterations_to_converge
+    rule = methods.iterations_to_converge
     assert rule([1.0, 0.11, 0.05, 0.06, 0.09, 0.08]) == 3
     assert rule([1.0, 0.1, 0.05, 0.06, 0.2]) is None
     assert rule([1.0, 0.5, 0.05, 0.06]) is None  # held only 2 iterations
@@ -223,7 +223,7 @@ def test_compare_writes_tables_and_figures(tmp_path):
     for name in ('accuracy', 'chattering', 'peak_current', 'convergence'):
         assert (out / f'{name}.png').stat().st_size > 1000
     rows = _read_csv(out / 'convergence.csv')
-    assert [r['method'] for r in rows] == list(compare.METHODS)
+    assert [r['method'] for r in rows] == list(methods.METHODS)
     assert all(r['status'] == 'complete' for r in rows)
     accuracy = _read_csv(out / 'accuracy_rmse.csv')
     assert len(accuracy) == 2

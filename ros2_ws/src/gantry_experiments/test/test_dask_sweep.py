@@ -21,7 +21,7 @@ import numpy as np
 import psutil
 import pytest
 
-from gantry_experiments import compare, montecarlo, parallel, sweep
+from gantry_experiments import methods, montecarlo, parallel, sweep
 from gantry_experiments.scenario_file import load_scenario
 
 TINY = ['samples_per_trial:=300']
@@ -79,8 +79,8 @@ def test_dask_sweep_equals_the_serial_sweep(runner):
 def test_dask_compare_equals_the_serial_compare(runner):
     """Every compare method on the cluster gives the serial numbers exactly."""
     scenario = load_scenario(None, TINY)
-    serial = compare.run_all(scenario, 2)
-    assert _numbers(compare.run_all(scenario, 2, runner=runner)) == _numbers(serial)
+    serial = methods.run_all(scenario, 2)
+    assert _numbers(methods.run_all(scenario, 2, runner=runner)) == _numbers(serial)
 
 
 def test_monte_carlo_is_reproducible_from_the_seed(runner):

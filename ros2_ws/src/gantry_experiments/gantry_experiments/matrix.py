@@ -1,0 +1,238 @@
+"""
+The comparison matrix: every method, with the paper's and with tuned gains, on every scenario.
+
+``gantry-compare --matrix --tuned DIR`` runs each method of :mod:`gantry_experiments.compare`
+with its gain block of the scenario (``paper``: the paper's gains for the sliding-mode laws,
+the 30 Hz pole placement for the PIDs) and, where ``DIR`` holds a tuned gain file of its law
+(``<law>.yaml``, written by ``gantry-tune``), with those gains (``tuned``), against the
+scenarios of :data:`MATRIX_SCENARIOS`: the controller keeps its gains and only the plant
+changes. Each cell holds the final RMSE and MaxAE, the worst MaxAE over iterations
+:data:`FIRST_SCORED`..N, the iterations to converge, the final tv_u and the peak current.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from gantry_common.spec import ConfigError
+from gantry_experiments import parallel
+from gantry_experiments.methods import METHOD_LAWS, run_method, summary_row
+from gantry_experiments.scenario_file import read_parameter_file, SHARED_BLOCK
+from gantry_experiments.sweep import sweep_scenarios
+from gist_controller.laws import law_named
+from ilc_manager.learning import LearningOptions
+from ilc_manager.scenario import Scenario
+
+LEARNING_PREFIX = 'learning.'
+"""Gain files and search spaces may also set the memory shaping, ``learning.*``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GainSet:
+    """A law's gains, and the memory shaping they go with (None: the scenario's)."""
+
+    gains: Any
+    learning: LearningOptions | None = None
+
+    def apply(self, scenario: Scenario, law: str) -> Scenario:
+        """Return ``scenario`` running ``law`` with these gains (and shaping)."""
+        out = scenario.with_law(law, self.gains)
+        return out if self.learning is None else dataclasses.replace(out, learning=self.learning)
+
+
+MATRIX_SCENARIOS = ('nominal', 'mass_x0.7', 'mass_x1.3', 'damping_x0.7', 'damping_x1.3',
+                    'k_v_x0.5', 'k_v_x2', 'friction_x0.5', 'friction_x2', 'encoder_1um',
+                    'random_force_1N')
+"""The scenarios of the matrix (those of gantry-sweep but the unstable literal flexure)."""
+MISMATCH_SCENARIOS = MATRIX_SCENARIOS[1:]
+FIRST_SCORED = 4
+"""The first iteration the worst-MaxAE score counts (the issue's "iterations 4-N")."""
+PAPER, TUNED = 'paper', 'tuned'
+
+
+def worst_maxae(rows: Sequence[Mapping[str, float]], first: int = FIRST_SCORED) -> float:
+    """Return the highest MaxAE over iterations ``first``..N (all of them if N < first)."""
+    scored = [r['maxae'] for r in rows if r['iteration'] >= first] or [r['maxae'] for r in rows]
+    if not scored or not all(math.isfinite(v) for v in scored):
+        return math.inf
+    return max(scored)
+
+
+def tv_u_drift(rows: Sequence[Mapping[str, float]], first: int = FIRST_SCORED) -> float:
+    """Return max over iterations >= first of tv_u / tv_u(first) - 1 (0 if N < first)."""
+    base = [r['tv_u'] for r in rows if r['iteration'] == first]
+    if not base:
+        return 0.0
+    later = [r['tv_u'] for r in rows if r['iteration'] >= first]
+    return max(later) / base[0] - 1.0 if base[0] > 0.0 else math.inf
+
+
+def cell(result: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the numbers of one matrix cell from a :func:`run_method` result."""
+    s = summary_row(result)
+    rows = result['rows']
+    complete = result['status'] == 'complete'
+    return {'status': result['status'], 'final_rmse': s['final_rmse'],
+            'final_maxae': s['final_maxae'],
+            'worst_maxae': worst_maxae(rows) if complete else math.inf,
+            'iterations_to_converge': s['iterations_to_converge'],
+            'final_tv_u': s['final_tv_u'], 'tv_u_drift': tv_u_drift(rows),
+            'max_peak_current': s['max_peak_current']}
+
+
+def gain_set(base: Scenario, law: str, values: Mapping[str, Any]) -> GainSet:
+    """Return ``base``'s gains of ``law`` with ``values`` (gain or ``learning.*``) replaced."""
+    shaping = {k[len(LEARNING_PREFIX):]: v for k, v in values.items()
+               if k.startswith(LEARNING_PREFIX)}
+    gains = {k: v for k, v in values.items() if not k.startswith(LEARNING_PREFIX)}
+    try:
+        return GainSet(dataclasses.replace(base.with_law(law).law_gains, **gains),
+                       dataclasses.replace(base.learning, **shaping) if shaping else None)
+    except TypeError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def read_gain_file(path: Path, base: Scenario) -> tuple[str, GainSet]:
+    """Return (law, gain set) of a gain file: ``controller.law``, its block, ``learning``."""
+    values = read_parameter_file(path).get(SHARED_BLOCK)
+    if values is None or 'controller.law' not in values:
+        raise ConfigError(f'{path}: a gain file needs {SHARED_BLOCK} with controller.law')
+    law = law_named(values['controller.law'])
+    prefix = law.block + '.'
+    given = {k[len(prefix):]: v for k, v in values.items()
+             if k.startswith(prefix) and k != 'controller.law'}
+    given.update((k, v) for k, v in values.items() if k.startswith(LEARNING_PREFIX))
+    unknown = [k for k in values if not k.startswith((prefix, LEARNING_PREFIX))
+               and k != 'controller.law']
+    if unknown:
+        raise ConfigError(f'{path}: a gain file holds one law block (and learning); also '
+                          f'found {", ".join(sorted(unknown))}')
+    try:
+        return law.name, gain_set(base, law.name, given)
+    except ConfigError as exc:
+        raise ConfigError(f'{path}: {exc}') from None
+
+
+def tuned_gains(folder: Path | None, base: Scenario) -> dict[str, GainSet]:
+    """Return {law: gain set} of every ``<law>.yaml`` gain file in ``folder``."""
+    if folder is None:
+        return {}
+    found = {}
+    for path in sorted(Path(folder).glob('*.yaml')):
+        law, gains = read_gain_file(path, base)
+        if law != path.stem:
+            raise ConfigError(f'{path}: holds law {law!r}; name it {law}.yaml')
+        found[law] = gains
+    return found
+
+
+def matrix_jobs(base: Scenario, methods: Sequence[str], tuned: Mapping[str, GainSet],
+                trials: int) -> list[tuple[Any, ...]]:
+    """Return the (method, gains label, scenario name, scenario, trials) of every cell."""
+    scenarios = sweep_scenarios(base)
+    jobs = []
+    for method in methods:
+        law = METHOD_LAWS.get(method, (method, None))[0]
+        for label in (PAPER, TUNED):
+            if label == TUNED and law not in tuned:
+                continue
+            for name in MATRIX_SCENARIOS:
+                scenario = scenarios[name]
+                if label == TUNED:
+                    scenario = tuned[law].apply(scenario, law)
+                jobs.append((method, label, name, scenario, trials))
+    return jobs
+
+
+def run_cell(method: str, label: str, name: str, scenario: Scenario,
+             trials: int) -> dict[str, Any]:
+    """Run one cell (one Dask job)."""
+    result = run_method(method, scenario, trials)
+    return {'method': method, 'gains': label, 'scenario': name, **cell(result),
+            'rows': result['rows']}
+
+
+def run_matrix(base: Scenario, methods: Sequence[str], tuned: Mapping[str, Any], trials: int,
+               runner: parallel.Runner | None = None) -> list[dict[str, Any]]:
+    """Run every cell on ``runner`` (default: serially); cells in job order."""
+    runner = runner or parallel.Runner()
+    return runner.map(run_cell, matrix_jobs(base, methods, tuned, trials), 'cells')
+
+
+CELL_COLUMNS = ('final_rmse', 'final_maxae', 'worst_maxae', 'iterations_to_converge',
+                'final_tv_u', 'tv_u_drift', 'max_peak_current', 'status')
+MATRIX_NOTE = (
+    f'One row per method, gain set and scenario; the controller keeps its gains and only the '
+    f'plant changes. worst_maxae = the highest MaxAE over iterations {FIRST_SCORED}..N (m); '
+    f'tv_u_drift = max over iterations >= {FIRST_SCORED} of tv_u / tv_u({FIRST_SCORED}) - 1; '
+    'final_tv_u = sum over k and the 3 axes of |u(k) - u(k-1)| (A); max_peak_current = the '
+    'largest |u| of the run (A). Gains: paper = the scenario file\'s blocks, tuned = '
+    'gantry-tune\'s gain files.')
+
+
+def write_matrix(out: Path, base: Scenario, trials: int, cells: Sequence[Mapping[str, Any]],
+                 tuned: Mapping[str, Any], figure: bool = True) -> None:
+    """Write matrix.md/.csv (long form), matrix_worst_maxae.md (pivot), .json, .png."""
+    import json
+
+    from gantry_experiments.compare_output import write_table
+    out.mkdir(parents=True, exist_ok=True)
+    header = ['method', 'gains', 'scenario', *CELL_COLUMNS]
+    write_table(out, 'matrix', header,
+                [[c['method'], c['gains'], c['scenario'], *(c[k] for k in CELL_COLUMNS)]
+                 for c in cells], MATRIX_NOTE)
+    labels, grid = pivot(cells, 'worst_maxae')
+    write_table(out, 'matrix_worst_maxae', ['method / gains', *MATRIX_SCENARIOS],
+                [[label, *row] for label, row in zip(labels, grid)],
+                f'Worst MaxAE over iterations {FIRST_SCORED}..{trials} (m); inf = diverged '
+                'or tripped.')
+    (out / 'matrix.json').write_text(json.dumps({
+        'format': 'gist-ilc-matrix/1', 'trials': trials, 'first_scored': FIRST_SCORED,
+        'scenarios': list(MATRIX_SCENARIOS), 'base_config': base.to_dict(),
+        'tuned': {law: {'gains': dataclasses.asdict(g.gains),
+                        'learning': g.learning and dataclasses.asdict(g.learning)}
+                  for law, g in tuned.items()},
+        'note': MATRIX_NOTE, 'cells': list(cells)}, indent=1, default=str) + '\n')
+    if figure:
+        plot_matrix(out, labels, grid, trials)
+
+
+def pivot(cells: Sequence[Mapping[str, Any]], key: str) -> tuple[list[str], list[list[Any]]]:
+    """Return row labels (method / gains) and the grid of ``key`` by scenario."""
+    labels: list[str] = []
+    grid: dict[str, dict[str, Any]] = {}
+    for c in cells:
+        label = f'{c["method"]} / {c["gains"]}'
+        if label not in grid:
+            labels.append(label)
+            grid[label] = {}
+        grid[label][c['scenario']] = c[key]
+    return labels, [[grid[label].get(s) for s in MATRIX_SCENARIOS] for label in labels]
+
+
+def plot_matrix(out: Path, labels: Sequence[str], grid: Sequence[Sequence[Any]],
+                trials: int) -> None:
+    """Write matrix.png: log10 of the worst MaxAE per method / gains and scenario."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    values = np.array([[math.inf if v is None else v for v in row] for row in grid], float)
+    shown = np.log10(np.where(np.isfinite(values), values, np.nan))
+    fig, ax = plt.subplots(figsize=(1.0 + 0.9 * len(MATRIX_SCENARIOS), 1.2 + 0.45 * len(labels)))
+    image = ax.imshow(shown, cmap='viridis_r', aspect='auto')
+    ax.set_xticks(range(len(MATRIX_SCENARIOS)), MATRIX_SCENARIOS, rotation=45, ha='right')
+    ax.set_yticks(range(len(labels)), labels)
+    for i, row in enumerate(values):
+        for j, v in enumerate(row):
+            text = f'{v * 1e6:.2g}' if math.isfinite(v) else 'div.'
+            ax.text(j, i, text, ha='center', va='center', fontsize=7, color='white')
+    fig.colorbar(image, ax=ax, label='log10 worst MaxAE (m)')
+    ax.set_title(f'Worst MaxAE over iterations {FIRST_SCORED}-{trials} (cells in um)')
+    fig.tight_layout()
+    fig.savefig(out / 'matrix.png', dpi=110)
+    plt.close(fig)

@@ -1,0 +1,161 @@
+"""
+What ``gantry-tune`` optimises: the search spaces, the scenarios, the scores and constraints.
+
+Pure (no Optuna): :func:`objective_value` turns the per-scenario scores of one candidate gain
+set into the number the study minimises; :mod:`gantry_experiments.tune` documents it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Sequence
+
+from gantry_common.spec import ConfigError, to_mapping
+from gantry_experiments import montecarlo, parallel
+from gantry_experiments.matrix import (GainSet, LEARNING_PREFIX, MISMATCH_SCENARIOS, gain_set,
+                                       tv_u_drift, worst_maxae)
+from gantry_experiments.methods import run_method
+from gantry_experiments.sweep import monte_carlo_scenario, sweep_scenarios, with_plant
+from ilc_manager.scenario import Scenario
+
+PENALTY = 1.0
+"""Objective of a candidate that violates a constraint (m; plus the relative violation)."""
+DIVERGED = 10.0
+"""Objective of a candidate whose run diverged or tripped the plant's envelope (m)."""
+
+DEFAULT_SPACES: dict[str, tuple[tuple[str, float, float, bool], ...]] = {
+    'gist': (('lam', 1.0, 200.0, True), ('k1', 0.01, 100.0, True), ('k2', 0.01, 1000.0, True),
+             ('kc', 1e-3, 10.0, True), ('q', 0.01, 10.0, True), ('epsilon', 1e-6, 1e-2, True),
+             ('learning.memory_filter_cutoff', 1.0, 100.0, True),
+             ('learning.gain_decay', 0.3, 1.0, False)),
+    'st': (('lam', 1.0, 200.0, True), ('k1', 0.01, 100.0, True), ('k2', 0.01, 1000.0, True)),
+    'gst': (('lam', 1.0, 200.0, True), ('k1', 0.01, 100.0, True), ('k2', 0.01, 1000.0, True),
+            ('kc', 1e-3, 10.0, True)),
+    'pid': (('bandwidth', 5.0, 80.0, True), ('derivative_filter', 2.0, 30.0, True)),
+    'pid_ilc': (('bandwidth', 5.0, 80.0, True), ('derivative_filter', 2.0, 30.0, True),
+                ('learning_gain', 0.05, 2.0, True), ('q_cutoff', 5.0, 200.0, True)),
+}
+"""
+The search space of each built-in law: (gain, low, high, log scale). GIST's includes the
+memory shaping, as PD-ILC's includes its Q-filter and learning gain.
+"""
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """What defines a study: the law, its space, the scenarios and the constraints."""
+
+    law: str
+    space: tuple[tuple[str, float, float, bool], ...]
+    trials: int
+    training_draws: int
+    training_seed: int
+    training_encoder: float
+    evaluation_draws: int
+    evaluation_seed: int
+    max_tv_u: float | None = None
+    max_peak: float | None = None
+    max_tv_drift: float | None = None
+
+
+def parse_space(texts: Sequence[str]) -> tuple[tuple[str, float, float, bool], ...]:
+    """Parse ``NAME:LOW:HIGH[:log]`` ranges."""
+    out = []
+    for text in texts:
+        parts = text.split(':')
+        if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != 'log'):
+            raise ConfigError(f'--space {text!r}: expected NAME:LOW:HIGH or NAME:LOW:HIGH:log')
+        try:
+            low, high = float(parts[1]), float(parts[2])
+        except ValueError:
+            raise ConfigError(f'--space {text!r}: LOW and HIGH must be numbers') from None
+        log = len(parts) == 4
+        if not (math.isfinite(low) and math.isfinite(high) and low < high) or (log and low <= 0):
+            raise ConfigError(f'--space {text!r}: need LOW < HIGH (and LOW > 0 with :log)')
+        out.append((parts[0], low, high, log))
+    return tuple(out)
+
+
+def training_scenarios(base: Scenario, settings: Settings) -> dict[str, Scenario]:
+    """Return the nominal scenario (with the training encoder, if any) and the draws."""
+    found = {'nominal': base}
+    if settings.training_encoder > 0.0:
+        found['nominal_encoder'] = with_plant(
+            base, {'encoder_resolution': settings.training_encoder})
+    for i, draw in enumerate(montecarlo.draw_plants(settings.training_draws,
+                                                    settings.training_seed)):
+        found[f'train_{i}'] = monte_carlo_scenario(base, draw)
+    return found
+
+
+def evaluation_scenarios(base: Scenario, settings: Settings) -> dict[str, Scenario]:
+    """
+    Return the held-out scenarios: the matrix's mismatch cases plus the evaluation draws.
+
+    A matrix case that is also a training scenario (the 1 um encoder, when it is the
+    training encoder) is left out: it is not held out.
+    """
+    fixed = sweep_scenarios(base)
+    training = list(training_scenarios(base, settings).values())
+    found = {name: fixed[name] for name in MISMATCH_SCENARIOS if fixed[name] not in training}
+    for i, draw in enumerate(montecarlo.draw_plants(settings.evaluation_draws,
+                                                    settings.evaluation_seed)):
+        found[f'eval_{i}'] = monte_carlo_scenario(base, draw)
+    return found
+
+
+def gains_from(base: Scenario, law: str, params: dict[str, float]) -> GainSet:
+    """Return the law's gain set of ``base`` with ``params`` replaced (validated)."""
+    return gain_set(base, law, params)
+
+
+def start_values(base: Scenario, settings: Settings) -> dict[str, float]:
+    """Return the scenario's value of every dimension of the search space."""
+    values = {**to_mapping(base.with_law(settings.law).law_gains),
+              **{LEARNING_PREFIX + k: v for k, v in to_mapping(base.learning).items()}}
+    return {name: values[name] for name, *_ in settings.space}
+
+
+def score_run(name: str, scenario: Scenario, trials: int) -> dict[str, Any]:
+    """Run one scenario of a candidate (one Dask job); return its scores."""
+    result = run_method(scenario.law, scenario, trials)
+    rows = result['rows']
+    complete = result['status'] == 'complete' and len(rows) == trials
+    return {
+        'scenario': name, 'status': result['status'],
+        'worst_maxae': worst_maxae(rows) if complete else math.inf,
+        'final_rmse': rows[-1]['rmse'] if complete else math.inf,
+        'max_tv_u': max((r['tv_u'] for r in rows), default=math.inf),
+        'final_tv_u': rows[-1]['tv_u'] if rows else math.inf,
+        'tv_u_drift': tv_u_drift(rows) if complete else math.inf,
+        'peak_current': max((r['peak_current'] for r in rows), default=math.inf),
+    }
+
+
+def violation(scores: Sequence[dict[str, Any]], settings: Settings) -> float:
+    """Return the summed relative violation of the constraints (0 = feasible)."""
+    total = 0.0
+    for key, cap in (('max_tv_u', settings.max_tv_u), ('peak_current', settings.max_peak)):
+        if cap is not None:
+            total += sum(max(0.0, s[key] / cap - 1.0) for s in scores)
+    if settings.max_tv_drift is not None:
+        total += sum(max(0.0, s['tv_u_drift'] - settings.max_tv_drift) for s in scores)
+    return total
+
+
+def objective_value(scores: Sequence[dict[str, Any]], settings: Settings) -> float:
+    """Return the objective of a candidate from its per-scenario scores."""
+    worst = max(s['worst_maxae'] for s in scores)
+    if not math.isfinite(worst):
+        return DIVERGED
+    excess = violation(scores, settings)
+    return PENALTY + excess if excess > 0.0 else worst
+
+
+def evaluate(law: str, gains: GainSet | None, scenarios: dict[str, Scenario],
+             trials: int, runner: parallel.Runner) -> list[dict[str, Any]]:
+    """Return the scores of ``gains`` (None: the scenario's own) on every scenario."""
+    jobs = [(name, s.with_law(law) if gains is None else gains.apply(s, law), trials)
+            for name, s in scenarios.items()]
+    return runner.map(score_run, jobs, 'scenarios')

@@ -1,0 +1,226 @@
+"""
+The Optuna side of ``gantry-tune``: the study, its objective, the outputs and the plots.
+
+See :mod:`gantry_experiments.tune` for what is tuned and how it is scored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shlex
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gantry_common.spec import ConfigError, to_mapping
+from gantry_experiments import parallel
+from gantry_experiments.compare_output import write_table
+from gantry_experiments.scenario_file import (SHARED_BLOCK, default_scenario_path,
+                                              load_yaml, parse_override)
+from gantry_experiments.matrix import GainSet
+from gantry_experiments.tune_objective import (DIVERGED, Settings, evaluate, evaluation_scenarios,
+                                     gains_from, objective_value, start_values,
+                                     training_scenarios)
+from ilc_manager.scenario import Scenario
+
+SETTINGS_FILE = 'tune-settings.json'
+
+
+def settings_record(settings: Settings) -> dict[str, Any]:
+    """Return the settings as JSON-ready values."""
+    return json.loads(json.dumps(dataclasses.asdict(settings)))
+
+
+def is_own_study(out: Path, settings: Settings) -> bool:
+    """Return True when ``out`` holds a study of exactly these settings (to continue it)."""
+    path = Path(out) / SETTINGS_FILE
+    if not path.is_file():
+        return False
+    if json.loads(path.read_text()) != settings_record(settings):
+        raise ConfigError(f'{out}: holds a study of other settings ({path}); use a new --out')
+    return True
+
+
+def make_sampler(name: str, seed: int) -> Any:
+    """Return the seeded TPE or CMA-ES sampler."""
+    import optuna
+    if name == 'cmaes':
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    return optuna.samplers.TPESampler(seed=seed)
+
+
+def run(args: argparse.Namespace, settings: Settings, base: Scenario,
+        runner: parallel.Runner) -> int:
+    """Run (or continue) the study, then evaluate and write the outputs; return 0."""
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / SETTINGS_FILE).write_text(json.dumps(settings_record(settings), indent=1) + '\n')
+    storage = args.storage or f'sqlite:///{(out / "study.db").resolve()}'
+    study = optuna.create_study(study_name=args.study_name or f'tune-{settings.law}',
+                                storage=storage, sampler=make_sampler(args.sampler, args.seed),
+                                direction='minimize', load_if_exists=True)
+    start = start_values(base, settings)
+    # The scenario's gains come first (a value outside its range, such as a shaping that is
+    # off, is left to the sampler).
+    study.enqueue_trial({name: start[name] for name, low, high, _ in settings.space
+                         if low <= start[name] <= high}, skip_if_exists=True)
+    training = training_scenarios(base, settings)
+
+    def objective(trial: Any) -> float:
+        params = {name: trial.suggest_float(name, low, high, log=log)
+                  for name, low, high, log in settings.space}
+        try:
+            gains = gains_from(base, settings.law, params)
+        except ConfigError as exc:
+            trial.set_user_attr('refused', str(exc))
+            return DIVERGED
+        scores = evaluate(settings.law, gains, training, settings.trials, runner)
+        trial.set_user_attr('scores', scores)
+        return objective_value(scores, settings)
+
+    def progress(study: Any, trial: Any) -> None:
+        if not args.quiet:
+            print(f'trial {trial.number + 1}/{args.budget}: {trial.value:.3e} '
+                  f'(best {study.best_value:.3e})', flush=True)
+
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    remaining = args.budget - len(finished)
+    if remaining > 0:
+        study.optimize(objective, n_trials=remaining, callbacks=[progress])
+    best = study.best_trial
+    tuned = gains_from(base, settings.law, best.params)
+    held_out = evaluation_scenarios(base, settings)
+    report = {
+        'format': 'gist-ilc-tune/1', 'settings': settings_record(settings),
+        'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'storage': storage,
+        'study_name': study.study_name, 'sampler': args.sampler, 'seed': args.seed,
+        'finished_trials': len([t for t in study.trials
+                                if t.state == optuna.trial.TrialState.COMPLETE]),
+        'best': {'number': best.number, 'value': best.value, 'params': best.params},
+        'start': start,
+        'tuned_gains': to_mapping(tuned.gains),
+        'tuned_learning': tuned.learning and to_mapping(tuned.learning),
+        'training': best.user_attrs.get('scores'),
+        'evaluation': {
+            'start': evaluate(settings.law, None, held_out, settings.trials, runner),
+            'tuned': evaluate(settings.law, tuned, held_out, settings.trials, runner)},
+    }
+    write_outputs(out, args, settings, base, tuned, report, study)
+    print(f'best {best.value:.3e} after {report["finished_trials"]} trials: {best.params}')
+    print(f'gain file: {out / "gains.yaml"}; scenario: {out / "tuned.yaml"}; '
+          f'report: {out / "tune.md"}')
+    return 0
+
+
+def gain_block(law_name: str, base: Scenario, tuned: GainSet) -> dict[str, Any]:
+    """Return the nested parameters of ``controller.law``, its gain block and shaping."""
+    block = base.with_law(law_name).law_definition.block
+    values = to_mapping(tuned.gains)
+    out = ({'controller': {'law': law_name, **values}} if block == 'controller'
+           else {'controller': {'law': law_name}, block: values})
+    if tuned.learning is not None:
+        out['learning'] = to_mapping(tuned.learning)
+    return out
+
+
+def tuned_scenario_tree(args: argparse.Namespace, law_name: str, base: Scenario,
+                        gains: GainSet) -> dict[str, Any]:
+    """Return the base scenario file as a tree, with the overrides and the tuned gains."""
+    path = Path(args.config) if args.config else default_scenario_path()
+    tree = load_yaml(path.read_text())
+    shared = tree[SHARED_BLOCK]['ros__parameters']
+    for text in args.overrides:
+        name, value = parse_override(text)
+        *heads, leaf = name.split('.')
+        node = shared
+        for head in heads:
+            node = node.setdefault(head, {})
+        node[leaf] = value
+    for block, values in gain_block(law_name, base, gains).items():
+        shared.setdefault(block, {}).update(values)
+    return tree
+
+
+def write_outputs(out: Path, args: argparse.Namespace, settings: Settings, base: Scenario,
+                  tuned: GainSet, report: dict[str, Any], study: Any) -> None:
+    """Write gains.yaml, tuned.yaml, tune.json, tune.md and the figures."""
+    head = (f'# Tuned by {report["command"]}\n# best objective {report["best"]["value"]!r} '
+            f'(trial {report["best"]["number"]} of {report["finished_trials"]}); see tune.md\n')
+    gains_tree = {SHARED_BLOCK: {'ros__parameters': gain_block(settings.law, base, tuned)}}
+    (out / 'gains.yaml').write_text(head + yaml.safe_dump(gains_tree, sort_keys=False))
+    scenario_tree = tuned_scenario_tree(args, settings.law, base, tuned)
+    (out / 'tuned.yaml').write_text(head + yaml.safe_dump(scenario_tree, sort_keys=False))
+    (out / 'tune.json').write_text(json.dumps(report, indent=1) + '\n')
+    write_report(out, report)
+    if not args.no_figures:
+        report['figures'] = plot_study(out, study)
+        (out / 'tune.json').write_text(json.dumps(report, indent=1) + '\n')
+
+
+def write_report(out: Path, report: dict[str, Any]) -> None:
+    """Write tune.md (tables through write_table, then joined)."""
+    settings = report['settings']
+    write_table(out, 'tune_params', ['gain', 'start', 'tuned'],
+                [[k, report['start'][k], report['best']['params'][k]] for k in report['start']])
+    keys = ('worst_maxae', 'final_rmse', 'max_tv_u', 'tv_u_drift', 'peak_current', 'status')
+    write_table(out, 'tune_training', ['scenario', *keys],
+                [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []])
+    start, tuned = report['evaluation']['start'], report['evaluation']['tuned']
+    write_table(out, 'tune_evaluation',
+                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max_tv_u start',
+                 'max_tv_u tuned', 'peak start', 'peak tuned'],
+                [[a['scenario'], a['worst_maxae'], b['worst_maxae'], a['max_tv_u'],
+                  b['max_tv_u'], a['peak_current'], b['peak_current']]
+                 for a, b in zip(start, tuned)])
+    worst = [max(s['worst_maxae'] for s in side) if side else math.nan
+             for side in (start, tuned)]
+    text = [f'# gantry-tune: law {settings["law"]}', '',
+            f'`{report["command"]}`', '',
+            f'Study {report["study_name"]} ({report["sampler"]}, seed {report["seed"]}), '
+            f'{report["finished_trials"]} finished trials; best objective '
+            f'{report["best"]["value"]:.3e} m (trial {report["best"]["number"]}): the worst '
+            f'MaxAE over iterations 4..{settings["trials"]} across the training scenarios.', '',
+            '## Gains', '', (out / 'tune_params.md').read_text(), '## Training scenarios', '',
+            (out / 'tune_training.md').read_text(),
+            '## Held-out evaluation (never used in tuning)', '',
+            f'Worst over these scenarios: start gains {worst[0]:.3e} m, tuned {worst[1]:.3e} m.',
+            '', (out / 'tune_evaluation.md').read_text(),
+            '![history](history.png)', '', '![importance](importance.png)', '']
+    (out / 'tune.md').write_text('\n'.join(text))
+
+
+def plot_study(out: Path, study: Any) -> dict[str, str]:
+    """Write Optuna's history and parameter-importance plots; return what each became."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import optuna
+    from optuna.importance import PedAnovaImportanceEvaluator
+    from optuna.visualization import matplotlib as views
+
+    done = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', optuna.exceptions.ExperimentalWarning)
+        for name, draw in (
+                ('history', lambda: views.plot_optimization_history(study)),
+                ('importance', lambda: views.plot_param_importances(
+                    study, evaluator=PedAnovaImportanceEvaluator()))):
+            try:
+                axes = draw()
+                if name == 'history':
+                    axes.set_yscale('log')
+                axes.figure.tight_layout()
+                axes.figure.savefig(out / f'{name}.png', dpi=110)
+                plt.close(axes.figure)
+                done[name] = f'{name}.png'
+            except (ValueError, RuntimeError, ZeroDivisionError) as exc:
+                done[name] = f'not drawn: {exc}'
+    return done

@@ -1,0 +1,178 @@
+"""gantry-tune and the comparison matrix: scores, constraints, the study, the gain files."""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+
+import pytest
+
+from gantry_common.spec import ConfigError
+from gantry_experiments import compare, matrix, tune, tune_objective
+from gantry_experiments.scenario_file import load_scenario
+from gantry_experiments.tune_objective import Settings
+
+TINY = ['samples_per_trial:=300']
+SMALL = ['--trials', '4', '--training-draws', '1', '--evaluation-draws', '1', '--jobs', '0',
+         '--set', TINY[0], '--quiet', '--no-figures']
+
+
+def rows(maxae, tv_u):
+    """Return per-iteration rows with these MaxAE and tv_u, iterations from 1."""
+    return [{'iteration': i + 1, 'maxae': m, 'tv_u': t} for i, (m, t) in
+            enumerate(zip(maxae, tv_u))]
+
+
+def test_worst_maxae_counts_iterations_four_on():
+    """The score ignores the learning transient (iterations 1-3) and takes the maximum."""
+    r = rows([9.0, 8.0, 7.0, 1.0, 3.0, 2.0], [1.0] * 6)
+    assert matrix.worst_maxae(r) == 3.0
+    assert matrix.worst_maxae(r[:2]) == 9.0  # shorter runs: every iteration counts
+    assert matrix.worst_maxae(rows([1.0, 1.0, 1.0, 1.0, math.nan], [1.0] * 5)) == math.inf
+
+
+def test_tv_u_drift_is_relative_to_iteration_four():
+    """Drift = the largest tv_u from iteration 4 on over iteration 4's, minus one."""
+    r = rows([1.0] * 6, [50.0, 40.0, 30.0, 100.0, 108.0, 104.0])
+    assert matrix.tv_u_drift(r) == pytest.approx(0.08)
+    assert matrix.tv_u_drift(r[:3]) == 0.0
+
+
+def settings(**caps) -> Settings:
+    """Return study settings with these constraint caps."""
+    return Settings('gist', tune_objective.DEFAULT_SPACES['gist'], 10, 1, 1, 0.0, 1, 2, **caps)
+
+
+def test_constraints_penalise_and_divergence_scores_worst():
+    """A feasible candidate scores its worst MaxAE; a violation costs PENALTY + excess."""
+    scores = [{'worst_maxae': 2e-6, 'max_tv_u': 100.0, 'peak_current': 1.0, 'tv_u_drift': 0.05},
+              {'worst_maxae': 5e-6, 'max_tv_u': 150.0, 'peak_current': 2.0, 'tv_u_drift': 0.2}]
+    assert tune_objective.objective_value(scores, settings()) == 5e-6
+    assert tune_objective.objective_value(scores, settings(max_tv_u=200.0, max_peak=3.0)) == 5e-6
+    assert tune_objective.objective_value(scores, settings(max_tv_u=120.0)) == pytest.approx(
+        tune_objective.PENALTY + 0.25)
+    assert tune_objective.objective_value(scores, settings(max_tv_drift=0.1)) == pytest.approx(
+        tune_objective.PENALTY + 0.1)
+    scores[0]['worst_maxae'] = math.inf
+    assert tune_objective.objective_value(scores, settings()) == tune_objective.DIVERGED
+
+
+def test_evaluation_scenarios_are_held_out():
+    """No evaluation scenario is a training scenario, with or without the training encoder."""
+    base = load_scenario(None, TINY)
+    for encoder in (0.0, 1e-6):
+        s = Settings('pid', tune_objective.DEFAULT_SPACES['pid'], 4, 3, 1, encoder, 5, 2)
+        training = tune_objective.training_scenarios(base, s)
+        held_out = tune_objective.evaluation_scenarios(base, s)
+        assert len(training) == 4 + (encoder > 0)
+        assert not any(e == t for e in held_out.values() for t in training.values())
+        assert ('encoder_1um' in held_out) == (encoder == 0.0)
+        assert len(held_out) == len(matrix.MISMATCH_SCENARIOS) + 5 - (encoder > 0)
+
+
+def test_space_and_settings_are_checked(tmp_path):
+    """Bad ranges, a plugin law without a space and shared seeds are refused, by name."""
+    with pytest.raises(ConfigError, match='NAME:LOW:HIGH'):
+        tune_objective.parse_space(['k1:1'])
+    with pytest.raises(ConfigError, match='LOW > 0 with :log'):
+        tune_objective.parse_space(['k1:0:1:log'])
+    assert tune_objective.parse_space(['k1:0.5:2:log']) == (('k1', 0.5, 2.0, True),)
+    out = str(tmp_path / 'x')
+    assert tune.main(['--law', 'pid', '--out', out, '--training-seed', '3',
+                      '--evaluation-seed', '3']) == 2
+    assert tune.main(['--law', 'nope', '--out', out]) == 2
+    assert tune.main(['--law', 'pid', '--out', out, '--space', 'no_such_gain:1:2']) == 2
+    with pytest.raises(ConfigError, match='not a float gain of law pid'):
+        tune.settings_from(tune.build_parser().parse_args(
+            ['--law', 'pid', '--out', out, '--space', 'no_such_gain:1:2']))
+    assert not (tmp_path / 'x').exists()
+
+
+def test_a_study_is_reproducible_and_continues(tmp_path):
+    """Same seed, same study; the same command again continues up to the budget."""
+    first, second = tmp_path / 'a', tmp_path / 'b'
+    assert tune.main(['--law', 'pid', '--out', str(first), '--budget', '4', *SMALL]) == 0
+    assert tune.main(['--law', 'pid', '--out', str(second), '--budget', '4', *SMALL]) == 0
+    a = json.loads((first / 'tune.json').read_text())
+    b = json.loads((second / 'tune.json').read_text())
+    assert a['best'] == b['best'] and a['evaluation'] == b['evaluation']
+    assert a['start'] == {'bandwidth': 30.0, 'derivative_filter': 10.0}  # enqueued first
+    assert tune.main(['--law', 'pid', '--out', str(first), '--budget', '6', *SMALL]) == 0
+    with sqlite3.connect(first / 'study.db') as db:
+        states = [s for (s,) in db.execute('select state from trials order by number')]
+    assert states == ['COMPLETE'] * 6
+    assert tune.main(['--law', 'gist', '--out', str(first), '--budget', '6', *SMALL]) == 2
+
+
+def test_tuned_files_load_back_to_the_best_gains(tmp_path):
+    """gains.yaml (for the matrix) and tuned.yaml (a scenario) hold the best trial's gains."""
+    out = tmp_path / 'run'
+    assert tune.main(['--law', 'pid_ilc', '--out', str(out), '--budget', '3', *SMALL]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    base = load_scenario(None, TINY)
+    law, tuned = matrix.read_gain_file(out / 'gains.yaml', base)
+    assert law == 'pid_ilc' and tuned.learning is None
+    for name, value in report['best']['params'].items():
+        assert getattr(tuned.gains, name) == value  # floats round-trip exactly
+    scenario = load_scenario(out / 'tuned.yaml')
+    assert scenario.law == 'pid_ilc' and scenario.law_gains == tuned.gains
+    assert scenario.timing == base.timing  # the --set overrides are in the scenario too
+    nominal = next(s for s in report['training'] if s['scenario'] == 'nominal')
+    assert tune_objective.score_run('nominal', scenario, 4) == nominal  # the same floats
+
+
+def test_the_memory_shaping_can_be_tuned_with_the_gains(tmp_path):
+    """learning.* in the space goes into the gain file and back into the scenario."""
+    out = tmp_path / 'run'
+    assert tune.main(['--law', 'gist', '--out', str(out), '--budget', '2', '--space',
+                      'q:0.1:1:log', '--space', 'learning.memory_filter_cutoff:5:50:log',
+                      *SMALL]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['start'] == {'q': 1.5, 'learning.memory_filter_cutoff': 0.0}
+    law, tuned = matrix.read_gain_file(out / 'gains.yaml', load_scenario(None, TINY))
+    assert tuned.learning.memory_filter_cutoff == \
+        report['best']['params']['learning.memory_filter_cutoff']
+    scenario = load_scenario(out / 'tuned.yaml')
+    assert scenario.learning == tuned.learning and scenario.controller == tuned.gains
+
+
+def test_gain_files_are_validated(tmp_path):
+    """A gain file holds controller.law and that law's block only, named after the law."""
+    base = load_scenario(None, TINY)
+    bad = tmp_path / 'pid.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    controller:\n      law: pid\n'
+                   '    pid:\n      bandwidth: 20.0\n    plant:\n      k_v: 1.0\n')
+    with pytest.raises(ConfigError, match=r'one law block \(and learning\); also found plant.k_v'):
+        matrix.read_gain_file(bad, base)
+    bad.write_text('/**:\n  ros__parameters:\n    controller:\n      law: st\n'
+                   '    st:\n      k1: 2.0\n')
+    with pytest.raises(ConfigError, match='holds law .st.; name it st.yaml'):
+        matrix.tuned_gains(tmp_path, base)
+    bad.unlink()
+    (tmp_path / 'st.yaml').write_text('/**:\n  ros__parameters:\n    controller:\n'
+                                      '      law: st\n    st:\n      k1: -2.0\n')
+    with pytest.raises(ConfigError, match='st.k1'):
+        matrix.tuned_gains(tmp_path, base)
+
+
+def test_matrix_runs_every_cell(tmp_path):
+    """Every method x gain set x scenario is a cell; the tuned row uses the tuned gains."""
+    tuned_dir = tmp_path / 'tuned'
+    tuned_dir.mkdir()
+    (tuned_dir / 'pid.yaml').write_text('/**:\n  ros__parameters:\n    controller:\n'
+                                        '      law: pid\n    pid:\n      bandwidth: 20.0\n')
+    out = tmp_path / 'm'
+    assert compare.main(['--matrix', '--out', str(out), '--trials', '2', '--methods',
+                         'pid,st', '--tuned', str(tuned_dir), '--jobs', '0', '--quiet',
+                         '--set', TINY[0]]) == 0
+    cells = json.loads((out / 'matrix.json').read_text())['cells']
+    n = len(matrix.MATRIX_SCENARIOS)
+    assert [(c['method'], c['gains']) for c in cells[::n]] == [
+        ('pid', 'paper'), ('pid', 'tuned'), ('st', 'paper')]
+    assert len(cells) == 3 * n and all(c['status'] == 'complete' for c in cells)
+    nominal = {(c['method'], c['gains']): c for c in cells if c['scenario'] == 'nominal'}
+    assert nominal['pid', 'tuned']['final_rmse'] != nominal['pid', 'paper']['final_rmse']
+    assert nominal['pid', 'paper']['final_maxae'] < nominal['st', 'paper']['final_maxae']
+    assert (out / 'matrix.png').stat().st_size > 1000
+    assert 'worst maxae' in (out / 'matrix_worst_maxae.md').read_text().lower()
