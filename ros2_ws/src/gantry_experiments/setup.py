@@ -1,5 +1,6 @@
 """Install the gantry_experiments ament_python package."""
 
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -14,7 +15,8 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/config', [p for p in glob('config/*') if os.path.isfile(p)]),
+        ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],

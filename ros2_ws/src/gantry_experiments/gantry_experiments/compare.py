@@ -128,7 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run every method on every scenario of the comparison matrix, '
                         'with the paper\'s gains and with the tuned gains of --tuned')
     parser.add_argument('--tuned', type=Path, default=None, metavar='DIR',
-                        help='--matrix: folder of tuned gain files <law>.yaml (gantry-tune)')
+                        help='--matrix: folder of tuned gain files <law>.yaml (gantry-tune); '
+                        'default: the packaged config/tuned')
     parallel.add_arguments(parser)
     return parser
 
@@ -171,7 +172,7 @@ def run_matrix_command(args: argparse.Namespace, scenario: Scenario, methods: Se
                        plan: parallel.Plan) -> int:
     """Run and write the comparison matrix (``--matrix``)."""
     try:
-        tuned = matrix.tuned_gains(args.tuned, scenario)
+        tuned = matrix.tuned_gains(args.tuned or matrix.packaged_tuned_folder(), scenario)
     except ConfigError as exc:
         print(f'gantry-compare: {exc}', file=sys.stderr)
         return 2

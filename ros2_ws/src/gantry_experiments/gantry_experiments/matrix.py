@@ -20,7 +20,8 @@ from typing import Any, Mapping, Sequence
 from gantry_common.spec import ConfigError
 from gantry_experiments import parallel
 from gantry_experiments.methods import METHOD_LAWS, run_method, summary_row
-from gantry_experiments.scenario_file import read_parameter_file, SHARED_BLOCK
+from gantry_experiments.scenario_file import (SHARED_BLOCK, default_scenario_path,
+                                              read_parameter_file)
 from gantry_experiments.sweep import sweep_scenarios
 from gist_controller.laws import law_named
 from ilc_manager.learning import LearningOptions
@@ -114,6 +115,11 @@ def read_gain_file(path: Path, base: Scenario) -> tuple[str, GainSet]:
         return law.name, gain_set(base, law.name, given)
     except ConfigError as exc:
         raise ConfigError(f'{path}: {exc}') from None
+
+
+def packaged_tuned_folder() -> Path:
+    """Return the installed folder of the tuned gain files (config/tuned)."""
+    return default_scenario_path().parent / 'tuned'
 
 
 def tuned_gains(folder: Path | None, base: Scenario) -> dict[str, GainSet]:

@@ -172,30 +172,6 @@ def test_learning_off_is_bit_identical_to_the_paper_update():
     assert 'learning' in scenario.to_dict()
 
 
-def test_learning_option_holds_the_converged_accuracy():
-    """
-    Over 20 trials the shaped memory holds MaxAE and tv_u; the paper's law does not.
-
-    Achieved (default scenario, cutoff 10 Hz, decay 0.7 from trial 3): MaxAE <= 1.7e-5 m
-    for every iteration 4..20 (the 1e-5 m target is NOT met), tv_u within 3 % of its
-    iteration-4 value. The paper's law drifts to MaxAE 2e-4 m and 7x the tv_u.
-    """
-    shaped = load_scenario(None, ['learning.memory_filter_cutoff:=10.0',
-                                  'learning.gain_decay:=0.7', 'learning.start_trial:=3'])
-    assert shaped.learning == methods.SHAPED_LEARNING
-    rows = [methods.iteration_row(r) for r in run_offline(shaped, 20)]
-    paper = [methods.iteration_row(r) for r in run_offline(load_scenario(), 20)]
-    maxae = [r['maxae'] for r in rows[3:]]
-    tv = [r['tv_u'] for r in rows[3:]]
-    assert max(maxae) < 2e-5
-    assert max(tv) < 1.05 * tv[0]
-    assert rows[-1]['rmse'] < 1e-5
-    assert max(r['maxae'] for r in paper[3:]) > 1e-4
-    assert paper[-1]['tv_u'] > 3 * paper[3]['tv_u']
-    assert methods.iterations_to_converge([r['rmse'] for r in rows]) is not None
-    assert methods.iterations_to_converge([r['rmse'] for r in paper]) is None
-
-
 def test_convergence_rule():
     """First iteration from which RMSE stays within 2x the best, held >= 3 iterations."""
     rule = methods.iterations_to_converge
@@ -239,11 +215,8 @@ def test_sweep_runs_in_parallel_and_writes_its_table(tmp_path):
     assert sweep.main(['--out', str(out), '--trials', '2', '--jobs', '2',
                        '--set', TINY[0], '--quiet']) == 0
     rows = _read_csv(out / 'sweep.csv')
+    # The numbers themselves are checked in tests/test_readme_tables.py (the README's table).
     assert [r['scenario'] for r in rows] == list(sweep.PERTURBATIONS)
-    nominal = rows[0]
-    assert nominal['status'] == 'complete' and float(nominal['final_rmse']) > 0.0
-    literal = [r for r in rows if r['scenario'] == 'flexure_literal'][0]
-    assert literal['status'].startswith('diverged') or float(literal['final_rmse']) > 0.0
     scenarios = sweep.sweep_scenarios(load_scenario())
     base = scenarios['nominal']
     assert all(s.controller == base.controller for s in scenarios.values())

@@ -1,0 +1,119 @@
+"""
+The README's comparison, shaping, sweep and matrix tables are what the code computes.
+
+``tools/readme_tables.py`` computes every number of those tables (offline, about a minute
+here). This module runs it once and checks three things:
+
+- the numbers equal the record ``tests/records/readme_tables.json`` within a relative 1e-6
+  (the runs are deterministic: on the machine that wrote the record they agree bit for bit;
+  the tolerance only allows for another libm). The record was written by
+  ``.venv/bin/python tools/readme_tables.py --write-record``; refresh it the same way after a
+  change that is meant to move the numbers, and update the README from its output;
+- README.md holds every table exactly as rendered from these numbers;
+- the orderings the README states in words hold.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'tools'))
+import readme_tables  # noqa: E402
+
+from gantry_experiments import matrix  # noqa: E402
+
+RELATIVE = 1e-6
+
+
+@pytest.fixture(scope='module')
+def computed() -> dict:
+    """Compute the tables once for the module (serially, in this process)."""
+    return json.loads(json.dumps(readme_tables.compute()))  # as the record stores them
+
+
+@pytest.fixture(scope='module')
+def record() -> dict:
+    """Return the stored record."""
+    return json.loads(readme_tables.RECORD.read_text())
+
+
+def assert_close(a, b, where: str) -> None:
+    """Compare nested JSON values; floats within RELATIVE, everything else equal."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for key in a:
+            assert_close(a[key], b[key], f'{where}.{key}')
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_close(x, y, f'{where}[{i}]')
+    elif isinstance(a, float) and isinstance(b, float):
+        if math.isfinite(a) or math.isfinite(b):
+            assert a == pytest.approx(b, rel=RELATIVE, abs=0.0), where
+        else:  # inf or nan (a run that diverged): the same kind of non-number
+            assert (math.isnan(a) and math.isnan(b)) or a == b, where
+    else:
+        assert a == b, where
+
+
+def test_numbers_equal_the_record(computed, record):
+    """Every number of the tables is the recorded one."""
+    assert_close(computed, record, 'record')
+
+
+def test_the_readme_shows_these_tables(computed):
+    """README.md holds each rendered table verbatim."""
+    readme = (ROOT / 'README.md').read_text()
+    for name, text in readme_tables.render(computed).items():
+        assert text and text in readme, f'README.md does not show the {name} table as computed'
+
+
+def _summary(computed: dict, method: str) -> dict:
+    return next(s for s in computed['compare'] if s['method'] == method)
+
+
+def test_the_orderings_the_readme_states(computed):
+    """PID beats the un-tuned sliding modes; learning converges; the paper's law drifts."""
+    pid, st, gst = (_summary(computed, m) for m in ('pid', 'st', 'gst'))
+    assert pid['final_rmse'] * 1000 < min(st['final_rmse'], gst['final_rmse'])
+    assert _summary(computed, 'pid_ilc')['final_rmse'] < pid['final_rmse']
+    paper = _summary(computed, 'gist_ilc')
+    assert paper['best_rmse'] < 2e-5 and paper['iterations_to_converge'] is None
+    assert paper['final_rmse'] > 3 * paper['best_rmse']  # it drifts after its best
+    assert pid['final_rmse'] * 10 < paper['final_rmse']
+    shaping = computed['shaping']
+    assert shaping['gist_ilc_q']['worst_maxae'] * 5 < shaping['gist_ilc']['worst_maxae']
+    assert shaping['gist_ilc_q']['tv_u_max'] < 1.05 * shaping['gist_ilc_q']['tv_u_4']
+    assert shaping['gist_ilc']['tv_u_last'] > 3 * shaping['gist_ilc']['tv_u_4']
+    literal = [s for s in computed['sweep'] if s['scenario'] == 'flexure_literal'][0]
+    assert literal['status'].startswith('diverged')
+    assert all(s['status'] == 'complete' and s['final_rmse'] < 1e-4
+               for s in computed['sweep'] if s['scenario'] != 'flexure_literal')
+
+
+def test_every_tuned_method_beats_its_paper_gains(computed):
+    """On the nominal plant, tuned gains give a lower worst MaxAE (4-20) than the defaults."""
+    cells = {(c['method'], c['gains'], c['scenario']): c for c in computed['matrix']}
+    tuned_methods = {m for m, g, _ in cells if g == matrix.TUNED}
+    assert {'gist_ilc', 'pid', 'pid_ilc', 'st', 'gst'} <= tuned_methods
+    for method in tuned_methods:
+        paper = cells[method, matrix.PAPER, 'nominal']['worst_maxae']
+        tuned = cells[method, matrix.TUNED, 'nominal']['worst_maxae']
+        assert tuned < paper, method
+
+
+def test_the_goals_are_reported_as_measured(computed):
+    """The goals table says met exactly where the numbers meet the goal."""
+    goals = readme_tables.goals(computed)
+    assert goals['met']['nominal'] == (goals['nominal'] <= 1e-6)
+    assert goals['met']['mismatch'] == (goals['mismatch'] <= 3e-6)
+    for key in ('pid_paper', 'pid_tuned'):
+        assert goals['met'][key] == (goals[key]['gist'] < goals[key]['pid'])
+    text = readme_tables.render_goals(goals)
+    assert text.count('**not met**') == sum(not v for v in goals['met'].values())
