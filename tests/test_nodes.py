@@ -404,3 +404,23 @@ def test_controller_refuses_a_boolean_axis(ros):
     with pytest.raises(ConfigError, match='quote'):
         ControllerNode('gist_controller_bad', context=harness.context,
                        parameter_overrides=[Parameter('axis', value=True)])
+
+
+def test_controller_runs_the_law_it_is_given(ros):
+    """controller.law picks the law and its gain block; an unknown law names the known ones."""
+    from gantry_common.spec import ConfigError
+    harness = ros(SHORT)
+    node = harness.add(ControllerNode(
+        'gist_controller_pid', context=harness.context,
+        parameter_overrides=[Parameter('axis', value='x2'),
+                             Parameter('controller.law', value='pid')]))
+    assert node.runtime.law.name == 'pid' and node.has_parameter('pid.bandwidth')
+    assert not node.has_parameter('controller.k1')  # the GIST block is not this law's
+    assert node.set_parameters([Parameter('pid.bandwidth', value=40.0)])[0].successful
+    assert node.runtime.pending_gains.bandwidth == 40.0
+    assert not node.set_parameters([Parameter('pid.bandwidth', value=0.0)])[0].successful
+    assert not node.set_parameters([Parameter('controller.law', value='st')])[0].successful
+    with pytest.raises(ConfigError, match="'nope': unknown law; known: gist, st"):
+        ControllerNode('gist_controller_bad', context=harness.context,
+                       parameter_overrides=[Parameter('axis', value='x1'),
+                                            Parameter('controller.law', value='nope')])

@@ -204,6 +204,24 @@ def write_matrix(out: Path, base: Scenario, trials: int, cells: Sequence[Mapping
         'note': MATRIX_NOTE, 'cells': list(cells)}, indent=1, default=str) + '\n')
     if figure:
         plot_matrix(out, labels, grid, trials)
+    write_matrix_report(out)
+
+
+def write_matrix_report(out: Path) -> Path:
+    """Write report.md of a matrix folder from its tables (what ``gantry-report`` shows)."""
+    import json
+    record = json.loads((out / 'matrix.json').read_text())
+    if record.get('format') != 'gist-ilc-matrix/1':
+        raise ConfigError(f'{out}/matrix.json: not a comparison matrix')
+    tuned = ', '.join(sorted(record['tuned'])) or 'none'
+    text = '\n'.join([
+        f'# Comparison matrix ({record["trials"]} trials per cell)', '',
+        f'Tuned gain files for: {tuned}.', '', '## Worst MaxAE', '',
+        (out / 'matrix_worst_maxae.md').read_text(),
+        '![matrix](matrix.png)' if (out / 'matrix.png').is_file() else '', '',
+        '## Every cell', '', (out / 'matrix.md').read_text()])
+    (out / 'report.md').write_text(text)
+    return out / 'report.md'
 
 
 def pivot(cells: Sequence[Mapping[str, Any]], key: str) -> tuple[list[str], list[list[Any]]]:

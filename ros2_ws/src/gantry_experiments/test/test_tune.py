@@ -9,7 +9,7 @@ import sqlite3
 import pytest
 
 from gantry_common.spec import ConfigError
-from gantry_experiments import compare, matrix, tune, tune_objective
+from gantry_experiments import compare, matrix, report, tune, tune_objective
 from gantry_experiments.scenario_file import load_scenario
 from gantry_experiments.tune_objective import Settings
 
@@ -176,3 +176,7 @@ def test_matrix_runs_every_cell(tmp_path):
     assert nominal['pid', 'paper']['final_maxae'] < nominal['st', 'paper']['final_maxae']
     assert (out / 'matrix.png').stat().st_size > 1000
     assert 'worst maxae' in (out / 'matrix_worst_maxae.md').read_text().lower()
+    (out / 'report.md').unlink()
+    assert report.main([str(out)]) == 0  # gantry-report renders a matrix folder
+    text = (out / 'report.md').read_text()
+    assert '![matrix](matrix.png)' in text and '| pid / tuned |' in text

@@ -49,6 +49,7 @@ from gantry_experiments.report.loaders import (BAGS_DIR, PAPER_ITERATIONS, Repor
                                                select_iterations)
 from gantry_experiments.report.markdown import (NUMBER_FORMAT, TABLE_COLUMNS, metrics_table,
                                                 report_markdown)
+from gantry_common.spec import ConfigError
 from ilc_manager.memory import atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -100,7 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = argparse.ArgumentParser(
         prog='gantry-report', description=__doc__.split('\n\n')[0].strip('`: \n'))
-    parser.add_argument('folder', type=Path, help='results folder of gantry-experiment')
+    parser.add_argument('folder', type=Path, help='results folder of gantry-experiment, or '
+                        'the folder of gantry-compare --matrix')
     parser.add_argument('--from-bags', action='store_true',
                         help='read the samples and indices from DIR/bags/trial_NNNN instead '
                         'of series/ and summary.json')
@@ -111,8 +113,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status (2 for an unusable folder)."""
     args = build_parser().parse_args(argv)
     try:
-        path = write_report(args.folder, args.from_bags)
-    except ReportError as exc:
+        if (args.folder / 'matrix.json').is_file():  # a gantry-compare --matrix folder
+            from gantry_experiments.matrix import write_matrix_report
+            path = write_matrix_report(args.folder)
+        else:
+            path = write_report(args.folder, args.from_bags)
+    except (ReportError, ConfigError) as exc:
         print(f'gantry-report: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
