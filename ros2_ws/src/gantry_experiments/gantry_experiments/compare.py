@@ -5,6 +5,7 @@ Example::
 
     gantry-compare --out results/compare --trials 20
     gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
+    gantry-compare --matrix --out results/matrix --trials 20   # see gantry_experiments.matrix
 
 Every method is a law of :mod:`gist_controller.laws` with its gain block of the scenario
 (plus, for ``gist_ilc_q``, the memory shaping below), run through
