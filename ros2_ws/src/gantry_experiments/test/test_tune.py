@@ -180,3 +180,13 @@ def test_matrix_runs_every_cell(tmp_path):
     assert report.main([str(out)]) == 0  # gantry-report renders a matrix folder
     text = (out / 'report.md').read_text()
     assert '![matrix](matrix.png)' in text and '| pid / tuned |' in text
+
+
+def test_the_cma_es_sampler_runs_the_same_objective(tmp_path):
+    """--sampler cmaes tunes too; its first candidate is the scenario's gains, as with TPE."""
+    out = tmp_path / 'cma'
+    assert tune.main(['--law', 'gst', '--out', str(out), '--budget', '3', '--sampler', 'cmaes',
+                      *SMALL]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['sampler'] == 'cmaes' and report['finished_trials'] == 3
+    assert report['start'] == {'lam': 5.0, 'k1': 0.1, 'k2': 0.1, 'kc': 0.1}
