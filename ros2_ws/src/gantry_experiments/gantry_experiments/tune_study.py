@@ -7,7 +7,9 @@ See :mod:`gantry_experiments.tune` for what is tuned and how it is scored.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import fcntl
 import json
 import math
 import shlex
@@ -55,6 +57,24 @@ def make_sampler(name: str, seed: int) -> Any:
     return optuna.samplers.TPESampler(seed=seed)
 
 
+def open_study(name: str, storage: str, sampler: Any) -> Any:
+    """
+    Create the study, or load it if it exists.
+
+    Two processes that start on a new SQLite file at once would race to create its tables:
+    the creation is serialised by an advisory lock on ``<file>.lock`` beside it.
+    """
+    import optuna
+    prefix = 'sqlite:///'
+    lock = Path(storage[len(prefix):] + '.lock') if storage.startswith(prefix) else None
+    with contextlib.ExitStack() as stack:
+        if lock is not None:
+            handle = stack.enter_context(open(lock, 'a'))
+            fcntl.flock(handle, fcntl.LOCK_EX)  # released when the file is closed
+        return optuna.create_study(study_name=name, storage=storage, sampler=sampler,
+                                   direction='minimize', load_if_exists=True)
+
+
 def run(args: argparse.Namespace, settings: Settings, base: Scenario,
         runner: parallel.Runner) -> int:
     """Run (or continue) the study, then evaluate and write the outputs; return 0."""
@@ -64,9 +84,8 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     out.mkdir(parents=True, exist_ok=True)
     (out / SETTINGS_FILE).write_text(json.dumps(settings_record(settings), indent=1) + '\n')
     storage = args.storage or f'sqlite:///{(out / "study.db").resolve()}'
-    study = optuna.create_study(study_name=args.study_name or f'tune-{settings.law}',
-                                storage=storage, sampler=make_sampler(args.sampler, args.seed),
-                                direction='minimize', load_if_exists=True)
+    study = open_study(args.study_name or f'tune-{settings.law}', storage,
+                       make_sampler(args.sampler, args.seed))
     start = start_values(base, settings)
     # The scenario's gains come first (a value outside its range, such as a shaping that is
     # off, is left to the sampler).
@@ -94,7 +113,10 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     remaining = args.budget - len(finished)
     if remaining > 0:
-        study.optimize(objective, n_trials=remaining, callbacks=[progress])
+        # Other processes may share the study: stop when it holds the budget, whoever ran it.
+        budget = optuna.study.MaxTrialsCallback(
+            args.budget, states=(optuna.trial.TrialState.COMPLETE,))
+        study.optimize(objective, n_trials=remaining, callbacks=[progress, budget])
     best = study.best_trial
     tuned = gains_from(base, settings.law, best.params)
     held_out = evaluation_scenarios(base, settings)

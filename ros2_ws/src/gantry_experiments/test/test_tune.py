@@ -190,3 +190,27 @@ def test_the_cma_es_sampler_runs_the_same_objective(tmp_path):
     report = json.loads((out / 'tune.json').read_text())
     assert report['sampler'] == 'cmaes' and report['finished_trials'] == 3
     assert report['start'] == {'lam': 5.0, 'k1': 0.1, 'k2': 0.1, 'kc': 0.1}
+
+
+def test_two_processes_share_one_study(tmp_path):
+    """Two gantry-tune processes on one storage fill one study up to the budget together."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    storage = f'sqlite:///{tmp_path / "shared.db"}'
+    command = [str(Path(sys.prefix) / 'bin' / 'gantry-tune'), '--law', 'pid', '--budget', '8',
+               '--storage', storage, '--study-name', 'shared', *SMALL]
+    workers = [subprocess.Popen(command + ['--out', str(tmp_path / f'w{i}'), '--seed', str(i)],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+               for i in range(2)]
+    try:
+        errors = [w.communicate(timeout=600)[1] for w in workers]
+    finally:
+        for w in workers:
+            w.kill()
+    assert [w.returncode for w in workers] == [0, 0], errors
+    with sqlite3.connect(tmp_path / 'shared.db') as db:
+        complete = db.execute("select count(*) from trials where state = 'COMPLETE'").fetchone()
+    assert 8 <= complete[0] <= 9  # each stops at the budget; one may finish its last trial
+    reports = [json.loads((tmp_path / f'w{i}' / 'tune.json').read_text()) for i in range(2)]
+    assert all(r['study_name'] == 'shared' and r['finished_trials'] >= 8 for r in reports)
