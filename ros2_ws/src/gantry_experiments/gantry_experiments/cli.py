@@ -6,6 +6,7 @@ Example::
     gantry-experiment --trials 8 --out results/run1          # the ROS 2 graph
     gantry-experiment --backend offline --trials 8 --out results/run1
     gantry-experiment --set controller.q:=1.0 --set plant.k_v:=4000.0 --out results/q1
+    gantry-experiment --live --out results/run2          # and watch it in Foxglove
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from gantry_experiments.scenario_file import default_scenario_path, load_scenari
 from ilc_manager.scenario import Scenario
 from ilc_manager.bag_writer import BAG_STORAGES
 from gantry_experiments.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, GraphError,
-                               RunReport, run_graph)
+                                           LiveOptions, RunReport, run_graph)
 from gantry_experiments.offline import OfflineBackend
 from ilc_manager.experiment import TrialFailed, run_experiment
 from ilc_manager.memory import InvalidMemory
@@ -97,6 +98,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--live-diagnostics', action='store_true',
                         help='graph only: controllers also publish the law internals of every '
                         'sample on /gantry/<axis>/diagnostics (for live plots)')
+    parser.add_argument('--live', action='store_true',
+                        help='graph only: also start the live view, a Foxglove WebSocket '
+                        'server (ws://HOST:PORT) outside the lock-step')
+    parser.add_argument('--live-port', type=int, default=LiveOptions.port,
+                        help=f'port of the live view (default {LiveOptions.port}; 0: any)')
+    parser.add_argument('--live-host', default=LiveOptions.host,
+                        help=f'address the live view listens on (default {LiveOptions.host}: '
+                        'this machine only; 0.0.0.0 lets anyone on the network read every '
+                        'topic, without authentication)')
     parser.add_argument('--respawn', action='store_true',
                         help='graph only: restart a plant or controller process that dies; '
                         'the aborted trial is run again')
@@ -122,6 +132,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         print('gantry-experiment: --domain-id must be in 0..101', file=sys.stderr)
         return 2
+    if not 0 <= args.live_port <= 65535:
+        print('gantry-experiment: --live-port must be in 0..65535', file=sys.stderr)
+        return 2
+    if args.live and args.backend != 'graph':
+        print('gantry-experiment: --live needs the graph backend', file=sys.stderr)
+        return 2
     with terminate_as_interrupt():
         return run(args)
 
@@ -140,7 +156,9 @@ def run(args: argparse.Namespace) -> int:
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn, report=report,
-                               live_diagnostics=args.live_diagnostics)
+                               live_diagnostics=args.live_diagnostics,
+                               live=LiveOptions(args.live_port, args.live_host)
+                               if args.live else None)
             if status != 0:
                 reason = report.failure
                 if not reason and (args.out / SUMMARY).is_file():

@@ -6,7 +6,9 @@ gist_controller/controller, ilc_manager/manager), each with the scenario as
 ``--params-file``; the run ends when the manager exits, and every process is stopped,
 also on Ctrl-C or a failure. ``one_process``: the same five nodes on one executor.
 Each run gets its own ROS_DOMAIN_ID and, unless the caller set one, localhost-only
-discovery.
+discovery. With :class:`LiveOptions` the live view (gantry_experiments/live) runs beside
+them: its own process, or its own executor thread in the one-process layout; it is
+stopped with them, and its early exit fails the run like any node's.
 """
 
 from __future__ import annotations
@@ -75,6 +77,23 @@ def executable_path(package: str, name: str) -> Path:
             return path
     raise GraphError(f'executable {package}/{name} not found under '
                      + ', '.join(str(p) for p in prefixes) + '; run make build')
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    """Where the live view listens (``gantry-experiment --live``)."""
+
+    port: int = 8765
+    host: str = '127.0.0.1'
+
+    def ros_args(self) -> list[str]:
+        """Return its parameters as ``-p`` arguments (the host quoted: always a string)."""
+        return ['-p', f'port:={self.port}', '-p', f"host:='{self.host}'"]
+
+
+LIVE_NODE = 'gantry_live'
+"""The live view's node name (gantry_experiments.live_node.NODE_NAME, not imported here:
+that would load foxglove into every run)."""
 
 
 @dataclass
@@ -212,10 +231,22 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
             log.close()
 
 
+def live_node_spec(live: LiveOptions, executor: str) -> NodeSpec:
+    """Return the live view's process: no scenario file, it declares no scenario value."""
+    return NodeSpec('gantry_experiments', 'live', LIVE_NODE,
+                    ['-p', f'executor:={executor}', *live.ros_args()])
+
+
 def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: str,
                     manager_args: Sequence[str], domain_id: int,
-                    report: RunReport | None = None, live_diagnostics: bool = False) -> int:
-    """Run all five nodes in this process on one executor; return the manager's status."""
+                    report: RunReport | None = None, live_diagnostics: bool = False,
+                    live: LiveOptions | None = None) -> int:
+    """
+    Run all five nodes in this process on one executor; return the manager's status.
+
+    The live view, if asked for, spins on an executor of its own in a thread at lowered
+    priority, so its callbacks never run on the lock-step's executor.
+    """
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -234,9 +265,14 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     context = Context()
     init_without_signal_handlers(args, context=context, domain_id=domain_id)
     nodes = []
+    viewer = None
     stop = StopSignals()
     previous = {sig: signal.getsignal(sig) for sig in StopSignals.SIGNALS}
     try:
+        if live is not None:
+            from gantry_experiments.live_node import LiveThread
+            viewer = LiveThread(context, [Parameter('port', value=live.port),
+                                          Parameter('host', value=live.host)], executor_kind)
         executor = make_executor(executor_kind, context)
         for spec in api.expected_graph():
             if spec.name == api.PLANT_NODE:
@@ -250,24 +286,35 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
         for node in nodes:
             executor.add_node(node)
         stop.install()
-        status = run_manager(manager, executor, stop_requested=lambda: stop.requested)
+        status = run_manager(manager, executor,
+                             stop_requested=lambda: stop.requested or viewer_died(viewer))
         if report is not None:
             report.failure = manager.failure
+        if viewer_died(viewer):
+            raise GraphError(f'node {LIVE_NODE} stopped before the experiment ended')
         return status
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if viewer is not None:
+            viewer.close()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def viewer_died(viewer) -> bool:
+    """Return True if the live view's thread (one-process layout) has ended on its own."""
+    return viewer is not None and not viewer.thread.is_alive()
 
 
 def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Path,
               layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
               domain_id: int | None = None, bag_storage: str = 'mcap',
               timeout: float = 3600.0, resume: bool = False, respawn: bool = False,
-              report: RunReport | None = None, live_diagnostics: bool = False) -> int:
-    """Run the experiment on the node graph; return the manager's exit status."""
+              report: RunReport | None = None, live_diagnostics: bool = False,
+              live: LiveOptions | None = None) -> int:
+    """Run the experiment on the node graph (and the live view); return the manager's status."""
     if layout not in LAYOUTS:
         raise GraphError(f'layout {layout!r}: must be one of {", ".join(LAYOUTS)}')
     domain_id = default_domain_id() if domain_id is None else domain_id
@@ -275,9 +322,11 @@ def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Pat
                     '-p', f'bag_storage:={bag_storage}', '-p', f'resume:={str(resume).lower()}']
     if layout == 'one_process':
         return run_one_process(params_file, overrides, executor, manager_args, domain_id,
-                               report, live_diagnostics)
+                               report, live_diagnostics, live)
     nodes = graph_nodes(params_file, overrides, executor, manager_args,
                         ['-p', 'live_diagnostics:=true'] if live_diagnostics else [])
+    if live is not None:  # first, so that it listens before the first trial starts
+        nodes.insert(0, live_node_spec(live, executor))
     log_dir = Path(out).resolve() / LOG_DIR
     return run_processes(nodes, graph_environment(domain_id), log_dir, timeout,
                          respawn=respawn, report=report)

@@ -1,0 +1,235 @@
+"""
+``ros2 run gantry_experiments live``: watch the running graph in Foxglove.
+
+A node outside the lock-step that serves the Foxglove WebSocket protocol (foxglove-sdk,
+subprotocol ``foxglove.sdk.v1``) on ``host``:``port`` (127.0.0.1:8765 by default). It
+forwards the graph's messages as they arrive, CDR bytes unchanged under their ROS topic
+names (:data:`gantry_experiments.live_channels.FORWARDED`), and at each trial's end adds
+the series derived from the whole-trial records and the Table II indices
+(:mod:`gantry_experiments.live_channels`). Time is sim time: every state's stamp is
+broadcast as the server time.
+
+Why it cannot slow the loop: it publishes nothing on ROS (so the manager's guard is
+untouched); it takes the per-sample topics best-effort, so no DDS writer waits for it;
+its callbacks only hand bytes to the SDK, which queues per viewer and drops the oldest
+for one that does not read; and the process lowers its own CPU priority (``nice``), so
+on a loaded machine it runs in the loop's idle time and loses samples rather than take
+the loop's.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from typing import Callable
+
+import foxglove
+from foxglove.websocket import Capability
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
+
+from gantry_common import interface as api
+from gantry_common.cdr import CdrError, stamp_of
+from gantry_common.messages import record_from_message
+from gantry_common.node_main import declare_node_options, make_executor, run_node
+from gantry_common.qos import SAMPLE_DEPTH, latched_qos
+from gantry_common.records import RecordError
+from gantry_common.spec import ConfigError
+from gantry_experiments.live_channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL,
+                                              SAMPLE, TABLE2_SCHEMA, TRIAL_SCHEMA,
+                                              TrialAssembler, ros2msg_definition,
+                                              table2_row, trial_series)
+
+NODE_NAME = 'gantry_live'
+"""Not a name of :func:`gantry_common.interface.expected_graph`; it publishes nothing."""
+DEFAULT_PORT = 8765
+DEFAULT_HOST = '127.0.0.1'
+DEFAULT_NICE = 10
+SUBPROTOCOL = 'foxglove.sdk.v1'
+MESSAGE_TYPES = {'sensor_msgs/msg/JointState': JointState,
+                 'trajectory_msgs/msg/JointTrajectory': JointTrajectory,
+                 'diagnostic_msgs/msg/DiagnosticStatus': DiagnosticStatus,
+                 'std_msgs/msg/String': String,
+                 'std_msgs/msg/Float64MultiArray': Float64MultiArray}
+"""The ROS type of every forwarded type name (the pip route has no rosidl_runtime_py)."""
+READY_LINE = 'live view: serving'
+"""The log line (stdout) once the server listens: ``live view: serving ws://HOST:PORT``."""
+
+
+def live_sample_qos() -> QoSProfile:
+    """Return the QoS of the per-sample subscriptions: best effort, matches reliable writers."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class LiveNode(Node):
+    """The live view: ROS subscriptions in, Foxglove channels out."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare the parameters, start the server, open the channels and subscriptions."""
+        super().__init__(NODE_NAME, **kwargs)
+        declare_node_options(self)
+        self.declare_parameter('port', DEFAULT_PORT, ParameterDescriptor(
+            description='TCP port of the Foxglove WebSocket server (0: any free port)',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=65535, step=1)]))
+        self.declare_parameter('host', DEFAULT_HOST, ParameterDescriptor(
+            description='Address to listen on; 127.0.0.1 keeps it on this machine, 0.0.0.0 '
+            'opens every topic to anyone on the network, without authentication',
+            read_only=True))
+        self.declare_parameter('nice', DEFAULT_NICE, ParameterDescriptor(
+            description='CPU niceness the live view runs at, so it never takes the '
+            "lock-step's CPU time (0: unchanged)", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=19, step=1)]))
+        self.host = str(self.get_parameter('host').value)
+        self.nice = int(self.get_parameter('nice').value)
+        self.now_ns = 0
+        self.sample_time: float | None = None
+        self.assembler = TrialAssembler()
+        self.fox = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name='gantry-ilc', host=self.host, port=int(self.get_parameter('port').value),
+                capabilities=[Capability.Time], context=self.fox)
+        except Exception as exc:  # the SDK raises a RuntimeError of its own
+            raise ConfigError(f'live view: cannot listen on {self.host}:'
+                              f'{self.get_parameter("port").value}: {exc}') from exc
+        self.port = self.server.port
+        self.channels: dict[str, foxglove.Channel] = {}
+        for spec in FORWARDED:
+            self.channels[spec.topic] = foxglove.Channel(
+                spec.topic, message_encoding='cdr', context=self.fox,
+                schema=foxglove.Schema(name=spec.msgtype, encoding='ros2msg',
+                                       data=ros2msg_definition(spec.msgtype)))
+        self.trial_channel = foxglove.Channel(LIVE_TRIAL, schema=TRIAL_SCHEMA, context=self.fox)
+        self.table2_channel = foxglove.Channel(LIVE_TABLE2, schema=TABLE2_SCHEMA,
+                                               context=self.fox)
+        for spec in FORWARDED:
+            self._subscribe(spec.topic, spec.msgtype, spec.kind)
+        print(f'{READY_LINE} ws://{self.host}:{self.port}', flush=True)
+
+    def _subscribe(self, topic: str, msgtype: str, kind: str) -> None:
+        callback = self._sample_callback(topic) if kind == SAMPLE else \
+            self._latched_callback(topic)
+        self.create_subscription(MESSAGE_TYPES[msgtype], topic, callback,
+                                 live_sample_qos() if kind == SAMPLE else latched_qos(),
+                                 raw=True)
+
+    def _sample_callback(self, topic: str) -> Callable[[bytes], None]:
+        # The hot path: parse the stamp, hand the bytes over. The SDK copies and queues.
+        log = self.channels[topic].base.log
+        server = self.server
+        is_state = topic == api.JOINT_STATES
+
+        def on_sample(data: bytes) -> None:
+            try:
+                stamp = stamp_of(data)
+            except CdrError:
+                return  # not ours to judge; the nodes of the loop refuse it
+            log(data, stamp, None)
+            if is_state:
+                self.now_ns = stamp
+                server.broadcast_time(stamp)
+
+        return on_sample
+
+    def _latched_callback(self, topic: str) -> Callable[[bytes], None]:
+        log = self.channels[topic].base.log
+
+        def on_latched(data: bytes) -> None:
+            log(data, self.now_ns, None)
+            try:
+                self._derive(topic, data)
+            except (RecordError, ValueError, TypeError) as exc:
+                self.get_logger().warning(f'{topic}: not shown ({exc})')
+
+        return on_latched
+
+    def _derive(self, topic: str, data: bytes) -> None:
+        """Add the derived channels from a per-trial message."""
+        if topic == api.TRIAL_SUMMARY:
+            row = table2_row(deserialize_message(data, String).data)
+            if row is not None:
+                self.table2_channel.log(row, log_time=self.now_ns)
+        elif topic == api.REFERENCE_TRAJECTORY:
+            points = deserialize_message(data, JointTrajectory).points
+            if len(points) > 1:
+                step = points[1].time_from_start
+                self.sample_time = step.sec + step.nanosec * 1e-9
+        elif topic.startswith(api.PLANT_RECORD.rsplit('/', 1)[0]):
+            source = topic.rsplit('/', 1)[1]
+            table = record_from_message(deserialize_message(data, Float64MultiArray), topic)
+            done = self.assembler.add(source, table)
+            if done is not None:
+                self.trial_channel.log(trial_series(*done, self.sample_time),
+                                       log_time=self.now_ns)
+
+    def destroy_node(self) -> None:
+        """Stop the server, then the node."""
+        self.server.stop()
+        super().destroy_node()
+
+
+def lower_priority(nice: int, thread: bool = False) -> None:
+    """Raise the niceness of this process (or only the calling thread) by ``nice``."""
+    if nice <= 0:
+        return
+    try:
+        if thread:  # Linux: a thread id is a PRIO_PROCESS target of its own
+            current = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), current + nice)
+        else:
+            os.nice(nice)
+    except (OSError, AttributeError):
+        pass  # a priority we may not change is no reason not to serve
+
+
+def spin_live(node: LiveNode, executor, stop) -> int:
+    """Spin at the lowered priority until a stop signal (the body of :func:`main`)."""
+    lower_priority(node.nice)
+    executor.spin_until_future_complete(stop.future, timeout_sec=1e9)
+    return 0
+
+
+class LiveThread:
+    """The live node on its own executor and thread: how it joins the one-process layout."""
+
+    def __init__(self, context, parameter_overrides=(), executor_kind: str = 'events') -> None:
+        """Create the node on ``context`` and spin it in a daemon thread."""
+        self.node = LiveNode(context=context, parameter_overrides=list(parameter_overrides))
+        self.executor = make_executor(executor_kind, context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, name='live-view', daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        lower_priority(self.node.nice, thread=True)
+        try:
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception as exc:  # the supervisor sees the thread end and stops the run
+            print(f'{NODE_NAME} failed: {exc!r}', file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Stop spinning and destroy the node (which stops the server)."""
+        self._stop.set()
+        self.thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run gantry_experiments live``."""
+    return run_node(LiveNode, args, spin_live)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
