@@ -1,0 +1,323 @@
+"""
+The live view: a Foxglove WebSocket viewer of a running graph, and what it must not do.
+
+A client of the Foxglove protocol (``websockets``, subprotocol ``foxglove.sdk.v1``) reads
+the advertisement, subscribes and decodes the CDR messages with ``rclpy.serialization``:
+they must equal the trial's series. A client that stops reading must not change the run.
+The layout file may only name what the live view advertises.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import socket
+import struct
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gantry_common import interface as api
+from gantry_experiments import live_channels
+from gantry_experiments.live_channels import FORWARDED, LIVE_TABLE2, LIVE_TRIAL
+from gantry_experiments.live_node import SUBPROTOCOL
+from gantry_experiments.supervisor import LiveOptions, live_node_spec
+from ilc_manager.metrics import METRIC_KEYS
+from ilc_manager.results import read_series
+
+import graph_harness
+from graph_harness import START_WALL, GraphRun, deadline
+
+LAYOUT = (Path(__file__).resolve().parents[1] / 'ros2_ws' / 'src' / 'gantry_experiments'
+          / 'config' / 'foxglove_layout.json')
+SHORT = ['samples_per_trial:=300']
+"""A short trial (0.3 s simulated): enough samples to compare, quick to run."""
+SAMPLES = 300
+MESSAGE_DATA = 1
+"""Opcode of a server's binary message-data frame: u32 subscription, u64 log time, payload."""
+
+
+def free_port() -> int:
+    """Return a TCP port that is free on localhost now."""
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+class Viewer:
+    """
+    A Foxglove WebSocket client in a thread: connects, waits for the advertisement of
+    ``expected`` topics, subscribes to ``subscribe``, then reads (or, with ``read=False``,
+    never reads again: a lost viewer).
+    """
+
+    def __init__(self, port: int, expected, subscribe, read: bool = True) -> None:
+        """Start connecting to ws://127.0.0.1:``port``."""
+        self.port = port
+        self.expected = set(expected)
+        self.wanted = list(subscribe)
+        self.read = read
+        self.channels: dict[str, dict] = {}
+        self.messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.wanted}
+        self.subscribed = threading.Event()
+        self.error: BaseException | None = None
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=lambda: asyncio.run(self._main()), daemon=True)
+        self.thread.start()
+
+    async def _connect(self):
+        import websockets
+        until = time.monotonic() + deadline(2 * START_WALL)
+        while True:
+            try:
+                # max_queue 1: a client that does not read stops taking bytes off the socket.
+                return await websockets.connect(f'ws://127.0.0.1:{self.port}',
+                                                subprotocols=[SUBPROTOCOL], max_queue=1,
+                                                open_timeout=deadline(2.0))
+            except OSError:
+                if time.monotonic() > until:
+                    raise
+                await asyncio.sleep(0.05)
+
+    async def _main(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+        try:
+            ws = await self._connect()
+            try:
+                await self._session(ws)
+            finally:
+                await ws.close()
+        except ConnectionClosed:
+            if not self.subscribed.is_set():  # else: the run ended and stopped the server
+                self.error = RuntimeError('the server closed before the subscription')
+        except BaseException as exc:  # reported by the test
+            self.error = exc
+
+    async def _session(self, ws) -> None:
+        assert ws.subprotocol == SUBPROTOCOL
+        until = time.monotonic() + deadline(START_WALL)
+        while not self.expected <= set(self.channels):
+            frame = await asyncio.wait_for(ws.recv(), max(0.1, until - time.monotonic()))
+            if isinstance(frame, str):
+                message = json.loads(frame)
+                if message['op'] == 'advertise':
+                    self.channels.update({c['topic']: c for c in message['channels']})
+        ids = {i + 1: topic for i, topic in enumerate(self.wanted)}
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': i, 'channelId': self.channels[t]['id']} for i, t in ids.items()]}))
+        self.subscribed.set()
+        while not self._stop.is_set():
+            if not self.read:
+                await asyncio.sleep(0.05)
+                continue
+            try:
+                frame = await asyncio.wait_for(ws.recv(), 0.1)
+            except asyncio.TimeoutError:
+                continue
+            if isinstance(frame, bytes) and frame[0] == MESSAGE_DATA:
+                sub, log_time = struct.unpack_from('<IQ', frame, 1)
+                self.messages[ids[sub]].append((log_time, frame[13:]))
+
+    def close(self) -> None:
+        """Disconnect and end the thread."""
+        self._stop.set()
+        self.thread.join(deadline(5.0))
+
+
+def with_live(monkeypatch, live: LiveOptions) -> None:
+    """Make the next GraphRun start the live view too (first, as gantry-experiment does)."""
+    plain = graph_harness.graph_nodes
+
+    def nodes(*args, **kwargs):
+        return [live_node_spec(live, 'events'), *plain(*args, **kwargs)]
+
+    monkeypatch.setattr(graph_harness, 'graph_nodes', nodes)
+
+
+def wait_for(condition, timeout: float, what: str) -> None:
+    """Wait until ``condition()`` holds; fail after ``timeout`` seconds."""
+    until = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > until:
+            pytest.fail(f'timed out after {timeout:.1f} s waiting for {what}')
+        time.sleep(0.02)
+
+
+def split_trials(messages: list[tuple[int, bytes]]) -> list[list[tuple[int, bytes]]]:
+    """Split per-sample messages into trials: the sim time starts at 0 again each trial."""
+    trials: list[list[tuple[int, bytes]]] = []
+    for stamp, payload in messages:
+        if not trials or stamp < trials[-1][-1][0]:
+            trials.append([])
+        trials[-1].append((stamp, payload))
+    return trials
+
+
+def metrics(summary: dict) -> list[dict]:
+    """Return the Table II numbers of every iteration of a summary."""
+    assert summary['status'] == 'complete', summary.get('reason')
+    return [{k: e[k] for k in ('iteration', *METRIC_KEYS)} for e in summary['iterations']]
+
+
+@pytest.mark.graph
+def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, monkeypatch):
+    """Advertised topics and schemas; the states received equal the trials' series."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    port = free_port()
+    with_live(monkeypatch, LiveOptions(port=port))
+    trials = 2
+    out = tmp_path / 'run'
+    topics = [api.JOINT_STATES, api.COMMAND, LIVE_TRIAL, LIVE_TABLE2]
+    expected = {f.topic for f in FORWARDED} | {LIVE_TRIAL, LIVE_TABLE2}
+    with GraphRun(out, domain_id, trials, overrides=SHORT) as run:
+        viewer = Viewer(port, expected, topics)
+        try:
+            assert run.join() == 0, run.report.failure
+            assert viewer.error is None, repr(viewer.error)
+        finally:
+            viewer.close()
+    for spec in FORWARDED:
+        channel = viewer.channels[spec.topic]
+        assert (channel['encoding'], channel['schemaName'], channel['schemaEncoding']) == \
+            ('cdr', spec.msgtype, 'ros2msg')
+    assert 'MSG: std_msgs/Header' in viewer.channels[api.JOINT_STATES]['schema']
+    assert viewer.channels[LIVE_TRIAL]['encoding'] == 'json'
+    # Every state message decodes and equals the series of its trial; each trial the
+    # viewer saw from sample 0 on is complete (best effort, but nothing to drop here).
+    received = split_trials(viewer.messages[api.JOINT_STATES])
+    finished = [t for t in received if t[0][0] == 0]
+    assert finished, 'no trial seen from its first sample'
+    first = trials - len(received) + 1
+    for number, samples in enumerate(received, start=first):
+        series = read_series(out / 'series' / f'trial_{number:04d}.csv')
+        stamps = np.round(series['t'] * 1e9).astype(np.int64)
+        index = {int(s): k for k, s in enumerate(stamps)}
+        if samples[0][0] == 0:
+            assert len(samples) == SAMPLES, f'trial {number}: {len(samples)} states'
+        for stamp, payload in samples:
+            k = index[stamp]
+            msg = deserialize_message(payload, JointState)
+            assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
+            assert list(msg.name) == list(api.AXES)
+            for j, axis in enumerate(api.AXES):
+                assert msg.position[j] == series[f'pos_{axis}'][k]
+                assert msg.velocity[j] == series[f'vel_{axis}'][k]
+    # Commands: u of each axis, as the series holds it.
+    last = split_trials(viewer.messages[api.COMMAND])[-1]
+    series = read_series(out / 'series' / f'trial_{trials:04d}.csv')
+    for axis in api.AXES:
+        u = [m.effort[0] for m in (deserialize_message(p, JointState) for _, p in last)
+             if m.name[0] == axis]
+        assert u == series[f'{axis}_u'][-len(u):].tolist()
+    # The derived channels: the last trial's series and every iteration's Table II (the
+    # last summary can miss the viewer: the run stops the server when the manager exits).
+    trial = json.loads(viewer.messages[LIVE_TRIAL][-1][1])
+    assert trial['trial'] == trials
+    assert trial['r'] == series['r'].tolist()
+    assert trial['u_y'] == series['y_u'].tolist() and trial['s_x1'] == series['x1_s'].tolist()
+    assert np.allclose(trial['t'], series['t'], rtol=0, atol=1e-12)
+    e_d = np.array(trial['e_d'])
+    assert np.isclose(np.sqrt(np.mean(e_d ** 2)), run.summary()['iterations'][-1]['rmse'],
+                      rtol=1e-12)
+    rows = [json.loads(p) for _, p in viewer.messages[LIVE_TABLE2]]
+    assert rows, 'no Table II message'
+    assert rows == [metrics(run.summary())[row['iteration'] - 1] for row in rows]
+
+
+@pytest.mark.graph
+def test_a_viewer_that_stops_reading_does_not_stall_the_trial(tmp_path, domain_id,
+                                                                 monkeypatch):
+    """A viewer subscribed to everything that never reads: same run, same numbers."""
+    trials = 2
+    plain = tmp_path / 'plain'
+    with GraphRun(plain, domain_id, trials, overrides=SHORT) as run:
+        assert run.join() == 0, run.report.failure
+        reference = metrics(run.summary())
+    port = free_port()
+    with_live(monkeypatch, LiveOptions(port=port))
+    expected = {f.topic for f in FORWARDED} | {LIVE_TRIAL, LIVE_TABLE2}
+    out = tmp_path / 'stalled'
+    with GraphRun(out, domain_id, trials, overrides=SHORT) as run:
+        viewer = Viewer(port, expected, sorted(expected), read=False)
+        try:
+            wait_for(viewer.subscribed.is_set, deadline(2 * START_WALL),
+                     'the viewer to subscribe')
+            assert run.join() == 0, run.report.failure  # within the run's deadline
+            assert viewer.error is None, repr(viewer.error)
+        finally:
+            viewer.close()
+        assert metrics(run.summary()) == reference  # bit for bit
+        entries = run.summary()['iterations']
+        assert all(e['missed_samples'] == 0 and e['duplicated_samples'] == 0 for e in entries)
+
+
+def layout_paths(node) -> list[str]:
+    """Return every message path a layout names (series, x axes, topic paths)."""
+    found = []
+    if isinstance(node, dict):
+        for key, value in node.items():
+            if key in ('value', 'xValuePath', 'topicPath') and isinstance(value, str):
+                found.append(value)
+            else:
+                found += layout_paths(value)
+    elif isinstance(node, list):
+        for item in node:
+            found += layout_paths(item)
+    return found
+
+
+def test_the_layout_names_only_what_the_live_view_serves():
+    """Valid JSON, the generated one, and every topic and field in it is served."""
+    from gantry_experiments.live_layout import layout_text
+    text = LAYOUT.read_text()
+    layout = json.loads(text)
+    assert text == layout_text(), 'regenerate: python -m gantry_experiments.live_layout'
+    fields = {LIVE_TRIAL: {'trial', *live_channels.TRIAL_FIELDS},
+              LIVE_TABLE2: set(live_channels.TABLE2_FIELDS)}
+    for spec in FORWARDED:
+        definition = live_channels.ros2msg_definition(spec.msgtype).decode()
+        main = definition.split('=' * 80)[0]
+        fields[spec.topic] = set(re.findall(r'^\S+\s+(\w+)\s*$', main, re.M))
+    paths = layout_paths(layout)
+    assert len(paths) > 20
+    topics = sorted(fields, key=len, reverse=True)
+    for path in paths:
+        topic = next((t for t in topics if path == t or path.startswith(t + '.')), None)
+        assert topic is not None, f'{path}: not a topic of the live view'
+        if path != topic:
+            field = re.match(r'\.(\w+)', path[len(topic):]).group(1)
+            assert field in fields[topic], f'{path}: {topic} has no field {field}'
+    # Everything the "Samples" tab reads is also in a trial's bag, under the same name.
+    from ilc_manager.graph_backend import BAG_TOPICS
+    bag_topics = {t for t, _, _ in BAG_TOPICS}
+    samples = layout['content']['tabs'][1]
+    for path in layout_paths(samples):
+        assert next(t for t in topics if path.startswith(t)) in bag_topics, path
+
+
+@pytest.mark.graph
+def test_a_live_view_that_cannot_start_stops_the_run(tmp_path, domain_id):
+    """Its port taken, the live view exits at once; the run fails naming it and its log."""
+    from gantry_experiments.scenario_file import default_scenario_path
+    from gantry_experiments.supervisor import (GraphError, graph_environment, graph_nodes,
+                                               run_processes)
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        nodes = [live_node_spec(LiveOptions(port=port), 'events'),
+                 *graph_nodes(default_scenario_path(), SHORT, 'events',
+                              ['-p', 'trials:=1', '-p', f'output_dir:={tmp_path / "out"}'])]
+        procs = {}
+        with pytest.raises(GraphError, match='gantry_live exited'):
+            run_processes(nodes, graph_environment(domain_id), tmp_path / 'logs',
+                          graph_harness.run_deadline(1), procs)
+    assert all(p.poll() is not None for p in procs.values())
+    log = (tmp_path / 'logs' / 'gantry_live.log').read_text()
+    assert f'cannot listen on 127.0.0.1:{port}' in log
