@@ -10,11 +10,16 @@ Benchmark: every speed figure of one run, as a table or as one JSON object.
   running graph by introspection: for every per-sample topic, its writers times (one write
   plus one delivery per matched reader);
 - ``rss_mb_total``: the peak resident memory of the five processes, added up;
-- ``monte_carlo_1000_s``: wall time of ``gantry-sweep --monte-carlo 1000 --trials 10``.
+- ``monte_carlo_1000_s``: wall time of ``gantry-sweep --monte-carlo 1000 --trials 10``;
+- ``graph_live_rtf`` and ``live_slowdown``: the five processes with ``--live`` and one
+  viewer subscribed to every channel (bench/live_speed.py), run back to back with a plain
+  run in pairs; the slowdown is 1 - (live / plain), the median over the pairs (target
+  <= 0.10), and ``live_states_received`` the viewer's share of the per-sample states.
 
 Prints figures; asserts nothing. The figures depend on the machine: say which.
 
     python bench/speed.py [--json] [--trials 8] [--monte-carlo 1000 | --monte-carlo 0]
+                          [--live-pairs 2 | --live-pairs 0]
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import graph_speed  # noqa: E402
+import live_speed  # noqa: E402
 
 from gantry_common import interface as api  # noqa: E402
 from gantry_experiments.scenario_file import load_scenario  # noqa: E402
@@ -131,12 +137,16 @@ def main() -> int:
     parser.add_argument('--repeats', type=int, default=5, help='offline repeats (median)')
     parser.add_argument('--monte-carlo', type=int, default=1000,
                         help='plants of the Monte Carlo figure (0: skip)')
+    parser.add_argument('--live-pairs', type=int, default=2,
+                        help='plain/--live run pairs of the live-view figure (0: skip)')
     args = parser.parse_args()
     figures: dict = {'machine': f'{os.cpu_count()} cores, Python {sys.version.split()[0]}',
                      'load_average_at_start': os.getloadavg()[0]}
     figures['offline_pure_rtf'] = offline_rtf(args.trials, False, max(1, args.repeats // 2))
     figures['offline_compiled_rtf'] = offline_rtf(args.trials, True, args.repeats)
     figures.update(graph_figures(args.trials))
+    if args.live_pairs:
+        figures.update(live_speed.live_figures(args.trials, args.live_pairs))
     if args.monte_carlo:
         seconds = monte_carlo_seconds(args.monte_carlo, 10)
         figures[f'monte_carlo_{args.monte_carlo}_s'] = seconds
@@ -149,6 +159,11 @@ def main() -> int:
             ('graph, one process', f'{figures["graph_one_process_rtf"]:.2f}x real time'),
             ('DDS operations per sample', str(figures['dds_ops_per_sample'])),
             ('resident memory, 5 processes', f'{figures["rss_mb_total"]:.0f} MB')]
+    if args.live_pairs:
+        rows.append(('graph, 5 processes, --live + viewer',
+                     f'{figures["graph_live_rtf"]:.2f}x real time, '
+                     f'{100 * figures["live_slowdown"]:.1f} % slower than its plain pair '
+                     f'(median of {args.live_pairs}; target <= 10 %)'))
     if args.monte_carlo:
         rows.append((f'Monte Carlo, {args.monte_carlo} plants x 10 trials',
                      f'{figures[f"monte_carlo_{args.monte_carlo}_s"]:.1f} s'))

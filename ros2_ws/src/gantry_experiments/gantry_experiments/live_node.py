@@ -94,14 +94,7 @@ class LiveNode(Node):
         self.sample_time: float | None = None
         self.assembler = TrialAssembler()
         self.fox = foxglove.Context()
-        try:
-            self.server = foxglove.start_server(
-                name='gantry-ilc', host=self.host, port=int(self.get_parameter('port').value),
-                capabilities=[Capability.Time], context=self.fox)
-        except Exception as exc:  # the SDK raises a RuntimeError of its own
-            raise ConfigError(f'live view: cannot listen on {self.host}:'
-                              f'{self.get_parameter("port").value}: {exc}') from exc
-        self.port = self.server.port
+        # Channels before the server: a viewer's first advertisement then lists them all.
         self.channels: dict[str, foxglove.Channel] = {}
         for spec in FORWARDED:
             self.channels[spec.topic] = foxglove.Channel(
@@ -111,6 +104,15 @@ class LiveNode(Node):
         self.trial_channel = foxglove.Channel(LIVE_TRIAL, schema=TRIAL_SCHEMA, context=self.fox)
         self.table2_channel = foxglove.Channel(LIVE_TABLE2, schema=TABLE2_SCHEMA,
                                                context=self.fox)
+        self.forwarded = {spec.topic: 0 for spec in FORWARDED}
+        try:
+            self.server = foxglove.start_server(
+                name='gantry-ilc', host=self.host, port=int(self.get_parameter('port').value),
+                capabilities=[Capability.Time], context=self.fox)
+        except Exception as exc:  # the SDK raises a RuntimeError of its own
+            raise ConfigError(f'live view: cannot listen on {self.host}:'
+                              f'{self.get_parameter("port").value}: {exc}') from exc
+        self.port = self.server.port
         for spec in FORWARDED:
             self._subscribe(spec.topic, spec.msgtype, spec.kind)
         print(f'{READY_LINE} ws://{self.host}:{self.port}', flush=True)
@@ -127,6 +129,7 @@ class LiveNode(Node):
         log = self.channels[topic].base.log
         server = self.server
         is_state = topic == api.JOINT_STATES
+        forwarded = self.forwarded
 
         def on_sample(data: bytes) -> None:
             try:
@@ -134,6 +137,7 @@ class LiveNode(Node):
             except CdrError:
                 return  # not ours to judge; the nodes of the loop refuse it
             log(data, stamp, None)
+            forwarded[topic] += 1
             if is_state:
                 self.now_ns = stamp
                 server.broadcast_time(stamp)
@@ -145,6 +149,7 @@ class LiveNode(Node):
 
         def on_latched(data: bytes) -> None:
             log(data, self.now_ns, None)
+            self.forwarded[topic] += 1
             try:
                 self._derive(topic, data)
             except (RecordError, ValueError, TypeError) as exc:
@@ -172,27 +177,41 @@ class LiveNode(Node):
                                        log_time=self.now_ns)
 
     def destroy_node(self) -> None:
-        """Stop the server, then the node."""
+        """Say what was forwarded, stop the server, then the node."""
+        print('live view: forwarded ' + ', '.join(f'{t} {n}' for t, n in self.forwarded.items()),
+              flush=True)
         self.server.stop()
         super().destroy_node()
 
 
-def lower_priority(nice: int, thread: bool = False) -> None:
-    """Raise the niceness of this process (or only the calling thread) by ``nice``."""
+def lower_priority(nice: int, tasks: list[int] | None = None) -> None:
+    """
+    Run ``tasks`` (thread ids; default: every thread of this process) at idle priority.
+
+    With ``nice`` > 0, SCHED_IDLE: the scheduler runs them only on a core that nothing else
+    wants, and a waking live view never preempts a node of the loop; Linux keeps this per
+    thread, so every thread is set, DDS's and the server's included, and threads started
+    later inherit it. Elsewhere (or if refused) the niceness is raised instead.
+    """
     if nice <= 0:
         return
-    try:
-        if thread:  # Linux: a thread id is a PRIO_PROCESS target of its own
-            current = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), current + nice)
-        else:
-            os.nice(nice)
-    except (OSError, AttributeError):
-        pass  # a priority we may not change is no reason not to serve
+    if tasks is None:
+        try:
+            tasks = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:
+            tasks = [0]
+    for tid in tasks:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+        except (OSError, AttributeError):
+            try:
+                os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + nice)
+            except (OSError, AttributeError):
+                pass  # a priority we may not change is no reason not to serve
 
 
 def spin_live(node: LiveNode, executor, stop) -> int:
-    """Spin at the lowered priority until a stop signal (the body of :func:`main`)."""
+    """Spin at idle priority until a stop signal (the body of :func:`main`)."""
     lower_priority(node.nice)
     executor.spin_until_future_complete(stop.future, timeout_sec=1e9)
     return 0
@@ -211,7 +230,7 @@ class LiveThread:
         self.thread.start()
 
     def _spin(self) -> None:
-        lower_priority(self.node.nice, thread=True)
+        lower_priority(self.node.nice, [threading.get_native_id()])
         try:
             while not self._stop.is_set():
                 self.executor.spin_once(timeout_sec=0.05)
