@@ -321,3 +321,28 @@ def test_a_live_view_that_cannot_start_stops_the_run(tmp_path, domain_id):
     assert all(p.poll() is not None for p in procs.values())
     log = (tmp_path / 'logs' / 'gantry_live.log').read_text()
     assert f'cannot listen on 127.0.0.1:{port}' in log
+
+
+@pytest.mark.graph
+def test_the_live_view_joins_the_one_process_layout(tmp_path, domain_id):
+    """In one process the live view serves the same states, on an executor of its own."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from gantry_experiments.scenario_file import default_scenario_path
+    from gantry_experiments.supervisor import run_graph
+    port = free_port()
+    out = tmp_path / 'one'
+    viewer = Viewer(port, {api.JOINT_STATES, LIVE_TABLE2}, [api.JOINT_STATES])
+    try:
+        assert run_graph(default_scenario_path(), SHORT, 2, out, 'one_process',
+                         domain_id=domain_id, bag_storage='none',
+                         live=LiveOptions(port=port)) == 0
+        assert viewer.error is None, repr(viewer.error)
+    finally:
+        viewer.close()
+    last = split_trials(viewer.messages[api.JOINT_STATES])[-1]
+    assert len(last) == SAMPLES
+    series = read_series(out / 'series' / 'trial_0002.csv')
+    assert [deserialize_message(p, JointState).position[2] for _, p in last] == \
+        series['pos_y'].tolist()

@@ -184,14 +184,15 @@ class LiveNode(Node):
         super().destroy_node()
 
 
-def lower_priority(nice: int, tasks: list[int] | None = None) -> None:
+def lower_priority(nice: int, tasks: list[int] | None = None, idle: bool = True) -> None:
     """
-    Run ``tasks`` (thread ids; default: every thread of this process) at idle priority.
+    Run ``tasks`` (thread ids; default: every thread of this process) at a low priority.
 
-    With ``nice`` > 0, SCHED_IDLE: the scheduler runs them only on a core that nothing else
-    wants, and a waking live view never preempts a node of the loop; Linux keeps this per
-    thread, so every thread is set, DDS's and the server's included, and threads started
-    later inherit it. Elsewhere (or if refused) the niceness is raised instead.
+    With ``nice`` > 0 and ``idle``, SCHED_IDLE: the scheduler runs them only on a core that
+    nothing else wants, and a waking live view never preempts a node of the loop; Linux
+    keeps this per thread, so every thread is set, DDS's and the server's included, and
+    threads started later inherit it. Without ``idle`` (or if refused) the niceness is
+    raised by ``nice``: a thread that shares the GIL with the loop must not starve holding it.
     """
     if nice <= 0:
         return
@@ -202,6 +203,8 @@ def lower_priority(nice: int, tasks: list[int] | None = None) -> None:
             tasks = [0]
     for tid in tasks:
         try:
+            if not idle:
+                raise OSError('niceness only')
             os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
         except (OSError, AttributeError):
             try:
@@ -230,7 +233,7 @@ class LiveThread:
         self.thread.start()
 
     def _spin(self) -> None:
-        lower_priority(self.node.nice, [threading.get_native_id()])
+        lower_priority(self.node.nice, [threading.get_native_id()], idle=False)
         try:
             while not self._stop.is_set():
                 self.executor.spin_once(timeout_sec=0.05)
