@@ -157,6 +157,33 @@ def split_trials(messages: list[tuple[int, bytes]]) -> list[list[tuple[int, byte
     return trials
 
 
+def trial_of(samples: list[tuple[int, bytes]], runs: dict[int, dict]) -> int:
+    """Return the trial whose series holds the last of these states (stamps repeat)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    stamp, payload = samples[-1]
+    position = deserialize_message(payload, JointState).position[0]
+    k = stamp // 10**6  # Ts = 1 ms
+    return next(n for n, series in runs.items() if series['pos_x1'][k] == position)
+
+
+def check_states(samples: list[tuple[int, bytes]], series: dict) -> None:
+    """Each state decodes to its sample's row of the series; stamps rise, none twice."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    stamps = np.round(series['t'] * 1e9).astype(np.int64)
+    index = {int(s): k for k, s in enumerate(stamps)}
+    assert all(a[0] < b[0] for a, b in zip(samples, samples[1:]))
+    for stamp, payload in samples:
+        k = index[stamp]
+        msg = deserialize_message(payload, JointState)
+        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
+        assert list(msg.name) == list(api.AXES)
+        for j, axis in enumerate(api.AXES):
+            assert msg.position[j] == series[f'pos_{axis}'][k]
+            assert msg.velocity[j] == series[f'vel_{axis}'][k]
+
+
 def metrics(summary: dict) -> list[dict]:
     """Return the Table II numbers of every iteration of a summary."""
     assert summary['status'] == 'complete', summary.get('reason')
@@ -175,7 +202,7 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
     out = tmp_path / 'run'
     topics = [api.JOINT_STATES, api.COMMAND, LIVE_TRIAL, LIVE_TABLE2]
     expected = {f.topic for f in FORWARDED} | {LIVE_TRIAL, LIVE_TABLE2}
-    with GraphRun(out, domain_id, trials, overrides=SHORT) as run:
+    with GraphRun(out, domain_id, trials, bags='mcap', overrides=SHORT) as run:
         viewer = Viewer(port, expected, topics)
         try:
             assert run.join() == 0, run.report.failure
@@ -188,46 +215,35 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
             ('cdr', spec.msgtype, 'ros2msg')
     assert 'MSG: std_msgs/Header' in viewer.channels[api.JOINT_STATES]['schema']
     assert viewer.channels[LIVE_TRIAL]['encoding'] == 'json'
-    # Every state message decodes and equals the series of its trial; each trial the
-    # viewer saw from sample 0 on is complete (best effort, but nothing to drop here).
+    # Every state message decodes and equals the series of its trial, in sample order.
+    # Best effort at idle priority: on a loaded machine the view may drop samples (that is
+    # what keeps the loop's speed), so what arrived is checked, not that all did.
+    runs = {n: read_series(out / 'series' / f'trial_{n:04d}.csv')
+            for n in range(1, trials + 1)}
     received = split_trials(viewer.messages[api.JOINT_STATES])
-    finished = [t for t in received if t[0][0] == 0]
-    assert finished, 'no trial seen from its first sample'
-    first = trials - len(received) + 1
-    for number, samples in enumerate(received, start=first):
+    assert received, 'no state received'
+    for samples in received:
+        check_states(samples, runs[trial_of(samples, runs)])
+    # Commands: u of each axis, as the series holds it (a trial told by its values).
+    for commands in split_trials(viewer.messages[api.COMMAND]):
+        u = [(stamp, deserialize_message(p, JointState)) for stamp, p in commands]
+        number = next((n for n, series in runs.items() if all(
+            m.effort[0] == series[f'{m.name[0]}_u'][stamp // 10**6] for stamp, m in u)), None)
+        assert number is not None, 'commands that are no trial\'s series'
+
+    # The derived channels, when they arrived before the run stopped the server (the
+    # view is last in line for the CPU): a trial's arrays and every iteration's Table II.
+    for _, payload in viewer.messages[LIVE_TRIAL]:
+        trial = json.loads(payload)
+        number = trial['trial']
         series = read_series(out / 'series' / f'trial_{number:04d}.csv')
-        stamps = np.round(series['t'] * 1e9).astype(np.int64)
-        index = {int(s): k for k, s in enumerate(stamps)}
-        if samples[0][0] == 0:
-            assert len(samples) == SAMPLES, f'trial {number}: {len(samples)} states'
-        for stamp, payload in samples:
-            k = index[stamp]
-            msg = deserialize_message(payload, JointState)
-            assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
-            assert list(msg.name) == list(api.AXES)
-            for j, axis in enumerate(api.AXES):
-                assert msg.position[j] == series[f'pos_{axis}'][k]
-                assert msg.velocity[j] == series[f'vel_{axis}'][k]
-    # Commands: u of each axis, as the series holds it.
-    last = split_trials(viewer.messages[api.COMMAND])[-1]
-    series = read_series(out / 'series' / f'trial_{trials:04d}.csv')
-    for axis in api.AXES:
-        u = [m.effort[0] for m in (deserialize_message(p, JointState) for _, p in last)
-             if m.name[0] == axis]
-        assert u == series[f'{axis}_u'][-len(u):].tolist()
-    # The derived channels: the last trial's series and every iteration's Table II (the
-    # last summary can miss the viewer: the run stops the server when the manager exits).
-    trial = json.loads(viewer.messages[LIVE_TRIAL][-1][1])
-    assert trial['trial'] == trials
-    assert trial['r'] == series['r'].tolist()
-    assert trial['u_y'] == series['y_u'].tolist() and trial['s_x1'] == series['x1_s'].tolist()
-    assert np.allclose(trial['t'], series['t'], rtol=0, atol=1e-12)
-    e_d = np.array(trial['e_d'])
-    assert np.isclose(np.sqrt(np.mean(e_d ** 2)), run.summary()['iterations'][-1]['rmse'],
-                      rtol=1e-12)
+        assert np.allclose(trial['t'], series['t'], rtol=0, atol=1e-12)
+        exported = json.loads(json.dumps(live_channels.series_message(number, series)))
+        del exported['t'], trial['t']  # k * Ts from the trajectory, or the series' own t
+        assert trial == exported  # the export derives the same from the series
     rows = [json.loads(p) for _, p in viewer.messages[LIVE_TABLE2]]
-    assert rows, 'no Table II message'
     assert rows == [metrics(run.summary())[row['iteration'] - 1] for row in rows]
+    check_export(out, trials)
 
 
 @pytest.mark.graph
@@ -326,9 +342,6 @@ def test_a_live_view_that_cannot_start_stops_the_run(tmp_path, domain_id):
 @pytest.mark.graph
 def test_the_live_view_joins_the_one_process_layout(tmp_path, domain_id):
     """In one process the live view serves the same states, on an executor of its own."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-
     from gantry_experiments.scenario_file import default_scenario_path
     from gantry_experiments.supervisor import run_graph
     port = free_port()
@@ -341,8 +354,56 @@ def test_the_live_view_joins_the_one_process_layout(tmp_path, domain_id):
         assert viewer.error is None, repr(viewer.error)
     finally:
         viewer.close()
-    last = split_trials(viewer.messages[api.JOINT_STATES])[-1]
-    assert len(last) == SAMPLES
-    series = read_series(out / 'series' / 'trial_0002.csv')
-    assert [deserialize_message(p, JointState).position[2] for _, p in last] == \
-        series['pos_y'].tolist()
+    runs = {n: read_series(out / 'series' / f'trial_{n:04d}.csv') for n in (1, 2)}
+    received = split_trials(viewer.messages[api.JOINT_STATES])
+    assert received, 'no state received'
+    for samples in received:
+        check_states(samples, runs[trial_of(samples, runs)])
+
+
+def mcap_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """Return {topic: [(log time, data)]} of an unchunked, uncompressed MCAP file."""
+    data = path.read_bytes()
+    assert data[:8] == b'\x89MCAP0\r\n' and data[-8:] == b'\x89MCAP0\r\n'
+    pos, topics, out = 8, {}, {}
+
+    def string(at: int) -> tuple[str, int]:
+        n = struct.unpack_from('<I', data, at)[0]
+        return data[at + 4:at + 4 + n].decode(), at + 4 + n
+
+    while pos < len(data) - 8:
+        opcode, length = struct.unpack_from('<BQ', data, pos)
+        body = pos + 9
+        if opcode == 0x04:  # Channel: id, schema id, topic, ...
+            channel = struct.unpack_from('<H', data, body)[0]
+            topics[channel], _ = string(body + 4)
+        elif opcode == 0x05:  # Message: channel, sequence, log time, publish time, data
+            channel, _, log_time, _ = struct.unpack_from('<HIQQ', data, body)
+            out.setdefault(topics[channel], []).append(
+                (log_time, data[body + 22:body + length]))
+        assert opcode != 0x06, 'a chunk: the export writes none'
+        pos = body + length
+    return out
+
+
+def check_export(run_dir: Path, trials: int) -> None:
+    """The exported trials hold their bag's messages and the two derived channels."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from gantry_experiments.live_export import main as export_main
+    assert export_main([str(run_dir)]) == 0
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    for trial in range(1, trials + 1):
+        messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap')
+        series = read_series(run_dir / 'series' / f'trial_{trial:04d}.csv')
+        states = messages[api.JOINT_STATES]
+        assert [deserialize_message(p, JointState).position[0] for _, p in states] == \
+            series['pos_x1'].tolist()
+        assert len(messages[api.REFERENCE]) == SAMPLES
+        derived = json.loads(messages[LIVE_TRIAL][0][1])
+        assert derived['u_x2'] == series['x2_u'].tolist()
+        assert np.isclose(np.sqrt(np.mean(np.square(derived['e_d']))),
+                          summary['iterations'][trial - 1]['rmse'], rtol=1e-12)
+        rows = [json.loads(p) for _, p in messages[LIVE_TABLE2]]
+        assert rows == metrics(summary)[:trial]

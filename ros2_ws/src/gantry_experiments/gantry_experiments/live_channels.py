@@ -90,26 +90,48 @@ def ros2msg_definition(msgtype: str) -> bytes:
     return text.encode()
 
 
+def trial_message(trial: int, k: np.ndarray, t: np.ndarray, r: np.ndarray,
+                  positions: dict[str, np.ndarray], s: dict[str, np.ndarray],
+                  u: dict[str, np.ndarray]) -> dict:
+    """
+    Return the :data:`LIVE_TRIAL` message of one trial from its per-sample columns.
+
+    The errors are those of :mod:`ilc_manager.metrics`, each sample before u(k) acts.
+    """
+    x = (positions['x1'] + positions['x2']) / 2.0
+    y = positions['y']
+    series = {'k': k, 't': t, 'r': r, 'x': x, 'y': y,
+              'e_x': x - r, 'e_y': y - r, 'e_d': np.abs(x - y) / math.sqrt(2.0)}
+    for axis in api.AXES:
+        series[f's_{axis}'] = s[axis]
+        series[f'u_{axis}'] = u[axis]
+    message = {'trial': int(trial)}
+    message.update({name: np.asarray(series[name], dtype=float).tolist()
+                    for name in TRIAL_FIELDS})
+    return message
+
+
 def trial_series(plant: RecordTable, controllers: dict[str, RecordTable],
                  sample_time: float | None) -> dict:
     """
     Return the :data:`LIVE_TRIAL` message of one trial from its four records.
 
     ``t`` is k * ``sample_time``; without one (no reference trajectory seen yet) it is k.
-    The errors are those of :mod:`ilc_manager.metrics`, each sample before u(k) acts.
     """
     k = plant.column('k')
-    r = controllers[api.AXES[0]].column('r')
-    x = (plant.column('pos_x1') + plant.column('pos_x2')) / 2.0
-    y = plant.column('pos_y')
-    series = {'k': k, 't': k * (sample_time or 1.0), 'r': r, 'x': x, 'y': y,
-              'e_x': x - r, 'e_y': y - r, 'e_d': np.abs(x - y) / math.sqrt(2.0)}
-    for axis in api.AXES:
-        series[f's_{axis}'] = controllers[axis].column('s')
-        series[f'u_{axis}'] = controllers[axis].column('u')
-    message = {'trial': plant.trial}
-    message.update({name: series[name].tolist() for name in TRIAL_FIELDS})
-    return message
+    return trial_message(
+        plant.trial, k, k * (sample_time or 1.0), controllers[api.AXES[0]].column('r'),
+        {a: plant.column(f'pos_{a}') for a in api.AXES},
+        {a: controllers[a].column('s') for a in api.AXES},
+        {a: controllers[a].column('u') for a in api.AXES})
+
+
+def series_message(trial: int, series: dict[str, np.ndarray]) -> dict:
+    """Return the :data:`LIVE_TRIAL` message of one trial from its series file's columns."""
+    return trial_message(trial, series['k'], series['t'], series['r'],
+                         {a: series[f'pos_{a}'] for a in api.AXES},
+                         {a: series[f'{a}_s'] for a in api.AXES},
+                         {a: series[f'{a}_u'] for a in api.AXES})
 
 
 def table2_row(summary_json: str) -> dict | None:
