@@ -1,11 +1,12 @@
 """
 Benchmark: what the live view costs the lock-step, with a Foxglove viewer connected.
 
-Runs the default experiment on the five-process graph in pairs, back to back: once
-plain, once with the live view (``gantry-experiment --live``) and one WebSocket viewer
-subscribed to every channel it advertises and reading all it gets. Prints the
-real-time factors (trials only, start-up excluded), their ratio per pair, and how many
-of the per-sample states the viewer received. Prints figures; asserts nothing.
+Runs the default experiment on the five-process graph in rounds, back to back: plain,
+with the live view (``gantry-experiment --live``) and one WebSocket viewer subscribed to
+every channel it advertises and reading all it gets, and the same with
+``--live-states sample``. Prints the real-time factors (trials only, start-up excluded),
+their ratios per round, the CPU time of the loop's five processes, and how many of the
+states the viewer received live. Prints figures; asserts nothing.
 
     python bench/live_speed.py [--trials 8] [--pairs 2] [--json]
 """
@@ -28,11 +29,11 @@ from pathlib import Path
 from gantry_common import interface as api
 from gantry_experiments.live_node import SUBPROTOCOL
 from gantry_experiments.scenario_file import default_scenario_path, load_scenario
-from gantry_experiments.supervisor import (LiveOptions, graph_environment, graph_nodes,
-                                           live_node_spec, run_processes)
+from gantry_experiments.supervisor import (LIVE_NODE, LiveOptions, graph_environment,
+                                           graph_nodes, live_node_spec, run_processes)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_speed import elapsed_from  # noqa: E402
+from graph_speed import elapsed_from, proc_usage  # noqa: E402
 
 PORT = 18765
 
@@ -146,48 +147,95 @@ class CountingViewer:
         self.thread.join(10.0)
 
 
-def run_once(trials: int, domain: int, live: bool) -> tuple[float, dict]:
-    """Run the five-process graph (and the live view with a viewer); return (s, counts)."""
+def run_once(trials: int, domain: int, live: str | None) -> tuple[float, dict]:
+    """
+    Run the five-process graph (and, unless ``live`` is None, the live view with its
+    ``states`` parameter set to ``live`` (trial or sample), and a viewer).
+
+    Returns the trials' wall time and a dict: the viewer's counts per topic (``counts``),
+    its CPU seconds (``viewer_cpu``), and the CPU seconds of each process (``cpu``).
+    """
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={out}']
         nodes = graph_nodes(default_scenario_path(), [], 'events', manager_args)
         viewer = None
         if live:
-            nodes.insert(0, live_node_spec(LiveOptions(port=PORT), 'events'))
+            nodes.insert(0, live_node_spec(LiveOptions(port=PORT, states=live), 'events'))
             viewer = CountingViewer(PORT)
         capture = Path(tmp) / 'stdout.txt'
+        procs: dict = {}
+        cpu: dict = {}
+        done = threading.Event()
+
+        def sample() -> None:
+            while not done.is_set():
+                for name, proc in list(procs.items()):
+                    usage = proc_usage(proc.pid)
+                    if usage is not None:
+                        cpu[name] = usage[0]
+                time.sleep(0.1)
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
         try:
             with open(capture, 'w') as console:
                 status = run_processes(nodes, graph_environment(domain), out / 'logs',
-                                       3600.0, None, console)
+                                       3600.0, procs, console)
         finally:
+            done.set()
+            sampler.join()
             if viewer is not None:
                 viewer.close()
         if status != 0:
             raise RuntimeError(f'graph failed with status {status}')
         if viewer is not None and not viewer.subscribed.is_set():
             raise RuntimeError('the viewer never subscribed')
-        return elapsed_from(capture.read_text()), dict(viewer.counts) if viewer else {}
+        return elapsed_from(capture.read_text()), {
+            'counts': dict(viewer.counts) if viewer else {},
+            'viewer_cpu': viewer.cpu if viewer else 0.0, 'cpu': cpu}
 
 
 def live_figures(trials: int, pairs: int, domain: int = 70) -> dict:
-    """Return the live view's figures over ``pairs`` back-to-back plain/live runs."""
+    """
+    Return the live view's figures over ``pairs`` back-to-back rounds.
+
+    Each round runs plain, then ``--live`` (states rebuilt per trial, the default), then
+    ``--live --live-states sample`` (every state forwarded); each slowdown is the median
+    over the rounds of 1 - live / plain.
+    """
     timing = load_scenario().timing
     simulated = trials * timing.duration
-    plain, live, received = [], [], []
+    rounds, received = [], []
     for i in range(pairs):
-        elapsed, _ = run_once(trials, domain + 2 * i, False)
-        plain.append(simulated / elapsed)
-        elapsed, counts = run_once(trials, domain + 2 * i + 1, True)
-        live.append(simulated / elapsed)
-        received.append(counts.get(api.JOINT_STATES, 0) / (trials * timing.samples_per_trial))
-    ratios = [b / a for a, b in zip(plain, live)]
-    return {'graph_live_rtf': statistics.median(live),
-            'graph_live_plain_rtf': statistics.median(plain),
-            'live_slowdown': 1.0 - statistics.median(ratios),
-            'live_pairs': [{'plain_rtf': a, 'live_rtf': b} for a, b in zip(plain, live)],
-            'live_states_received': min(received)}
+        elapsed, plain = run_once(trials, domain + 3 * i, None)
+        row = {'plain_rtf': simulated / elapsed,
+               'loop_cpu_s_plain': sum(plain['cpu'].values())}
+        for j, states in enumerate(('trial', 'sample')):
+            elapsed_live, live = run_once(trials, domain + 3 * i + 1 + j, states)
+            received.append(live['counts'].get(api.JOINT_STATES, 0)
+                            / (trials * timing.samples_per_trial))
+            suffix = '' if states == 'trial' else '_sample'
+            row.update({
+                f'live{suffix}_rtf': simulated / elapsed_live,
+                # CPU of the five nodes of the loop (start-up included), and of the view
+                f'loop_cpu_s_live{suffix}': sum(v for n, v in live['cpu'].items()
+                                                if n != LIVE_NODE),
+                f'live{suffix}_node_cpu_s': live['cpu'].get(LIVE_NODE, 0.0),
+                f'viewer{suffix}_cpu_s': live['viewer_cpu']})
+        rounds.append(row)
+
+    def median(key: str) -> float:
+        return statistics.median(r[key] for r in rounds)
+
+    def slowdown(key: str) -> float:
+        return 1.0 - statistics.median(r[key] / r['plain_rtf'] for r in rounds)
+
+    return {'graph_live_rtf': median('live_rtf'), 'graph_live_plain_rtf': median('plain_rtf'),
+            'live_slowdown': slowdown('live_rtf'),
+            'graph_live_sample_rtf': median('live_sample_rtf'),
+            'live_sample_slowdown': slowdown('live_sample_rtf'),
+            'live_rounds': rounds, 'live_states_received': min(received)}
 
 
 def main() -> int:
@@ -204,11 +252,15 @@ def main() -> int:
         print(json.dumps(figures, indent=2))
         return 0
     print(f'{figures["machine"]}; load average {figures["load_average_at_start"]:.2f} at start')
-    for pair in figures['live_pairs']:
-        print(f'  plain {pair["plain_rtf"]:.2f}x   with --live and a viewer '
-              f'{pair["live_rtf"]:.2f}x   ({pair["live_rtf"] / pair["plain_rtf"]:.3f})')
-    print(f'  median slowdown {100 * figures["live_slowdown"]:.1f} %; the viewer received '
-          f'at least {100 * figures["live_states_received"]:.1f} % of the states')
+    for r in figures['live_rounds']:
+        print(f'  plain {r["plain_rtf"]:.2f}x; --live {r["live_rtf"]:.2f}x '
+              f'({r["live_rtf"] / r["plain_rtf"]:.3f}); --live-states sample '
+              f'{r["live_sample_rtf"]:.2f}x ({r["live_sample_rtf"] / r["plain_rtf"]:.3f}); '
+              f'loop CPU {r["loop_cpu_s_plain"]:.1f} / {r["loop_cpu_s_live"]:.1f} / '
+              f'{r["loop_cpu_s_live_sample"]:.1f} s')
+    print(f'  median slowdown: --live {100 * figures["live_slowdown"]:.1f} %, --live-states '
+          f'sample {100 * figures["live_sample_slowdown"]:.1f} %; the viewer received at '
+          f'least {100 * figures["live_states_received"]:.1f} % of the states')
     return 0
 
 

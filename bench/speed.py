@@ -13,8 +13,9 @@ Benchmark: every speed figure of one run, as a table or as one JSON object.
 - ``monte_carlo_1000_s``: wall time of ``gantry-sweep --monte-carlo 1000 --trials 10``;
 - ``graph_live_rtf`` and ``live_slowdown``: the five processes with ``--live`` and one
   viewer subscribed to every channel (bench/live_speed.py), run back to back with a plain
-  run in pairs; the slowdown is 1 - (live / plain), the median over the pairs (target
-  <= 0.10), and ``live_states_received`` the viewer's share of the per-sample states.
+  run; the slowdown is 1 - (live / plain), the median over the rounds (target <= 0.10);
+  ``graph_live_sample_rtf`` and ``live_sample_slowdown`` the same with
+  ``--live-states sample``; ``live_states_received`` the viewer's share of the states.
 
 Prints figures; asserts nothing. The figures depend on the machine: say which.
 
@@ -164,6 +165,9 @@ def main() -> int:
                      f'{figures["graph_live_rtf"]:.2f}x real time, '
                      f'{100 * figures["live_slowdown"]:.1f} % slower than its plain pair '
                      f'(median of {args.live_pairs}; target <= 10 %)'))
+        rows.append(('  the same, --live-states sample',
+                     f'{figures["graph_live_sample_rtf"]:.2f}x real time, '
+                     f'{100 * figures["live_sample_slowdown"]:.1f} % slower'))
     if args.monte_carlo:
         rows.append((f'Monte Carlo, {args.monte_carlo} plants x 10 trials',
                      f'{figures[f"monte_carlo_{args.monte_carlo}_s"]:.1f} s'))

@@ -191,13 +191,15 @@ def metrics(summary: dict) -> list[dict]:
 
 
 @pytest.mark.graph
-def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, monkeypatch):
+@pytest.mark.parametrize('states', ['trial', 'sample'])
+def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, monkeypatch,
+                                                         states):
     """Advertised topics and schemas; the states received equal the trials' series."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
     port = free_port()
-    with_live(monkeypatch, LiveOptions(port=port))
+    with_live(monkeypatch, LiveOptions(port=port, states=states))
     trials = 2
     out = tmp_path / 'run'
     topics = [api.JOINT_STATES, api.COMMAND, LIVE_TRIAL, LIVE_TABLE2]

@@ -107,6 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f'address the live view listens on (default {LiveOptions.host}: '
                         'this machine only; 0.0.0.0 lets anyone on the network read every '
                         'topic, without authentication)')
+    parser.add_argument('--live-states', choices=('trial', 'sample'),
+                        default=LiveOptions.states,
+                        help="trial (default): the live view takes no per-sample message and "
+                        "serves each trial's states at its end, rebuilt from the plant's "
+                        'record; sample: it forwards every state as published (costs the '
+                        'loop more)')
     parser.add_argument('--respawn', action='store_true',
                         help='graph only: restart a plant or controller process that dies; '
                         'the aborted trial is run again')
@@ -157,8 +163,8 @@ def run(args: argparse.Namespace) -> int:
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn, report=report,
                                live_diagnostics=args.live_diagnostics,
-                               live=LiveOptions(args.live_port, args.live_host)
-                               if args.live else None)
+                               live=LiveOptions(args.live_port, args.live_host,
+                                                args.live_states) if args.live else None)
             if status != 0:
                 reason = report.failure
                 if not reason and (args.out / SUMMARY).is_file():

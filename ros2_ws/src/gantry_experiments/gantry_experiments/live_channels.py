@@ -44,9 +44,13 @@ class Forwarded:
     kind: str
 
 
+REBUILT = 'rebuilt'
+"""A per-sample topic not subscribed: rebuilt at the trial's end from the records."""
+
+
 FORWARDED = (
     Forwarded(api.JOINT_STATES, 'sensor_msgs/msg/JointState', SAMPLE),
-    Forwarded(api.COMMAND, 'sensor_msgs/msg/JointState', SAMPLE),
+    Forwarded(api.COMMAND, 'sensor_msgs/msg/JointState', REBUILT),
     *(Forwarded(api.diagnostics_topic(a), 'sensor_msgs/msg/JointState', SAMPLE)
       for a in api.AXES),
     Forwarded(api.REFERENCE_TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', LATCHED),
@@ -56,7 +60,12 @@ FORWARDED = (
     *(Forwarded(api.record_topic(a), 'std_msgs/msg/Float64MultiArray', LATCHED)
       for a in api.AXES),
 )
-"""Every forwarded topic with its ROS type. /clock is not: the view gets broadcast_time."""
+"""
+Every topic the view serves under its ROS name, with its ROS type. /clock is not: the view
+gets broadcast_time. The commands are not subscribed, so that the three command writes of
+every sample (the loop's critical path) gain no reader: they are rebuilt, the same bytes,
+from the controllers' records at the trial's end, as the manager rebuilds them for the bag.
+"""
 
 LIVE_TRIAL = '/gantry/live/trial'
 LIVE_TABLE2 = '/gantry/live/table2'
@@ -132,6 +141,26 @@ def series_message(trial: int, series: dict[str, np.ndarray]) -> dict:
                          {a: series[f'pos_{a}'] for a in api.AXES},
                          {a: series[f'{a}_s'] for a in api.AXES},
                          {a: series[f'{a}_u'] for a in api.AXES})
+
+
+def command_messages(controllers: dict[str, RecordTable], stamps: list[int]
+                     ) -> list[tuple[int, bytes]]:
+    """Return ``(stamp_ns, cdr)`` of every command of a trial, in sample then axis order."""
+    from gantry_common.messages import COMMAND_LAYOUTS
+    u = [controllers[a].column('u').tolist() for a in api.AXES]
+    return [(stamp, layout.encode(stamp, effort=(u[j][k],)))
+            for k, stamp in enumerate(stamps[:len(u[0])])
+            for j, layout in enumerate(COMMAND_LAYOUTS)]
+
+
+def state_messages(plant: RecordTable, stamps: list[int]) -> list[tuple[int, bytes]]:
+    """Return ``(stamp_ns, cdr)`` of every state of a trial, as the plant published them."""
+    from gantry_common.messages import STATE_LAYOUT
+    columns = [plant.fields.index(f'{q}_{a}') for q in ('pos', 'vel', 'force') for a in api.AXES]
+    rows = plant.data[:, columns].tolist()
+    n = len(api.AXES)
+    return [(stamp, STATE_LAYOUT.encode(stamp, row[:n], row[n:2 * n], row[2 * n:]))
+            for stamp, row in zip(stamps, rows)]
 
 
 def table2_row(summary_json: str) -> dict | None:

@@ -10,11 +10,15 @@ the series derived from the whole-trial records and the Table II indices
 broadcast as the server time.
 
 Why it cannot slow the loop: it publishes nothing on ROS (so the manager's guard is
-untouched); it takes the per-sample topics best-effort, so no DDS writer waits for it;
+untouched); by default (``states:=trial``) it takes no per-sample message at all: each
+trial's states and commands are rebuilt from the records at the trial's end, the same
+bytes the nodes sent, so the loop's critical path gains no reader (``states:=sample``
+forwards every state as published, best-effort, so that no DDS writer waits for it, but
+the plant's state write gains a reader);
 its callbacks only hand bytes to the SDK, which queues per viewer and drops the oldest
-for one that does not read; and the process lowers its own CPU priority (``nice``), so
-on a loaded machine it runs in the loop's idle time and loses samples rather than take
-the loop's.
+for one that does not read; and every thread of the process runs at SCHED_IDLE
+(parameter ``nice``), so on a loaded machine it runs in the loop's idle time and loses
+samples rather than take the loop's.
 """
 
 from __future__ import annotations
@@ -42,9 +46,10 @@ from gantry_common.node_main import declare_node_options, make_executor, run_nod
 from gantry_common.qos import SAMPLE_DEPTH, latched_qos
 from gantry_common.records import RecordError
 from gantry_common.spec import ConfigError
-from gantry_experiments.live_channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL,
+from gantry_experiments.live_channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL, REBUILT,
                                               SAMPLE, TABLE2_SCHEMA, TRIAL_SCHEMA,
-                                              TrialAssembler, ros2msg_definition,
+                                              TrialAssembler, command_messages,
+                                              ros2msg_definition, state_messages,
                                               table2_row, trial_series)
 
 NODE_NAME = 'gantry_live'
@@ -52,6 +57,8 @@ NODE_NAME = 'gantry_live'
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_NICE = 10
+STATES = ('trial', 'sample')
+"""``states``: rebuilt at the trial's end (no per-sample reader), or forwarded per sample."""
 SUBPROTOCOL = 'foxglove.sdk.v1'
 MESSAGE_TYPES = {'sensor_msgs/msg/JointState': JointState,
                  'trajectory_msgs/msg/JointTrajectory': JointTrajectory,
@@ -59,6 +66,8 @@ MESSAGE_TYPES = {'sensor_msgs/msg/JointState': JointState,
                  'std_msgs/msg/String': String,
                  'std_msgs/msg/Float64MultiArray': Float64MultiArray}
 """The ROS type of every forwarded type name (the pip route has no rosidl_runtime_py)."""
+BACKLOG = 32768
+"""Messages queued per viewer (the SDK drops the oldest beyond): a trial's rebuilt burst."""
 READY_LINE = 'live view: serving'
 """The log line (stdout) once the server listens: ``live view: serving ws://HOST:PORT``."""
 
@@ -85,13 +94,23 @@ class LiveNode(Node):
             'opens every topic to anyone on the network, without authentication',
             read_only=True))
         self.declare_parameter('nice', DEFAULT_NICE, ParameterDescriptor(
-            description='CPU niceness the live view runs at, so it never takes the '
-            "lock-step's CPU time (0: unchanged)", read_only=True,
+            description='Above 0: every thread at SCHED_IDLE (in the one-process layout: '
+            "its thread at this niceness), so it never takes the lock-step's CPU time; "
+            '0: priority unchanged', read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=19, step=1)]))
+        self.declare_parameter('states', STATES[0], ParameterDescriptor(
+            description="trial: take no per-sample message, rebuild the trial's states from "
+            "the plant's record at its end; sample: forward every state as the plant "
+            'publishes it (one more reader of /gantry/joint_states)', read_only=True,
+            additional_constraints='one of: ' + ', '.join(STATES)))
+        self.states = str(self.get_parameter('states').value)
+        if self.states not in STATES:
+            raise ConfigError(f'states = {self.states!r}: must be one of {", ".join(STATES)}')
         self.host = str(self.get_parameter('host').value)
         self.nice = int(self.get_parameter('nice').value)
         self.now_ns = 0
         self.sample_time: float | None = None
+        self.stamps: list[int] = []
         self.assembler = TrialAssembler()
         self.fox = foxglove.Context()
         # Channels before the server: a viewer's first advertisement then lists them all.
@@ -108,13 +127,16 @@ class LiveNode(Node):
         try:
             self.server = foxglove.start_server(
                 name='gantry-ilc', host=self.host, port=int(self.get_parameter('port').value),
-                capabilities=[Capability.Time], context=self.fox)
+                capabilities=[Capability.Time], context=self.fox,
+                message_backlog_size=BACKLOG)
         except Exception as exc:  # the SDK raises a RuntimeError of its own
             raise ConfigError(f'live view: cannot listen on {self.host}:'
                               f'{self.get_parameter("port").value}: {exc}') from exc
         self.port = self.server.port
         for spec in FORWARDED:
-            self._subscribe(spec.topic, spec.msgtype, spec.kind)
+            if spec.kind != REBUILT and not (spec.topic == api.JOINT_STATES
+                                             and self.states == 'trial'):
+                self._subscribe(spec.topic, spec.msgtype, spec.kind)
         print(f'{READY_LINE} ws://{self.host}:{self.port}', flush=True)
 
     def _subscribe(self, topic: str, msgtype: str, kind: str) -> None:
@@ -165,16 +187,30 @@ class LiveNode(Node):
                 self.table2_channel.log(row, log_time=self.now_ns)
         elif topic == api.REFERENCE_TRAJECTORY:
             points = deserialize_message(data, JointTrajectory).points
+            self.stamps = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec
+                           for p in points]
             if len(points) > 1:
-                step = points[1].time_from_start
-                self.sample_time = step.sec + step.nanosec * 1e-9
+                self.sample_time = self.stamps[1] * 1e-9
         elif topic.startswith(api.PLANT_RECORD.rsplit('/', 1)[0]):
             source = topic.rsplit('/', 1)[1]
             table = record_from_message(deserialize_message(data, Float64MultiArray), topic)
             done = self.assembler.add(source, table)
             if done is not None:
+                self._replay(api.COMMAND, command_messages(done[1], self.stamps))
+                if self.states == 'trial':
+                    self._replay(api.JOINT_STATES, state_messages(done[0], self.stamps))
                 self.trial_channel.log(trial_series(*done, self.sample_time),
                                        log_time=self.now_ns)
+
+    def _replay(self, topic: str, messages: list[tuple[int, bytes]]) -> None:
+        """Serve a trial's rebuilt per-sample messages, each at its own stamp."""
+        log = self.channels[topic].base.log
+        for stamp, cdr in messages:
+            log(cdr, stamp, None)
+        if messages and topic == api.JOINT_STATES:
+            self.now_ns = messages[-1][0]
+            self.server.broadcast_time(self.now_ns)
+        self.forwarded[topic] += len(messages)
 
     def destroy_node(self) -> None:
         """Say what was forwarded, stop the server, then the node."""

@@ -85,10 +85,13 @@ class LiveOptions:
 
     port: int = 8765
     host: str = '127.0.0.1'
+    states: str = 'trial'
+    """``trial``: states rebuilt at each trial's end; ``sample``: forwarded as published."""
 
     def ros_args(self) -> list[str]:
         """Return its parameters as ``-p`` arguments (the host quoted: always a string)."""
-        return ['-p', f'port:={self.port}', '-p', f"host:='{self.host}'"]
+        return ['-p', f'port:={self.port}', '-p', f"host:='{self.host}'",
+                '-p', f'states:={self.states}']
 
 
 LIVE_NODE = 'gantry_live'
@@ -272,7 +275,9 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
         if live is not None:
             from gantry_experiments.live_node import LiveThread
             viewer = LiveThread(context, [Parameter('port', value=live.port),
-                                          Parameter('host', value=live.host)], executor_kind)
+                                          Parameter('host', value=live.host),
+                                          Parameter('states', value=live.states)],
+                                executor_kind)
         executor = make_executor(executor_kind, context)
         for spec in api.expected_graph():
             if spec.name == api.PLANT_NODE:
