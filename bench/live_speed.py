@@ -149,8 +149,9 @@ class CountingViewer:
 
 def run_once(trials: int, domain: int, live: str | None) -> tuple[float, dict]:
     """
-    Run the five-process graph (and, unless ``live`` is None, the live view with its
-    ``states`` parameter set to ``live`` (trial or sample), and a viewer).
+    Run the five-process graph, with the live view and a viewer unless ``live`` is None.
+
+    ``live`` is the live view's ``states`` parameter (``trial`` or ``sample``).
 
     Returns the trials' wall time and a dict: the viewer's counts per topic (``counts``),
     its CPU seconds (``viewer_cpu``), and the CPU seconds of each process (``cpu``).

@@ -50,9 +50,10 @@ def free_port() -> int:
 
 class Viewer:
     """
-    A Foxglove WebSocket client in a thread: connects, waits for the advertisement of
-    ``expected`` topics, subscribes to ``subscribe``, then reads (or, with ``read=False``,
-    never reads again: a lost viewer).
+    A Foxglove WebSocket client in a thread of its own.
+
+    It connects, waits for the advertisement of ``expected`` topics, subscribes to
+    ``subscribe``, then reads (or, with ``read=False``, never reads again: a lost viewer).
     """
 
     def __init__(self, port: int, expected, subscribe, read: bool = True) -> None:
@@ -231,7 +232,7 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
         u = [(stamp, deserialize_message(p, JointState)) for stamp, p in commands]
         number = next((n for n, series in runs.items() if all(
             m.effort[0] == series[f'{m.name[0]}_u'][stamp // 10**6] for stamp, m in u)), None)
-        assert number is not None, 'commands that are no trial\'s series'
+        assert number is not None, "commands that are no trial's series"
 
     # The derived channels, when they arrived before the run stopped the server (the
     # view is last in line for the CPU): a trial's arrays and every iteration's Table II.

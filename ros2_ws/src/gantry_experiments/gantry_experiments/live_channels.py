@@ -8,7 +8,7 @@ that reads them reads a finished run's bags too. Two channels are derived, in JS
 - :data:`LIVE_TRIAL`: one message per finished trial, from the whole-trial records of
   the plant and the three controllers: arrays over the samples of ``k``, ``t`` (s),
   ``r``, ``x`` = (x1 + x2) / 2, ``y``, the Table II errors ``e_x`` = x - r,
-  ``e_y`` = y - r, ``e_d`` = \\|x - y\\| / sqrt(2) (m), and ``s_<axis>`` (m/s),
+  ``e_y`` = y - r, ``e_d`` = abs(x - y) / sqrt(2) (m), and ``s_<axis>`` (m/s),
   ``u_<axis>`` (A) of each axis. The records replace the per-sample diagnostics and
   reference topics, so this is where the live plots of the paper's figures come from.
 - :data:`LIVE_TABLE2`: one message per iteration, the Table II indices of

@@ -3,22 +3,21 @@
 
 A node outside the lock-step that serves the Foxglove WebSocket protocol (foxglove-sdk,
 subprotocol ``foxglove.sdk.v1``) on ``host``:``port`` (127.0.0.1:8765 by default). It
-forwards the graph's messages as they arrive, CDR bytes unchanged under their ROS topic
-names (:data:`gantry_experiments.live_channels.FORWARDED`), and at each trial's end adds
-the series derived from the whole-trial records and the Table II indices
-(:mod:`gantry_experiments.live_channels`). Time is sim time: every state's stamp is
-broadcast as the server time.
+serves the graph's messages, CDR bytes unchanged, under their ROS topic names
+(:data:`gantry_experiments.live_channels.FORWARDED`), and at each trial's end adds the
+series derived from the whole-trial records and the Table II indices
+(:mod:`gantry_experiments.live_channels`). Time is sim time: the latest state's stamp
+is broadcast as the server time, and every per-sample message is logged at its stamp.
 
 Why it cannot slow the loop: it publishes nothing on ROS (so the manager's guard is
-untouched); by default (``states:=trial``) it takes no per-sample message at all: each
+untouched). By default (``states:=trial``) it takes no per-sample message at all: each
 trial's states and commands are rebuilt from the records at the trial's end, the same
-bytes the nodes sent, so the loop's critical path gains no reader (``states:=sample``
-forwards every state as published, best-effort, so that no DDS writer waits for it, but
-the plant's state write gains a reader);
-its callbacks only hand bytes to the SDK, which queues per viewer and drops the oldest
-for one that does not read; and every thread of the process runs at SCHED_IDLE
-(parameter ``nice``), so on a loaded machine it runs in the loop's idle time and loses
-samples rather than take the loop's.
+bytes the nodes sent, so no write on the loop's critical path gains a reader
+(``states:=sample`` forwards every state as published, best-effort so that no DDS writer
+waits for it, but the plant's state write gains a reader). Its callbacks only hand bytes
+to the SDK, which queues per viewer and drops the oldest for one that does not read. And
+every thread of the process runs at SCHED_IDLE (parameter ``nice``), so on a loaded
+machine it runs in the loop's idle time and loses messages rather than take the loop's.
 """
 
 from __future__ import annotations
