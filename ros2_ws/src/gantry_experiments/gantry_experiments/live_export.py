@@ -75,7 +75,10 @@ def export_run(run: Path, out: Path | None = None) -> list[Path]:
     for bag in bags:
         trial = int(bag.name.split('_')[1])
         target = out / f'{bag.name}.mcap'
+        if target.exists():
+            raise FileExistsError(f'{target}: exists; nothing is overwritten')
         export_trial(bag, run / 'series' / f'{bag.name}.csv', iterations, trial, target)
+        target.chmod(0o600)  # as the results folder's own files
         written.append(target)
     return written
 
