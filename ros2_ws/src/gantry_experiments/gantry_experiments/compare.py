@@ -148,17 +148,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.config, args.overrides)
         check_new_folder(args.out, 'gantry-compare')
+        tuned = (matrix.tuned_gains(args.tuned or matrix.packaged_tuned_folder(), scenario)
+                 if args.matrix else {})
     except ConfigError as exc:
         print(f'gantry-compare: {exc}', file=sys.stderr)
         return 2
-    if args.matrix:
-        return run_matrix_command(args, scenario, methods, plan)
     try:
         with parallel.connect(plan) as runner:
-            results = run_all(scenario, args.trials, methods, runner)
+            if args.matrix:
+                cells = matrix.run_matrix(scenario, methods, tuned, args.trials, runner)
+            else:
+                results = run_all(scenario, args.trials, methods, runner)
     except KeyboardInterrupt:
         print('gantry-compare: interrupted; nothing written', file=sys.stderr)
         return 130
+    if args.matrix:
+        write_matrix_outputs(args, scenario, cells, tuned)
+        return 0
     write_comparison(args.out, scenario, args.trials, results, not args.no_figures)
     for s in (summary_row(r) for r in results):
         print(f'{s["method"]:>10}: converge {_fmt(s["iterations_to_converge"]) or "never":>5}, '
@@ -169,26 +175,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def run_matrix_command(args: argparse.Namespace, scenario: Scenario, methods: Sequence[str],
-                       plan: parallel.Plan) -> int:
-    """Run and write the comparison matrix (``--matrix``)."""
-    try:
-        tuned = matrix.tuned_gains(args.tuned or matrix.packaged_tuned_folder(), scenario)
-    except ConfigError as exc:
-        print(f'gantry-compare: {exc}', file=sys.stderr)
-        return 2
-    try:
-        with parallel.connect(plan) as runner:
-            cells = matrix.run_matrix(scenario, methods, tuned, args.trials, runner)
-    except KeyboardInterrupt:
-        print('gantry-compare: interrupted; nothing written', file=sys.stderr)
-        return 130
+def write_matrix_outputs(args: argparse.Namespace, scenario: Scenario,
+                         cells: Sequence[dict[str, Any]], tuned: dict[str, Any]) -> None:
+    """Write and print the comparison matrix (``--matrix``)."""
     matrix.write_matrix(args.out, scenario, args.trials, cells, tuned, not args.no_figures)
     labels, grid = matrix.pivot(cells, 'worst_maxae')
     for label, row in zip(labels, grid):
         print(f'{label:>22}: worst MaxAE ' + ' '.join(f'{v:.2e}' for v in row))
     print(f'matrix: {args.out}/matrix.md, matrix_worst_maxae.md, matrix.png')
-    return 0
 
 
 if __name__ == '__main__':

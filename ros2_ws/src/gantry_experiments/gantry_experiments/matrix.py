@@ -13,12 +13,14 @@ changes. Each cell holds the final RMSE and MaxAE, the worst MaxAE over iteratio
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from gantry_common.spec import ConfigError
 from gantry_experiments import parallel
+from gantry_experiments.compare_output import write_table
 from gantry_experiments.methods import METHOD_LAWS, run_method, summary_row
 from gantry_experiments.scenario_file import (SHARED_BLOCK, default_scenario_path,
                                               read_parameter_file)
@@ -182,9 +184,6 @@ MATRIX_NOTE = (
 def write_matrix(out: Path, base: Scenario, trials: int, cells: Sequence[Mapping[str, Any]],
                  tuned: Mapping[str, Any], figure: bool = True) -> None:
     """Write matrix.md/.csv (long form), matrix_worst_maxae.md (pivot), .json, .png."""
-    import json
-
-    from gantry_experiments.compare_output import write_table
     out.mkdir(parents=True, exist_ok=True)
     header = ['method', 'gains', 'scenario', *CELL_COLUMNS]
     write_table(out, 'matrix', header,
@@ -209,7 +208,6 @@ def write_matrix(out: Path, base: Scenario, trials: int, cells: Sequence[Mapping
 
 def write_matrix_report(out: Path) -> Path:
     """Write report.md of a matrix folder from its tables (what ``gantry-report`` shows)."""
-    import json
     record = json.loads((out / 'matrix.json').read_text())
     if record.get('format') != 'gist-ilc-matrix/1':
         raise ConfigError(f'{out}/matrix.json: not a comparison matrix')

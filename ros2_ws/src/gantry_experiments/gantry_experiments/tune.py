@@ -46,9 +46,9 @@ from typing import Sequence
 
 from gantry_common.spec import ConfigError
 from gantry_experiments import parallel, tune_study
-from gantry_experiments.matrix import LEARNING_PREFIX
+from gantry_experiments.matrix import LEARNING_PREFIX, gain_set
 from gantry_experiments.scenario_file import check_new_folder, load_scenario
-from gantry_experiments.tune_objective import DEFAULT_SPACES, Settings, gains_from, parse_space
+from gantry_experiments.tune_objective import DEFAULT_SPACES, Settings, parse_space
 from gist_controller.laws import law_named
 from ilc_manager.learning import LearningOptions
 
@@ -125,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(parallel.plan_error(plan))
         settings = settings_from(args)
         base = load_scenario(args.config, args.overrides)
-        gains_from(base, settings.law, {})  # the base has the law's block
+        gain_set(base, settings.law, {})  # the base has the law's block
         if not tune_study.is_own_study(args.out, settings):
             check_new_folder(args.out, 'gantry-tune')
     except ConfigError as exc:

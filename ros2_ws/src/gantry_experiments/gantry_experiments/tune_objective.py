@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 from gantry_common.spec import ConfigError, to_mapping
 from gantry_experiments import montecarlo, parallel
-from gantry_experiments.matrix import (GainSet, LEARNING_PREFIX, MISMATCH_SCENARIOS, gain_set,
+from gantry_experiments.matrix import (GainSet, LEARNING_PREFIX, MISMATCH_SCENARIOS,
                                        tv_u_drift, worst_maxae)
 from gantry_experiments.methods import run_method
 from gantry_experiments.sweep import monte_carlo_scenario, sweep_scenarios, with_plant
@@ -103,11 +103,6 @@ def evaluation_scenarios(base: Scenario, settings: Settings) -> dict[str, Scenar
                                                     settings.evaluation_seed)):
         found[f'eval_{i}'] = monte_carlo_scenario(base, draw)
     return found
-
-
-def gains_from(base: Scenario, law: str, params: dict[str, float]) -> GainSet:
-    """Return the law's gain set of ``base`` with ``params`` replaced (validated)."""
-    return gain_set(base, law, params)
 
 
 def start_values(base: Scenario, settings: Settings) -> dict[str, float]:

@@ -25,10 +25,10 @@ from gantry_experiments import parallel
 from gantry_experiments.compare_output import write_table
 from gantry_experiments.scenario_file import (SHARED_BLOCK, default_scenario_path,
                                               load_yaml, parse_override)
-from gantry_experiments.matrix import GainSet
-from gantry_experiments.tune_objective import (DIVERGED, Settings, evaluate, evaluation_scenarios,
-                                     gains_from, objective_value, start_values,
-                                     training_scenarios)
+from gantry_experiments.matrix import GainSet, gain_set
+from gantry_experiments.tune_objective import (DIVERGED, Settings, evaluate,
+                                               evaluation_scenarios, objective_value,
+                                               start_values, training_scenarios)
 from ilc_manager.scenario import Scenario
 
 SETTINGS_FILE = 'tune-settings.json'
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
         params = {name: trial.suggest_float(name, low, high, log=log)
                   for name, low, high, log in settings.space}
         try:
-            gains = gains_from(base, settings.law, params)
+            gains = gain_set(base, settings.law, params)
         except ConfigError as exc:
             trial.set_user_attr('refused', str(exc))
             return DIVERGED
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
             args.budget, states=(optuna.trial.TrialState.COMPLETE,))
         study.optimize(objective, n_trials=remaining, callbacks=[progress, budget])
     best = study.best_trial
-    tuned = gains_from(base, settings.law, best.params)
+    tuned = gain_set(base, settings.law, best.params)
     held_out = evaluation_scenarios(base, settings)
     report = {
         'format': 'gist-ilc-tune/1', 'settings': settings_record(settings),
