@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -97,24 +95,18 @@ def compiled() -> dict[str, np.ndarray]:
     return sample_all()
 
 
-def test_plain_python_gives_the_same_bits(compiled, tmp_path):
+def test_plain_python_gives_the_same_bits(compiled, plain_python):
     """GANTRY_JIT=0 runs the same source as plain Python: every array is equal, bitwise."""
-    path = tmp_path / 'plain.npz'
-    done = subprocess.run([sys.executable, __file__, str(path)], capture_output=True,
-                          text=True, env=dict(os.environ, GANTRY_JIT='0'), timeout=600)
-    assert done.returncode == 0, done.stderr
-    with np.load(path) as plain:
-        assert not plain['jit enabled']
-        assert sorted(plain.files) == sorted([*compiled, 'jit enabled'])
-        for key, want in compiled.items():
-            got = plain[key]
-            if want.dtype.kind == 'U':
-                assert got.tolist() == want.tolist(), key
-                continue
-            assert np.array_equal(got, want, equal_nan=True), key
-            number = ~np.isnan(want)  # a NaN's sign and payload are not compared
-            assert np.array_equal(got[number].view(np.uint64),
-                                  want[number].view(np.uint64)), key
+    plain = plain_python(__file__, compiled)
+    for key, want in compiled.items():
+        got = plain[key]
+        if want.dtype.kind == 'U':
+            assert got.tolist() == want.tolist(), key
+            continue
+        assert np.array_equal(got, want, equal_nan=True), key
+        number = ~np.isnan(want)  # a NaN's sign and payload are not compared
+        assert np.array_equal(got[number].view(np.uint64),
+                              want[number].view(np.uint64)), key
 
 
 def test_quantise_is_pythons_round(compiled):

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 from typing import Callable
@@ -139,17 +137,11 @@ def test_kernels_equal_the_laws_as_first_written(compiled):
     assert np.isnan(compiled['gist 0'][101]).any()
 
 
-def test_plain_python_gives_the_same_bits(compiled, tmp_path):
+def test_plain_python_gives_the_same_bits(compiled, plain_python):
     """GANTRY_JIT=0 runs the same source as plain Python: every output is equal, bitwise."""
-    path = tmp_path / 'plain.npz'
-    done = subprocess.run([sys.executable, __file__, str(path)], capture_output=True,
-                          text=True, env=dict(os.environ, GANTRY_JIT='0'), timeout=600)
-    assert done.returncode == 0, done.stderr
-    with np.load(path) as plain:
-        assert not plain['jit enabled']
-        assert sorted(plain.files) == sorted([*compiled, 'jit enabled'])
-        for key, want in compiled.items():
-            assert_bits(plain[key], want, key)
+    plain = plain_python(__file__, compiled)
+    for key, want in compiled.items():
+        assert_bits(plain[key], want, key)
 
 
 def test_gain_change_rebuilds_the_kernel_parameters():

@@ -11,8 +11,6 @@ wide dynamic range where another order would round differently. The kernels run 
 from __future__ import annotations
 
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -110,17 +108,11 @@ def test_nan_propagates_as_numpy():
     assert math.isnan(max_abs(a)) and math.isnan(rms(a)) and math.isnan(total_variation(a))
 
 
-def test_plain_python_gives_the_same_bits(compiled, tmp_path):
+def test_plain_python_gives_the_same_bits(compiled, plain_python):
     """GANTRY_JIT=0 runs the same source as plain Python: every value is equal, bitwise."""
-    path = tmp_path / 'plain.npz'
-    done = subprocess.run([sys.executable, __file__, str(path)], capture_output=True,
-                          text=True, env=dict(os.environ, GANTRY_JIT='0'), timeout=600)
-    assert done.returncode == 0, done.stderr
-    with np.load(path) as plain:
-        assert not plain['jit enabled']
-        assert sorted(plain.files) == sorted([*compiled, 'jit enabled'])
-        for key, want in compiled.items():
-            assert np.array_equal(plain[key].view(np.uint64), want.view(np.uint64)), key
+    plain = plain_python(__file__, compiled)
+    for key, want in compiled.items():
+        assert np.array_equal(plain[key].view(np.uint64), want.view(np.uint64)), key
 
 
 if __name__ == '__main__':
