@@ -60,5 +60,4 @@ def update(gains: PdLearnGains, signals: TrialSignals) -> np.ndarray:
     return signals.memory - gains.gamma * ahead
 
 
-LAW = Law('pd_learn', PdLearnGains, lambda gains, axis, ts: PdLearnAxis(gains), update,
-          summary='PD feedback plus P-type learning (an example plugin)')
+LAW = Law('pd_learn', PdLearnGains, lambda gains, axis, ts: PdLearnAxis(gains), update)

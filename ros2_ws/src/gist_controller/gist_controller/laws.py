@@ -84,7 +84,6 @@ class Law:
     make_controller: Callable[[Any, int, float], AxisLaw]
     update: Callable[[Any, TrialSignals], np.ndarray] | None = None
     block: str = ''
-    summary: str = ''
 
     def __post_init__(self) -> None:
         """Default the block to the name; check that the gains type is a dataclass."""
@@ -92,11 +91,6 @@ class Law:
             object.__setattr__(self, 'block', self.name)
         if not dataclasses.is_dataclass(self.gains_type):
             raise TypeError(f'law {self.name!r}: gains_type must be a dataclass')
-
-    @property
-    def learns(self) -> bool:
-        """Return True when the law updates its memory between trials."""
-        return self.update is not None
 
     def axis_controller(self, gains: Any, axis_index: int, sample_time: float) -> AxisLaw:
         """Return the controller of one axis (0, 1, 2 = X1, X2, Y) with these gains."""
@@ -183,15 +177,11 @@ def _pd_ilc_update(design: PdIlcDesign, signals: TrialSignals) -> np.ndarray:
 
 BUILT_IN_LAWS: dict[str, Law] = {law.name: law for law in (
     Law('gist', ControllerGains,
-        lambda g, axis, ts: GistAxisController(g, ts), _gist_update, block='controller',
-        summary="the paper's GIST-ILC"),
-    Law('st', StGains, lambda g, axis, ts: GistAxisController(gist_without_learning(g), ts),
-        summary='classic super-twisting, no learning'),
-    Law('gst', GstGains, lambda g, axis, ts: GistAxisController(gist_without_learning(g), ts),
-        summary='generalized super-twisting, no learning'),
-    Law('pid', PidDesign, _pid_controller, summary='PID, pole placement, no learning'),
-    Law('pid_ilc', PdIlcDesign, _pid_controller, _pd_ilc_update,
-        summary='PID + PD-type ILC with a zero-phase Q-filter'),
+        lambda g, axis, ts: GistAxisController(g, ts), _gist_update, block='controller'),
+    Law('st', StGains, lambda g, axis, ts: GistAxisController(gist_without_learning(g), ts)),
+    Law('gst', GstGains, lambda g, axis, ts: GistAxisController(gist_without_learning(g), ts)),
+    Law('pid', PidDesign, _pid_controller),
+    Law('pid_ilc', PdIlcDesign, _pid_controller, _pd_ilc_update),
 )}
 """The laws every install has."""
 
