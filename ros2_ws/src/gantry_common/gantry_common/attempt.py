@@ -7,18 +7,17 @@ status and whole-trial record names the attempt it belongs to, so a message of a
 attempt that arrives late (a node that was stalled, a record still in flight) is
 recognised as stale, ignored and counted, and is never taken for the current attempt.
 
-The manager is the one authority: a node resets for the attempt announced last, and a
-reset for another attempt than the one it runs always wins over it (the manager has
-given up on that one). Only a late repeat of the reset of the attempt already running
-is refused, so that a duplicated request can never restart a trial midway.
+The manager is the one authority: a node resets for the attempt announced last (a reset or
+start request names its attempt, and one for another attempt than the announced one is
+refused until the announcement arrives), and a reset for another attempt than the one it
+runs always wins over it (the manager has given up on that one). Only a late repeat of the
+reset of the attempt already running is refused, so that a duplicated request can never
+restart a trial midway.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
-
-_TAG = re.compile(r'^trial (\d+) attempt (\d+): ')
 
 
 @dataclass(frozen=True, order=True)
@@ -44,10 +43,7 @@ class AttemptId:
         return f'{self}: {text}'
 
 
-def answer_attempt(message: str) -> AttemptId | None:
-    """Return the attempt a service answer names (see :meth:`AttemptId.answer`), or None."""
-    match = _TAG.match(message)
-    if match is None:
-        return None
-    trial, attempt = int(match.group(1)), int(match.group(2))
-    return AttemptId(trial, attempt) if trial >= 1 and attempt >= 1 else None
+def not_announced(requested: AttemptId, announced: AttemptId | None) -> str:
+    """Return why a request for ``requested`` waits: another attempt (or none) is announced."""
+    held = f'{announced} is announced' if announced is not None else 'no trial is announced'
+    return f'{requested} asked for, but {held} here; retry once the announcement has arrived'

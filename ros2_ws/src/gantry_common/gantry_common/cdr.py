@@ -105,6 +105,16 @@ class _Reader:
         self.pos = end
         return values
 
+    def fixed_doubles(self, count: int) -> tuple[float, ...]:
+        # A fixed run of float64 fields (no length prefix), as in a message of scalars.
+        self.align(8)
+        end = self.pos + 8 * count
+        if end > len(self.data):
+            raise CdrError(f'buffer too short for {count} doubles')
+        values = struct.unpack_from(f'<{count}d', self.data, self.pos)
+        self.pos = end
+        return values
+
     def stamp(self) -> int:
         self.align(4)
         if self.pos + 8 > len(self.data):

@@ -21,15 +21,15 @@ REFERENCE = f'{NAMESPACE}/reference'
 REFERENCE_TRAJECTORY = f'{NAMESPACE}/reference_trajectory'
 """trajectory_msgs/JointTrajectory: the whole trial's r, r_dot at t = k Ts (latched)."""
 PLANT_RECORD = f'{NAMESPACE}/trial_record/plant'
-"""std_msgs/Float64MultiArray: the plant's record of a finished trial (latched)."""
+"""gantry_interfaces/PlantRecord: the plant's record of a finished trial (latched)."""
 COMMAND = f'{NAMESPACE}/command'
 """sensor_msgs/JointState: name [axis], effort [u in A], stamped with the sample."""
 TRIAL = f'{NAMESPACE}/trial'
-"""std_msgs/UInt32MultiArray [trial, attempt]: the attempt about to run (latched)."""
+"""gantry_interfaces/TrialAnnouncement: the attempt about to run (latched)."""
 MEMORY = f'{NAMESPACE}/memory'
 """std_msgs/String: the memory document m_i for the announced trial (latched)."""
 TRIAL_STATUS = f'{NAMESPACE}/trial_status'
-"""diagnostic_msgs/DiagnosticStatus: the plant's trial state (latched)."""
+"""gantry_interfaces/TrialStatus: the plant's trial state (latched)."""
 TRIAL_SUMMARY = f'{NAMESPACE}/trial_summary'
 """std_msgs/String: JSON summary of each finished trial (latched)."""
 CLOCK = '/clock'
@@ -50,12 +50,12 @@ def controller_node(axis: str) -> str:
 
 
 def diagnostics_topic(axis: str) -> str:
-    """Return the diagnostics topic of one axis (sensor_msgs/JointState by field name)."""
+    """Return the diagnostics topic of one axis (gantry_interfaces/AxisDiagnostics)."""
     return f'{NAMESPACE}/{axis}/diagnostics'
 
 
 def record_topic(axis: str) -> str:
-    """Return the trial-record topic of one axis' controller (std_msgs/Float64MultiArray)."""
+    """Return the trial-record topic of one axis' controller (ControllerRecord)."""
     return f'{NAMESPACE}/trial_record/{axis}'
 
 
@@ -69,24 +69,21 @@ CONTROLLER_RECORD_FIELDS = ('trial', 'attempt', 'k', 'position', 'velocity', 'r'
 
 
 def reset_service(node: str) -> str:
-    """Return the std_srvs/Trigger reset service of a node."""
+    """Return the reset service of a node (gantry_interfaces/Reset)."""
     return f'/{node}/reset'
 
 
 START_TRIAL = f'/{PLANT_NODE}/start_trial'
-"""std_srvs/Trigger: start the trial the plant was reset for."""
+"""gantry_interfaces/StartTrial: start the attempt the plant was reset for."""
 PLANT_STATUS = f'/{PLANT_NODE}/status'
-"""std_srvs/Trigger: read-only; the trial status as JSON in the answer's message."""
+"""gantry_interfaces/GetStatus: read-only; the plant's trial status."""
 
-# Trial states reported on TRIAL_STATUS (DiagnosticStatus.values['state']).
+# Trial states reported on TRIAL_STATUS (as TrialStatus.state codes).
 STATE_IDLE = 'idle'
 STATE_READY = 'ready'
 STATE_RUNNING = 'running'
 STATE_DONE = 'done'
 STATE_ABORTED = 'aborted'
-
-STATE_KEY_INSTANCE = 'instance'
-"""Status key: an id the plant draws at start-up, so a restarted plant is told apart."""
 
 MANAGER_FAILURE_PREFIX = f'{MANAGER_NODE} failed: '
 """The manager's last stdout line when it fails; gantry-experiment repeats the reason."""

@@ -2,23 +2,30 @@
 The graph's ROS messages, in one place (the per-sample CDR layouts are in the ROS-free
 :mod:`gantry_common.sample_messages`).
 
-- The trial status (:class:`gantry_common.status.TrialStatus`) as the DiagnosticStatus
-  of /gantry/trial_status, both ways.
-- The whole-trial messages: the reference as one JointTrajectory, and the records
-  (:mod:`gantry_common.records`) as Float64MultiArray.
-- The announcement of the attempt about to run (:class:`gantry_common.attempt.AttemptId`),
-  and how a node takes it (:func:`take_announcement`).
+The typed messages of ``gantry_interfaces`` to and from the ROS-free records they carry:
+
+- the trial status (:class:`gantry_common.status.TrialStatus`) of /gantry/trial_status and
+  of the plant's status service;
+- the whole-trial records (:class:`gantry_common.records.RecordTable`) as PlantRecord and
+  ControllerRecord: typed per-sample arrays on the wire, the same table of
+  :data:`~gantry_common.interface.PLANT_RECORD_FIELDS` or
+  :data:`~gantry_common.interface.CONTROLLER_RECORD_FIELDS` in the cores, value for value;
+- the announcement of the attempt about to run (:class:`gantry_common.attempt.AttemptId`),
+  and how a node takes it (:func:`take_announcement`);
+- the reference as one JointTrajectory.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from array import array
+from typing import Callable, Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Duration
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from std_msgs.msg import (Float64MultiArray, MultiArrayDimension, MultiArrayLayout,
-                          UInt32MultiArray)
+from builtin_interfaces.msg import Duration, Time
+from gantry_interfaces.msg import (ControllerRecord, PlantAxisSeries, PlantRecord,
+                                   RejectionCount, TrialAnnouncement, WallClockStats)
+from gantry_interfaces.msg import TrialStatus as TrialStatusMsg
+from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gantry_common import interface as api
@@ -26,48 +33,68 @@ from gantry_common.attempt import AttemptId
 from gantry_common.records import RecordError, RecordTable
 from gantry_common.status import TrialStatus
 
-LEVELS = {api.STATE_IDLE: DiagnosticStatus.OK, api.STATE_READY: DiagnosticStatus.OK,
-          api.STATE_RUNNING: DiagnosticStatus.OK, api.STATE_DONE: DiagnosticStatus.OK,
-          api.STATE_ABORTED: DiagnosticStatus.ERROR}
+STATE_CODES = {api.STATE_IDLE: TrialStatusMsg.IDLE, api.STATE_READY: TrialStatusMsg.READY,
+               api.STATE_RUNNING: TrialStatusMsg.RUNNING, api.STATE_DONE: TrialStatusMsg.DONE,
+               api.STATE_ABORTED: TrialStatusMsg.ABORTED}
+"""The trial states of :mod:`gantry_common.status` as TrialStatus.state codes."""
+STATE_NAMES = {code: name for name, code in STATE_CODES.items()}
+
+PLANT_SERIES = (('position', 'pos'), ('velocity', 'vel'), ('force', 'force'),
+                ('command', 'u'))
+"""PlantAxisSeries fields and the record columns they fill (``<column>_<axis>``)."""
+CONTROLLER_SERIES = ('position', 'velocity', 'r', 'r_dot', *api.DIAGNOSTIC_FIELDS)
+"""ControllerRecord arrays, named as the record columns they fill."""
 
 
-def status_message(node: str, level: bytes, message: str,
-                   values: dict[str, object]) -> DiagnosticStatus:
-    """Return a DiagnosticStatus with string key-values."""
-    return DiagnosticStatus(level=level, name=node, message=message, hardware_id=node,
-                            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+def stamp(stamp_ns: int) -> Header:
+    """Return a Header stamped ``stamp_ns`` (sim time), frame_id empty."""
+    return Header(stamp=Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9))
 
 
-def status_values(msg: DiagnosticStatus) -> dict[str, str]:
-    """Return the key-values of a DiagnosticStatus as a dict."""
-    return {kv.key: kv.value for kv in msg.values}
+def doubles(values: np.ndarray) -> array:
+    """Return float64 values as the array type of a float64[] field (no per-value check)."""
+    return array('d', np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
-def status_to_message(status: TrialStatus) -> DiagnosticStatus:
-    """Return the DiagnosticStatus published on /gantry/trial_status."""
-    return status_message(api.PLANT_NODE, LEVELS.get(status.state, DiagnosticStatus.ERROR),
-                          status.reason or status.state, status.to_values())
+def lockstep_wall(samples: int) -> WallClockStats:
+    """Return the wall-clock figures of a lock-step attempt: no deadline, none measured."""
+    return WallClockStats(mode=WallClockStats.MODE_LOCKSTEP, overruns=[0] * len(api.AXES),
+                          samples=samples)
 
 
-def status_from_message(msg: DiagnosticStatus) -> TrialStatus:
-    """Read a /gantry/trial_status message (its text is the reason)."""
-    return TrialStatus.from_values(status_values(msg), msg.message)
+def status_to_message(status: TrialStatus, stamp_ns: int = 0) -> TrialStatusMsg:
+    """Return the TrialStatus published on /gantry/trial_status, stamped ``stamp_ns``."""
+    return TrialStatusMsg(
+        header=stamp(stamp_ns), state=STATE_CODES[status.state], trial=status.trial,
+        attempt=status.attempt, instance=status.instance, samples_done=status.samples_done,
+        reason=status.reason, redelivered_commands=status.redelivered_commands,
+        rejected=[RejectionCount(reason=r, count=n) for r, n in status.rejected.items()],
+        wall=lockstep_wall(status.samples_done))
 
 
-def announcement_message(attempt: AttemptId) -> UInt32MultiArray:
-    """Return the announcement of /gantry/trial: data [trial, attempt]."""
-    return UInt32MultiArray(data=[attempt.trial, attempt.attempt])
+def status_from_message(msg: TrialStatusMsg) -> TrialStatus:
+    """Read a TrialStatus message; an unknown state code reads as 'unknown'."""
+    return TrialStatus(state=STATE_NAMES.get(msg.state, 'unknown'), trial=msg.trial,
+                       attempt=msg.attempt, samples_done=msg.samples_done,
+                       instance=msg.instance,
+                       rejected={r.reason: r.count for r in msg.rejected},
+                       redelivered_commands=msg.redelivered_commands, reason=msg.reason)
 
 
-def announcement_from_message(msg: UInt32MultiArray) -> AttemptId:
-    """Read an announcement; ValueError says why if it is not one."""
-    data = list(msg.data)
-    if len(data) != 2:
-        raise ValueError(f'{api.TRIAL}: expected [trial, attempt], got {data}')
-    return AttemptId(int(data[0]), int(data[1]))
+def announcement_message(attempt: AttemptId) -> TrialAnnouncement:
+    """Return the announcement of /gantry/trial."""
+    return TrialAnnouncement(trial=attempt.trial, attempt=attempt.attempt)
 
 
-def take_announcement(msg: UInt32MultiArray, announce: Callable[[AttemptId], None],
+def announcement_from_message(msg: TrialAnnouncement) -> AttemptId:
+    """Read an announcement; ValueError says why if it names no attempt."""
+    try:
+        return AttemptId(int(msg.trial), int(msg.attempt))
+    except ValueError as exc:
+        raise ValueError(f'{api.TRIAL}: {exc}') from None
+
+
+def take_announcement(msg: TrialAnnouncement, announce: Callable[[AttemptId], None],
                       logger) -> None:
     """Hand the announced attempt to ``announce``; log and ignore what is not one."""
     try:
@@ -76,27 +103,83 @@ def take_announcement(msg: UInt32MultiArray, announce: Callable[[AttemptId], Non
         logger.error(f'announcement ignored: {exc}')
 
 
-def record_to_message(table: RecordTable) -> Float64MultiArray:
-    """Return a record table as a Float64MultiArray: dims ``sample`` and the field names."""
-    n, f = table.data.shape
-    layout = MultiArrayLayout(dim=[
-        MultiArrayDimension(label='sample', size=n, stride=n * f),
-        MultiArrayDimension(label=','.join(table.fields), size=f, stride=f)], data_offset=0)
-    return Float64MultiArray(layout=layout, data=table.data.ravel().tolist())
+def _attempt_of(table: RecordTable, source: str) -> AttemptId:
+    attempt = table.attempt_id
+    if attempt is None:
+        raise RecordError(f'{source}: the record names no attempt')
+    return attempt
 
 
-def record_from_message(msg: Float64MultiArray, source: str) -> RecordTable:
-    """Read a record table; RecordError names ``source`` if its layout is not one."""
-    dims = msg.layout.dim
-    if len(dims) != 2 or dims[0].label != 'sample' or msg.layout.data_offset != 0:
-        raise RecordError(f'{source}: not a trial record (layout {msg.layout})')
-    n, f = int(dims[0].size), int(dims[1].size)
-    fields = tuple(dims[1].label.split(','))
-    if len(fields) != f or dims[0].stride != n * f or dims[1].stride != f \
-            or len(msg.data) != n * f:
-        raise RecordError(f'{source}: inconsistent record layout ({n} x {f}, '
-                          f'{len(msg.data)} values, {len(fields)} names)')
-    return RecordTable(fields, np.asarray(msg.data, dtype=float).reshape(n, f))
+def plant_record_message(table: RecordTable, instance: str, sample_time: float,
+                         stamp_ns: int) -> PlantRecord:
+    """Return the plant's record table as a PlantRecord stamped ``stamp_ns`` (sim time)."""
+    attempt = _attempt_of(table, 'plant record')
+    axes = [PlantAxisSeries(axis=axis, **{field: doubles(table.column(f'{column}_{axis}'))
+                                          for field, column in PLANT_SERIES})
+            for axis in api.AXES]
+    return PlantRecord(header=stamp(stamp_ns), trial=attempt.trial, attempt=attempt.attempt,
+                       instance=instance, sample_time=sample_time, axes=axes,
+                       wall=lockstep_wall(table.data.shape[0]))
+
+
+def controller_record_message(table: RecordTable, axis: str, instance: str, law: str,
+                              sample_time: float, stamp_ns: int) -> ControllerRecord:
+    """Return a controller's record table as a ControllerRecord stamped ``stamp_ns``."""
+    attempt = _attempt_of(table, f'{axis} record')
+    return ControllerRecord(header=stamp(stamp_ns), trial=attempt.trial,
+                            attempt=attempt.attempt, axis=axis, instance=instance, law=law,
+                            sample_time=sample_time,
+                            **{name: doubles(table.column(name))
+                               for name in CONTROLLER_SERIES})
+
+
+def _table(fields: Sequence[str], trial: int, attempt: int,
+           columns: Sequence[Sequence[float]], source: str) -> RecordTable:
+    """Return the record table of per-sample ``columns`` (the fields after the keys)."""
+    lengths = {len(c) for c in columns}
+    if len(lengths) > 1:
+        raise RecordError(f'{source}: series of different lengths {sorted(lengths)}')
+    samples = lengths.pop() if lengths else 0
+    data = np.empty((samples, len(fields)))
+    data[:, 0], data[:, 1], data[:, 2] = trial, attempt, np.arange(samples)
+    for i, column in enumerate(columns, start=3):
+        data[:, i] = np.asarray(column, dtype=float)
+    return RecordTable(tuple(fields), data)
+
+
+def plant_record_from_message(msg: PlantRecord, source: str) -> RecordTable:
+    """Read a PlantRecord; RecordError names ``source`` if its axes are not x1, x2, y."""
+    names = [series.axis for series in msg.axes]
+    if names != list(api.AXES):
+        raise RecordError(f'{source}: axes {names}, expected {list(api.AXES)}')
+    by_axis = dict(zip(names, msg.axes))
+    return _table(api.PLANT_RECORD_FIELDS, msg.trial, msg.attempt,
+                  [getattr(by_axis[axis], field) for field, _ in PLANT_SERIES
+                   for axis in api.AXES], source)
+
+
+def controller_record_from_message(msg: ControllerRecord, source: str) -> RecordTable:
+    """Read a ControllerRecord into the table of CONTROLLER_RECORD_FIELDS."""
+    return _table(api.CONTROLLER_RECORD_FIELDS, msg.trial, msg.attempt,
+                  [getattr(msg, name) for name in CONTROLLER_SERIES], source)
+
+
+def check_record_origin(msg: PlantRecord | ControllerRecord, source: str, sample_time: float,
+                        axis: str | None = None, instance: str | None = None) -> None:
+    """
+    Raise RecordError, naming ``source``, if a record is not of this run's configuration.
+
+    Its sample time must be ``sample_time``, a ControllerRecord's axis ``axis``, and its
+    sender ``instance`` (the one that answered this attempt's reset) when that is known.
+    """
+    if msg.sample_time != sample_time:
+        raise RecordError(f'{source}: sample time {msg.sample_time!r} s, expected '
+                          f'{sample_time!r} s (a record of another configuration)')
+    if axis is not None and msg.axis != axis:
+        raise RecordError(f'{source}: the record is of axis {msg.axis!r}, expected {axis!r}')
+    if instance and msg.instance != instance:
+        raise RecordError(f'{source}: sent by instance {msg.instance!r}, but this attempt was '
+                          f'reset by instance {instance!r}')
 
 
 def trajectory_message(stamps_ns: np.ndarray, positions: np.ndarray,

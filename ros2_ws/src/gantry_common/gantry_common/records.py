@@ -4,9 +4,9 @@ Whole-trial records, free of ROS: one table per sender, sent once at the end of 
 The manager takes no per-sample message. Instead the plant and each controller keep what
 they published, received and computed at every sample, and send it as one table when the
 trial completes (:data:`gantry_common.interface.PLANT_RECORD_FIELDS`,
-:data:`~gantry_common.interface.CONTROLLER_RECORD_FIELDS`). On the wire a table is a
-``std_msgs/Float64MultiArray`` (:func:`gantry_common.messages.record_to_message`): two
-dimensions, ``sample`` (size N, stride N F) and the comma-joined field names (size F).
+:data:`~gantry_common.interface.CONTROLLER_RECORD_FIELDS`). On the wire a table is a typed
+``gantry_interfaces/PlantRecord`` or ``ControllerRecord``, one array per series
+(:mod:`gantry_common.messages`); the cores see the same table, value for value.
 Every table begins with the trial and attempt it is of (:data:`RECORD_KEYS`), so that a
 record of an earlier attempt that arrives late is told apart.
 """
