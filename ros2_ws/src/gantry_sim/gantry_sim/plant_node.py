@@ -17,17 +17,19 @@ from __future__ import annotations
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import PlantRecord, TrialAnnouncement
+from gantry_interfaces.msg import TrialStatus as TrialStatusMsg
+from gantry_interfaces.srv import GetStatus, Reset, StartTrial
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String, UInt32MultiArray
-from std_srvs.srv import Trigger
+from std_msgs.msg import String
 
 from gantry_common import interface as api
+from gantry_common.attempt import AttemptId
 from gantry_common.cdr import CdrError, decode_joint_state, encode_clock
-from gantry_common.messages import (record_to_message, take_announcement,
+from gantry_common.messages import (plant_record_message, take_announcement,
                                     status_to_message)
 from gantry_common.node_main import declare_node_options, node_instance, run_node
 from gantry_common.sample_messages import COMMAND_LAYOUTS, STATE_LAYOUT
@@ -65,20 +67,19 @@ class PlantNode(Node):
                                                 self.timing),
                                     self.timing, watchdog, node_instance(self))
         self._state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
-        self._record_pub = self.create_publisher(Float64MultiArray, api.PLANT_RECORD,
-                                                 latched_qos())
+        self._record_pub = self.create_publisher(PlantRecord, api.PLANT_RECORD, latched_qos())
         self._clock_pub = self.create_publisher(Clock, api.CLOCK, clock_qos())
-        self._status_pub = self.create_publisher(DiagnosticStatus, api.TRIAL_STATUS,
+        self._status_pub = self.create_publisher(TrialStatusMsg, api.TRIAL_STATUS,
                                                  latched_qos())
         # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self._command_sub = self.create_subscription(JointState, api.COMMAND, self._on_command,
                                                      sample_qos(), raw=True)
-        self.create_subscription(UInt32MultiArray, api.TRIAL, self._on_trial, latched_qos())
+        self.create_subscription(TrialAnnouncement, api.TRIAL, self._on_trial, latched_qos())
         self.create_subscription(String, api.ABORT_REQUEST, self._on_abort_request,
                                  sample_qos())
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(Trigger, '~/start_trial', self._on_start)
-        self.create_service(Trigger, '~/status', self._on_status_request)
+        self.create_service(Reset, '~/reset', self._on_reset)
+        self.create_service(StartTrial, '~/start_trial', self._on_start)
+        self.create_service(GetStatus, '~/status', self._on_status_request)
         self.create_timer(min(0.05, watchdog / 5.0), self._on_watchdog)
         self._publish_status()
 
@@ -97,30 +98,44 @@ class PlantNode(Node):
         """Return the command gate of the current trial."""
         return self.session.gate
 
-    def _on_trial(self, msg: UInt32MultiArray) -> None:
+    def _on_trial(self, msg: TrialAnnouncement) -> None:
         take_announcement(msg, self.session.announce, self.get_logger())
 
     def _on_abort_request(self, msg: String) -> None:
         self._after(self.session.request_abort(msg.data))
 
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+    def _on_reset(self, request: Reset.Request, response: Reset.Response):
         superseding = self.session.state == api.STATE_RUNNING
-        response.success, response.message = self.session.reset()
+        try:
+            requested = AttemptId(request.trial, request.attempt)
+        except ValueError as exc:
+            response.success, response.message = False, f'reset refused: {exc}'
+        else:
+            response.success, response.message = self.session.reset(requested)
+        response.instance = self.instance
+        held = self.session.attempt
+        response.trial, response.attempt = (held.trial, held.attempt) if held else (0, 0)
         if response.success:
             if superseding:  # the manager gave up on the attempt this plant still ran
                 self.get_logger().warning(response.message)
             self._publish_status()
         return response
 
-    def _on_start(self, request: Trigger.Request, response: Trigger.Response):
+    def _on_start(self, request: StartTrial.Request, response: StartTrial.Response):
         # A restarted plant may be asked to start before DDS has matched it with every
         # controller: sample 0 would then be lost. The manager asks again.
+        response.instance = self.instance
         missing = self.unmatched()
         if missing is not None:
             response.success, response.message = False, f'not yet connected: {missing}; retry'
             return response
+        try:
+            requested = AttemptId(request.trial, request.attempt)
+        except ValueError as exc:
+            response.success, response.message = False, f'start refused: {exc}'
+            return response
         was_running = self.session.state == api.STATE_RUNNING
-        response.success, response.message = self.session.start(time.monotonic())
+        response.success, response.message = self.session.start(requested, time.monotonic())
         if response.success and not was_running:
             self._publish_status()
             self._publish_sample()
@@ -135,10 +150,9 @@ class PlantNode(Node):
             if count < needed]
         return ', '.join(missing) or None
 
-    def _on_status_request(self, request: Trigger.Request, response: Trigger.Response):
-        # Read-only: the trial status as JSON, for a caller that cannot wait for the topic.
-        response.success = True
-        response.message = self.session.status().to_json()
+    def _on_status_request(self, request: GetStatus.Request, response: GetStatus.Response):
+        # Read-only, for a caller that cannot wait for the topic.
+        response.status = self._status_message()
         return response
 
     def _on_command(self, data: bytes) -> None:
@@ -168,7 +182,9 @@ class PlantNode(Node):
                                         f'{self.session.reason}')
             record = self.session.record()
             if record is not None:  # done: the trial's record, once, before the status
-                self._record_pub.publish(record_to_message(record))
+                self._record_pub.publish(plant_record_message(
+                    record, self.instance, self.timing.sample_time,
+                    self.timing.stamp_ns(record.data.shape[0] - 1)))
             self._publish_status()
 
     def _publish_sample(self) -> None:
@@ -178,8 +194,12 @@ class PlantNode(Node):
         self._state_pub.publish(STATE_LAYOUT.encode(stamp, meas.position, meas.velocity, force))
         self._clock_pub.publish(encode_clock(stamp))
 
+    def _status_message(self) -> TrialStatusMsg:
+        status = self.session.status()
+        return status_to_message(status, self.timing.stamp_ns(status.samples_done))
+
     def _publish_status(self) -> None:
-        self._status_pub.publish(status_to_message(self.session.status()))
+        self._status_pub.publish(self._status_message())
 
 
 def main(args: list[str] | None = None) -> int:

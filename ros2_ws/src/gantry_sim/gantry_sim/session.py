@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from gantry_common import interface as api
-from gantry_common.attempt import AttemptId
+from gantry_common.attempt import AttemptId, not_announced
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
 from gantry_common.timing import Timing
@@ -73,18 +73,20 @@ class PlantSession:
         """Note the attempt the manager announced."""
         self.announced = attempt
 
-    def reset(self) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId) -> tuple[bool, str]:
         """
-        Prepare the announced attempt from the zero state; return (success, message).
+        Prepare the ``requested`` attempt from the zero state; return (success, message).
 
+        Only the announced attempt is reset for: a request for another one is refused, to be
+        asked again once the announcement has arrived (it travels apart from the request).
         The manager's reset wins over any trial that is not the announced attempt running:
         a trial of another attempt still running (the manager gave up on it while this
         plant was stalled or cut off) is aborted first. Only a repeat of the reset of the
         attempt already running is refused, so that a late duplicate never restarts it.
         """
         announced = self.announced
-        if announced is None:
-            return False, f'no trial announced on {api.TRIAL}; reset refused'
+        if announced != requested:
+            return False, not_announced(requested, announced)
         superseded = ''
         if self.state == api.STATE_RUNNING:
             if announced == self.attempt:
@@ -102,14 +104,17 @@ class PlantSession:
                                      self.timing.samples_per_trial)
         return True, announced.answer(f'reset (plant {self.instance}){superseded}')
 
-    def start(self, now: float) -> tuple[bool, str]:
+    def start(self, requested: AttemptId, now: float) -> tuple[bool, str]:
         """
-        Start the attempt it was reset for; on success sample 0 is to be published.
+        Start the ``requested`` attempt, which it was reset for; on success sample 0 is next.
 
         A start again while that attempt runs answers success and changes nothing (the
         manager asks again when an answer is lost); the state before the call tells the
         two apart.
         """
+        if requested != self.attempt:
+            return False, (f'cannot start {requested}: the plant is reset for '
+                           f'{self.attempt or "no trial"}; reset first')
         if self.state == api.STATE_RUNNING and self.announced == self.attempt:
             return True, self.attempt.answer(f'already running (sample {self.sample})')
         if self.state != api.STATE_READY:

@@ -22,6 +22,7 @@ import math
 from typing import Sequence
 
 from gantry_common import interface as api
+from gantry_common.attempt import AttemptId
 from gantry_common.timing import Timing
 from gantry_sim.lockstep import NOT_RUNNING
 from gantry_sim.plant import GantryPlant
@@ -46,9 +47,9 @@ class WallPlantSession(PlantSession):
         self.wall = WallGate(timing)
         self.gate = self.wall.gate
 
-    def reset(self) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId) -> tuple[bool, str]:
         """Reset as in lock-step, with a new account of the deadlines."""
-        ok, message = super().reset()
+        ok, message = super().reset(requested)
         if ok:
             self.wall = WallGate(self.timing)
             self.gate = self.wall.gate

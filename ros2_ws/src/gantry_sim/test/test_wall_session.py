@@ -16,8 +16,8 @@ T0 = 100.0
 
 def started(session):
     session.announce(AttemptId(1, 1))
-    assert session.reset()[0]
-    assert session.start(T0)[0]
+    assert session.reset(AttemptId(1, 1))[0]
+    assert session.start(AttemptId(1, 1), T0)[0]
     return session
 
 

@@ -14,22 +14,25 @@ asks the plant to abort the trial on /gantry/abort_request, with the reason.
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import (AxisDiagnostics, ControllerRecord, TrialAnnouncement,
+                                   TrialStatus)
+from gantry_interfaces.srv import Reset
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String, UInt32MultiArray
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
-from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
+from gantry_common.attempt import AttemptId
 from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
-from gantry_common.messages import (record_to_message, take_announcement,
-                                    status_from_message, trajectory_arrays)
+from gantry_common.messages import (controller_record_message, status_from_message,
+                                    take_announcement, trajectory_arrays)
 from gantry_common.node_main import declare_node_options, node_instance, run_node
 from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
-from gantry_common.sample_messages import COMMAND_LAYOUTS, DIAGNOSTICS_LAYOUT, STATE_LAYOUT
+from gantry_common.sample_messages import (COMMAND_LAYOUTS, STATE_LAYOUT,
+                                           encode_axis_diagnostics)
 from gantry_common.timing import Timing
 from gist_controller.law_params import LAW_PARAMETER, declare_law
 from gist_controller.runtime import AxisRuntime, axis_named
@@ -65,10 +68,10 @@ class ControllerNode(Node):
             '/gantry/<axis>/diagnostics (2 more DDS operations per sample and axis)',
             read_only=True))
         self._command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
-        self._diag_pub = (self.create_publisher(JointState, api.diagnostics_topic(axis),
+        self._diag_pub = (self.create_publisher(AxisDiagnostics, api.diagnostics_topic(axis),
                                                 sample_qos())
                           if self.get_parameter('live_diagnostics').value else None)
-        self._record_pub = self.create_publisher(Float64MultiArray, api.record_topic(axis),
+        self._record_pub = self.create_publisher(ControllerRecord, api.record_topic(axis),
                                                  latched_qos())
         self._abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
         self._command_layout = COMMAND_LAYOUTS[self.runtime.index]
@@ -77,11 +80,11 @@ class ControllerNode(Node):
             JointState, api.JOINT_STATES, self._on_state, sample_qos(), raw=True)
         self.create_subscription(JointTrajectory, api.REFERENCE_TRAJECTORY,
                                  self._on_trajectory, latched_qos())
-        self.create_subscription(UInt32MultiArray, api.TRIAL, self._on_trial, latched_qos())
+        self.create_subscription(TrialAnnouncement, api.TRIAL, self._on_trial, latched_qos())
         self.create_subscription(String, api.MEMORY, self._on_memory, latched_qos())
-        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+        self.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
-        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Reset, '~/reset', self._on_reset)
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {}
@@ -95,7 +98,7 @@ class ControllerNode(Node):
             self.get_logger().info(f'gains {changes} take effect at the next reset')
         return SetParametersResult(successful=True)
 
-    def _on_trial(self, msg: UInt32MultiArray) -> None:
+    def _on_trial(self, msg: TrialAnnouncement) -> None:
         take_announcement(msg, self.runtime.announce, self.get_logger())
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
@@ -113,11 +116,11 @@ class ControllerNode(Node):
         if self.runtime.offer_error:
             self.get_logger().error(f'memory refused: {self.runtime.offer_error}')
 
-    def _on_status(self, msg: DiagnosticStatus) -> None:
+    def _on_status(self, msg: TrialStatus) -> None:
         status = status_from_message(msg)
         why = self.runtime.on_plant_status(status.state, status.instance, status.attempt_id)
         if why is not None:
-            self.get_logger().warning(f'trial stopped: {why}: {msg.message}')
+            self.get_logger().warning(f'trial stopped: {why}: {status.reason or status.state}')
 
     def connected(self) -> str | None:
         """Return what is not yet matched with the plant, or None when all is."""
@@ -126,7 +129,10 @@ class ControllerNode(Node):
             (api.COMMAND, self._command_pub.get_subscription_count())) if count < 1]
         return ', '.join(missing) or None
 
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+    def _on_reset(self, request: Reset.Request, response: Reset.Response):
+        response.instance = self.runtime.instance
+        held = self.runtime.attempt
+        response.trial, response.attempt = (held.trial, held.attempt) if held else (0, 0)
         # A (re)started controller may answer before DDS has matched it with the plant;
         # a trial started then would lose sample 0. The manager retries a refusal.
         missing = self.connected()
@@ -134,9 +140,15 @@ class ControllerNode(Node):
             response.success = False
             response.message = f'not yet connected to the plant on {missing}; retry'
             return response
+        try:
+            requested = AttemptId(request.trial, request.attempt)
+        except ValueError as exc:
+            response.success, response.message = False, f'reset refused: {exc}'
+            return response
         superseding = self.runtime.running and self.runtime.attempt != self.runtime.announced
-        response.success, response.message = self.runtime.reset()
+        response.success, response.message = self.runtime.reset(requested)
         if response.success:
+            response.trial, response.attempt = requested.trial, requested.attempt
             if superseding:  # the manager gave up on the attempt this controller still ran
                 self.get_logger().warning(response.message)
             self._reported_fault = None
@@ -173,10 +185,12 @@ class ControllerNode(Node):
             return
         self._command_pub.publish(self._command_layout.encode(stamp_ns, effort=(out.u,)))
         if self._diag_pub is not None:
-            self._diag_pub.publish(DIAGNOSTICS_LAYOUT.encode(stamp_ns, out))
+            self._diag_pub.publish(encode_axis_diagnostics(stamp_ns, self.axis, out))
         record = self.runtime.record()
         if record is not None:  # the trial's last sample: its record, once
-            self._record_pub.publish(record_to_message(record))
+            self._record_pub.publish(controller_record_message(
+                record, self.axis, self.runtime.instance, self.runtime.law.name,
+                self.timing.sample_time, stamp_ns))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from gantry_common.attempt import AttemptId
+from gantry_common.attempt import AttemptId, not_announced
 from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
 from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATES,
                                      STATE_ABORTED)
@@ -127,19 +127,21 @@ class AxisRuntime:
         self.set_gains(gains)
         return None
 
-    def reset(self) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId) -> tuple[bool, str]:
         """
-        Start the announced attempt with the offered memory; return (success, message).
+        Start the ``requested`` attempt with the offered memory; return (success, message).
 
-        The manager's reset wins over a trial of another attempt still running here (it
-        gave up on that one while this controller was stalled and missed the abort). A
-        reset again of the running attempt is accepted before its first sample (the
-        manager asks again when an answer is lost) and refused after it, so that a late
-        duplicate never restarts a trial midway.
+        Only the announced attempt is reset for: a request for another one is refused, to be
+        asked again once the announcement (and its memory) has arrived. The manager's reset
+        wins over a trial of another attempt still running here (it gave up on that one while
+        this controller was stalled and missed the abort). A reset again of the running
+        attempt is accepted before its first sample (the manager asks again when an answer
+        is lost) and refused after it, so that a late duplicate never restarts a trial
+        midway.
         """
         announced = self.announced
-        if announced is None:
-            return False, 'no trial announced; reset refused'
+        if announced != requested:
+            return False, not_announced(requested, announced)
         superseded = ''
         if self.running:
             if announced == self.attempt and self.next_sample > 0:

@@ -91,7 +91,7 @@ def ready(axis='x1', trial=1, prof=None, gains=GAINS):
     offer_reference(rt)
     rt.announce(AttemptId(trial))
     rt.offer_memory(document(trial, prof), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok, message
     return rt, prof
 
@@ -142,9 +142,9 @@ def test_reset_refused_without_an_announced_trial():
     """
     rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     rt.offer_memory(document(1, profile(1)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(AttemptId(1))
     assert not ok
-    assert 'no trial announced' in message
+    assert 'but no trial is announced here' in message
     assert not rt.running
 
 
@@ -155,7 +155,7 @@ def test_reset_refused_without_a_memory():
     rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     offer_reference(rt)
     rt.announce(AttemptId(1))
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert 'trial 1' in message and 'no memory received' in message
     assert not rt.running
@@ -183,7 +183,7 @@ def test_reset_refused_with_an_invalid_document(bad, words):
     offer_reference(rt)
     rt.announce(AttemptId(1))
     rt.offer_memory(bad(document(1, profile(1))), 'memory topic')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert 'trial 1' in message and 'memory topic' in message
     for word in words:
@@ -201,10 +201,10 @@ def test_invalid_document_replaces_a_valid_one():
     text = document(1, profile(1))
     rt.offer_memory(text, 'test')
     rt.offer_memory(tampered(text), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok and 'checksum' in message
     rt.offer_memory(text, 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
 
 
 def test_reset_refused_with_the_memory_of_another_trial():
@@ -215,14 +215,14 @@ def test_reset_refused_with_the_memory_of_another_trial():
     offer_reference(rt)
     rt.announce(AttemptId(2))
     rt.offer_memory(document(1, profile(1)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert 'trial 1' in message and 'not 2' in message
     assert not rt.running
     rt.offer_memory(document(3, profile(3)), 'test')
-    assert not rt.reset()[0]
+    assert not rt.reset(rt.announced)[0]
     rt.announce(AttemptId(3))
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
 
 
 def test_reset_refused_with_a_memory_of_another_length():
@@ -235,14 +235,14 @@ def test_reset_refused_with_a_memory_of_another_length():
     offer_reference(rt)
     rt.announce(AttemptId(1))
     rt.offer_memory(document(1, profile(1, 10)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert '10 samples' in message and f'expected {N}' in message
     rt = AxisRuntime('x2', GIST, GAINS, short)
     offer_reference(rt, REF_R[:10], REF_R_DOT[:10])
     rt.announce(AttemptId(1))
     rt.offer_memory(document(1, profile(1)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert f'{N} samples' in message and 'expected 10' in message
 
@@ -255,7 +255,7 @@ def test_reset_accepted_with_announced_trial_and_matching_memory():
     offer_reference(rt)
     rt.announce(AttemptId(4))
     rt.offer_memory(document(4, profile(4)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok
     assert 'y' in message and '4' in message
     assert rt.running
@@ -271,7 +271,7 @@ def test_a_repeated_reset_mid_trial_is_refused_and_the_trial_goes_on():
     rt, prof = ready('x1', 1)
     expected = expected_outputs('x1', GAINS, prof, samples)
     got = run(rt, samples[:100])
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok
     assert message.startswith('trial 1 attempt 1: running (sample 100)')
     assert rt.running and rt.attempt == AttemptId(1, 1)
@@ -292,7 +292,7 @@ def test_a_reset_for_another_attempt_wins_over_the_running_trial(next_attempt):
     prof = profile(55)
     rt.announce(next_attempt)
     rt.offer_memory(document(next_attempt.trial, prof), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok, message
     assert message.startswith(f'{next_attempt}: x2 ready')
     assert 'trial 1 attempt 1 (sample 700) was stopped' in message
@@ -339,16 +339,16 @@ def test_reset_refused_without_a_fit_reference():
     rt = AxisRuntime('x1', GIST, GAINS, TIMING)
     rt.announce(AttemptId(1))
     rt.offer_memory(document(1, profile(1)), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok and 'no reference trajectory received' in message
     for stamps, r, words in (([stamp(k) for k in range(N - 1)], REF_R[:-1], f'expected {N}'),
                              ([stamp(k) + 1 for k in range(N)], REF_R, 'k Ts'),
                              ([stamp(k) for k in range(N)], np.full(N, np.nan), 'non-finite')):
         rt.offer_reference(stamps, r, np.zeros(len(r)), 'topic t')
-        ok, message = rt.reset()
+        ok, message = rt.reset(rt.announced)
         assert not ok and words in message and 'topic t' in message
     offer_reference(rt)
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
 
 
 def test_outputs_use_this_axis_memory_column():
@@ -445,7 +445,7 @@ def test_conflicting_unexpected_or_non_finite_samples_stop_the_trial(message, wo
     y, y_dot, _, _ = samples[5]
     assert rt.on_state(stamp(5), y, y_dot) is None and rt.record() is None
     rt.announce(AttemptId(1))
-    assert rt.reset()[0] and rt.fault is None
+    assert rt.reset(rt.announced)[0] and rt.fault is None
 
 
 def test_a_restarted_plant_stops_the_running_trial():
@@ -471,7 +471,7 @@ def test_a_status_of_an_earlier_attempt_is_stale_and_a_later_one_stops_the_trial
     rt, _ = ready('x1', 2)
     rt.announce(AttemptId(2, 3))
     rt.offer_memory(document(2, profile(2)), 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
     for stale in (AttemptId(1, 1), AttemptId(2, 2), None):
         assert rt.on_plant_status('aborted', 'a', stale) is None
     assert rt.running and rt.stale == 3
@@ -507,7 +507,7 @@ def test_next_trial_after_a_finished_one():
     prof2 = profile(22)
     rt.announce(AttemptId(2))
     rt.offer_memory(document(2, prof2), 'test')
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok, message
     assert rt.trial == 2
     assert run(rt, samples) == expected_outputs('y', GAINS, prof2, samples)
@@ -528,7 +528,7 @@ def test_gains_take_effect_only_at_the_next_reset():
     prof2 = profile(33)
     rt.announce(AttemptId(2))
     rt.offer_memory(document(2, prof2), 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
     got2 = run(rt, samples)
     assert got2 == expected_outputs('x1', OTHER_GAINS, prof2, samples)
     assert got2 != expected_outputs('x1', GAINS, prof2, samples)
@@ -542,15 +542,15 @@ def test_gains_set_before_a_refused_reset_wait_for_an_accepted_one():
     rt, prof = ready('x2', 1)
     rt.set_gains(OTHER_GAINS)
     got = run(rt, samples[:10])
-    assert not rt.reset()[0]                                  # refused: running
+    assert not rt.reset(rt.announced)[0]                                  # refused: running
     got += run(rt, samples, start=10)
     assert got == expected_outputs('x2', GAINS, prof, samples)
     rt.announce(AttemptId(2))
     rt.offer_memory(document(1, prof), 'test')                # refused: other trial
-    assert not rt.reset()[0]
+    assert not rt.reset(rt.announced)[0]
     prof2 = profile(44)
     rt.offer_memory(document(2, prof2), 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
     assert run(rt, samples) == expected_outputs('x2', OTHER_GAINS, prof2, samples)
 
 
@@ -565,7 +565,7 @@ def test_gains_before_the_first_reset_apply_to_the_first_trial():
     rt.set_gains(OTHER_GAINS)
     rt.announce(AttemptId(1))
     rt.offer_memory(document(1, prof), 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
     assert run(rt, samples) == expected_outputs('y', OTHER_GAINS, prof, samples)
 
 
@@ -583,7 +583,7 @@ def test_stop_ends_the_trial_and_a_reset_restarts_it():
     y, y_dot, _, _ = samples[50]
     assert rt.on_state(stamp(50), y, y_dot) is None
     assert rt.ignored == 1 and rt.record() is None
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok, message
     assert rt.next_sample == 0
     # The law starts again from v = 0: the same outputs as a fresh controller.
@@ -600,7 +600,7 @@ def test_stop_when_idle_is_harmless():
     offer_reference(rt)
     rt.announce(AttemptId(1))
     rt.offer_memory(document(1, profile(1)), 'test')
-    assert rt.reset()[0]
+    assert rt.reset(rt.announced)[0]
 
 
 def test_a_repeated_reset_before_the_first_sample_is_accepted():
@@ -609,8 +609,8 @@ def test_a_repeated_reset_before_the_first_sample_is_accepted():
     """
     samples = signals(16)
     rt, prof = ready('x1', 1)
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert ok, message
     run(rt, samples[:1])
-    ok, message = rt.reset()
+    ok, message = rt.reset(rt.announced)
     assert not ok and 'running (sample 1)' in message
