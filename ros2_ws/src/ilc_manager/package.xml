@@ -8,11 +8,11 @@
   <license>Apache-2.0</license>
 
   <exec_depend>gantry_common</exec_depend>
+  <exec_depend>gantry_interfaces</exec_depend>
   <exec_depend>gantry_sim</exec_depend>
   <exec_depend>gist_controller</exec_depend>
   <exec_depend>ilc_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

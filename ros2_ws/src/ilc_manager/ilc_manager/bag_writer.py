@@ -4,7 +4,9 @@ Trial bags: write rosbag2 bags (mcap or sqlite3) without a ROS install.
 Reading them is :mod:`gantry_experiments.bags.read`.
 
 Bags are written and read with the pure-Python ``rosbags`` library and the ROS 2 Jazzy
-typestore; this module imports only ``rosbags`` and the standard library, never rclpy.
+typestore, extended with the graph's own messages (``gantry_interfaces``) read from the .msg
+text of their install (:func:`interface_share`); this module imports only ``rosbags`` and the
+standard library, never rclpy.
 
 What a bag holds, so that ``ros2 bag info``/``play`` on Jazzy, Foxglove and PlotJuggler can
 read it:
@@ -37,6 +39,7 @@ bytes.
 from __future__ import annotations
 
 import functools
+import importlib.util
 import os
 import struct
 from contextlib import suppress
@@ -54,7 +57,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.serde import SerdeError
-from rosbags.typesys import get_typestore, Stores
+from rosbags.typesys import get_typestore, get_types_from_msg, Stores
 from rosbags.typesys.store import Typestore
 
 #: rosbag2 metadata format version written; rosbag2 0.26 (Jazzy) writes and reads version 9.
@@ -91,10 +94,60 @@ class IncompleteBagError(BagError):
     """The bag was not closed successfully: only its ``.partial`` folder exists."""
 
 
+#: The package of the graph's own message types, registered in :func:`typestore`.
+INTERFACE_PACKAGE: Final = 'gantry_interfaces'
+
+
+def interface_prefixes() -> list[Path]:
+    """
+    Return the install prefixes searched for ``share/gantry_interfaces``, in order.
+
+    The entries of AMENT_PREFIX_PATH (a sourced setup script, the Docker image), then the
+    prefix of the importable gantry_interfaces package: the venv of ``make build`` sets no
+    AMENT_PREFIX_PATH but imports the colcon install. The package is located, not imported
+    (its import would load the typesupport libraries).
+    """
+    prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+                if p]
+    spec = importlib.util.find_spec(INTERFACE_PACKAGE)
+    if spec is not None and spec.origin:
+        # <prefix>/lib/pythonX.Y/site-packages/gantry_interfaces/__init__.py -> <prefix>
+        origin = Path(spec.origin).resolve()
+        if len(origin.parents) > 4:
+            prefixes.append(origin.parents[4])
+    return prefixes
+
+
+def interface_share() -> Path:
+    """Return the first ``<prefix>/share/gantry_interfaces`` with .msg files; BagError if none."""
+    prefixes = interface_prefixes()
+    for prefix in prefixes:
+        share = prefix / 'share' / INTERFACE_PACKAGE
+        if any(share.glob('msg/*.msg')):
+            return share
+    searched = ', '.join(str(p) for p in prefixes) or 'none'
+    raise BagError(
+        f'the message definitions of {INTERFACE_PACKAGE} were not found: no '
+        f'share/{INTERFACE_PACKAGE}/msg/*.msg under AMENT_PREFIX_PATH nor next to an '
+        f'importable {INTERFACE_PACKAGE} (prefixes searched: {searched}); run make build, '
+        'or source the install\'s setup script')
+
+
 @functools.lru_cache(maxsize=None)
 def typestore() -> Typestore:
-    """Return the ROS 2 Jazzy typestore of rosbags (built once)."""
-    return get_typestore(Stores.ROS2_JAZZY)
+    """
+    Return the ROS 2 Jazzy typestore of rosbags with the gantry_interfaces messages (built once).
+
+    The types are registered from the installed .msg text, so their definitions and RIHS01
+    hashes are those rosidl generated; raise BagError if the install is not found.
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict[str, Any] = {}
+    for path in sorted(interface_share().glob('msg/*.msg')):
+        types.update(get_types_from_msg(path.read_text(encoding='utf-8'),
+                                        f'{INTERFACE_PACKAGE}/msg/{path.stem}'))
+    store.register(types)
+    return store
 
 
 def partial_path(path: Path | str) -> Path:
@@ -200,8 +253,8 @@ class TrialBagWriter:
         """
         Declare a topic, its message type (like 'sensor_msgs/msg/JointState') and its QoS.
 
-        The connection records the type's full message definition and RIHS01 hash from the
-        ROS 2 Jazzy typestore. ``qos`` is 'reliable' (keep last 10, reliable, volatile) or
+        The connection records the type's full message definition and RIHS01 hash from
+        :func:`typestore`. ``qos`` is 'reliable' (keep last 10, reliable, volatile) or
         'transient_local' (keep last 1, reliable, transient local), recorded as the topic's
         offered QoS profile, which ``ros2 bag play`` offers again.
         """
@@ -216,7 +269,8 @@ class TrialBagWriter:
         store = typestore()
         if msgtype not in store.fielddefs or '/msg/' not in msgtype:
             raise ValueError(f'{topic}: {msgtype!r} is not a ROS 2 Jazzy message type known '
-                             "to rosbags (expected a name like 'sensor_msgs/msg/JointState')")
+                             f'to rosbags, nor one of {INTERFACE_PACKAGE} (expected a name '
+                             "like 'sensor_msgs/msg/JointState')")
         msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
         self._connections[topic] = writer.add_connection(
             topic, msgtype, msgdef=msgdef, rihs01=store.hash_rihs01(msgtype),

@@ -46,8 +46,9 @@ BAG_TOPICS = (
     (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
     (api.REFERENCE, 'sensor_msgs/msg/JointState', 'reliable'),
     (api.COMMAND, 'sensor_msgs/msg/JointState', 'reliable'),
-    *((api.diagnostics_topic(a), 'sensor_msgs/msg/JointState', 'reliable') for a in api.AXES),
-    (api.TRIAL_STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', 'transient_local'),
+    *((api.diagnostics_topic(a), 'gantry_interfaces/msg/AxisDiagnostics', 'reliable')
+      for a in api.AXES),
+    (api.TRIAL_STATUS, 'gantry_interfaces/msg/TrialStatus', 'transient_local'),
     (api.TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local'),
 )
 """The topics of a trial's bag, with their types and offered durability."""

@@ -7,9 +7,10 @@ messages. They are driven from outside any callback, spinning the manager's exec
 what they wait for holds; every service call is ``call_async`` with a deadline.
 
 Recovery: a reset always wins over what a node still runs, so a node that missed an
-abort catches up; every answer names its attempt, and one for an earlier attempt is
-stale: ignored and counted. An unanswered request is sent again every RESEND_PERIOD, a
-refusal asked again after RETRY_PERIOD. A node whose services are there but that does not
+abort catches up; every request and answer names its attempt (``gantry_interfaces``
+Reset and StartTrial), and an answer for another attempt is stale: ignored and counted.
+An unanswered request is sent again every RESEND_PERIOD, a refusal asked again after
+RETRY_PERIOD. A node whose services are there but that does not
 answer for ``service_timeout`` is stalled: the run fails naming it, or, with ``respawn``,
 gantry-experiment is told (a ``ilc_manager stalled:`` line) to kill and restart it, and the
 manager waits for the new one. Fault injection (``fault_pause_at``) holds a trial's first
@@ -18,18 +19,17 @@ attempt at a phase until ``~/fault_continue`` is called.
 
 from __future__ import annotations
 
-import re
 import time
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import TrialStatus as TrialStatusMsg
+from gantry_interfaces.srv import GetStatus
 from rclpy.task import Future
 from std_msgs.msg import String
-from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
-from gantry_common.attempt import AttemptId, answer_attempt
+from gantry_common.attempt import AttemptId
 from gantry_common.integrity import foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
@@ -48,11 +48,24 @@ RETRY_PERIOD = 0.02
 RESEND_PERIOD = 1.0
 """Send an unanswered request again this often: a request or its answer can be lost while a
 (re)started node's endpoints are being matched [s]."""
-INSTANCE_IN_ANSWER = re.compile(r'\((?:plant|controller) ([0-9a-f]+)\)')
-"""How a reset answer names the node's instance (see the plant and controller cores)."""
 PHASES = ('announce', 'reset', 'start', 'records')
 """Where fault injection (``fault_pause_at``) can hold the manager in a trial: before the
 announcement, after the plant's reset, before the start, before the records."""
+
+
+def answered_for(response, asked: AttemptId) -> AttemptId | None:
+    """
+    Return the attempt a Reset or StartTrial answer is for (None if it names none).
+
+    A Reset answer names the attempt the node is now reset for; a StartTrial answer is for
+    the attempt asked (its request named it, and the plant starts no other).
+    """
+    if not hasattr(response, 'trial'):
+        return asked
+    try:
+        return AttemptId(response.trial, response.attempt)
+    except ValueError:
+        return None
 
 
 class NodeStalled(TrialFailed):
@@ -79,7 +92,8 @@ class GraphCalls:
     node opens (its publishers ``_trial_pub``, ``_memory_pub``, ``_trajectory_pub``,
     ``_summary_pub``, its clients ``_plant_reset``, ``_plant_start``, ``_plant_status_client``
     and ``_controller_resets``), its run options ``_options``, and what its callbacks keep
-    (``records``, ``record_problems``, ``stale``, ``_plant_status``, ``_continue_requested``;
+    (``records``, ``record_problems``, ``stale``, ``_plant_status``, ``_continue_requested``,
+    and ``instances``, the instance each node last answered as;
     :meth:`wake` ends a spin slice). :meth:`attach` before use.
     """
 
@@ -100,7 +114,7 @@ class GraphCalls:
         msg = self._plant_status
         return None if msg is None else status_from_message(msg)
 
-    def plant_status_message(self) -> DiagnosticStatus | None:
+    def plant_status_message(self) -> TrialStatusMsg | None:
         """Return that status as it came (the bag keeps it)."""
         return self._plant_status
 
@@ -125,7 +139,6 @@ class GraphCalls:
         self._say = say
         self._respawn = bool(self._options['respawn'])
         self._pauses = parse_pauses(str(self._options['fault_pause_at']))
-        self.instances: dict[str, str] = {}
 
     def remember_instance(self, node_name: str, instance: str) -> None:
         """Note the instance that ``node_name`` runs as now (its status said so)."""
@@ -171,14 +184,14 @@ class GraphCalls:
         self.spin_until(matched, timeout, 'every node to join the topics of the graph')
 
     def request(self, client, node_name: str, what: str, verb: str, attempt: AttemptId,
-                retry_timeout: float, final: Callable[[str], bool] = lambda why: False
-                ) -> Trigger.Response:
+                retry_timeout: float, final: Callable[[str], bool] = lambda why: False):
         """
-        Ask ``client`` (a node's reset or start) for ``attempt`` until it answers yes.
+        Ask ``client`` (a node's Reset or StartTrial) for ``attempt`` until it answers yes.
 
-        An unanswered request is sent again every RESEND_PERIOD; a refusal is asked again
-        after RETRY_PERIOD, and so is a yes for another attempt (the node did not yet have
-        the announcement: a stale answer, counted). It fails with TrialFailed naming the
+        The request names the attempt; a node that has not yet had its announcement
+        refuses, and is asked again. An unanswered request is sent again every
+        RESEND_PERIOD; a refusal is asked again after RETRY_PERIOD, and so is a yes that
+        names another attempt (a stale answer, counted). It fails with TrialFailed naming the
         node at once on a refusal that ``final(message)`` says asking again cannot change,
         or when it keeps refusing for ``retry_timeout`` seconds, and with NodeStalled when
         no answer at all comes for ``service_timeout`` (its server there but mute, or gone).
@@ -204,8 +217,8 @@ class GraphCalls:
                         why = f'the {verb} failed: {future.exception()}'
                         continue
                     response = future.result()
-                    if response.success and answer_attempt(response.message) == attempt:
-                        self.note_instance(node_name, response.message)
+                    if response.success and answered_for(response, attempt) == attempt:
+                        self.note_instance(node_name, response.instance)
                         return response
                     if response.success:
                         self.count_stale(f'{verb} answer')
@@ -219,7 +232,8 @@ class GraphCalls:
                 if not client.service_is_ready():
                     why = f'its {verb} service is not available'
                 elif now >= send_at:
-                    future = client.call_async(Trigger.Request())
+                    future = client.call_async(client.srv_type.Request(
+                        trial=attempt.trial, attempt=attempt.attempt))
                     future.add_done_callback(lambda _: self.wake())
                     pending.append(future)
                     send_at = now + RESEND_PERIOD
@@ -248,12 +262,10 @@ class GraphCalls:
             for future in pending:  # abandoned: an answer that still comes is dropped
                 client.remove_pending_request(future)
 
-    def note_instance(self, node_name: str, message: str) -> None:
+    def note_instance(self, node_name: str, instance: str) -> None:
         """Log a node that answers as another instance than before (it was restarted)."""
-        match = INSTANCE_IN_ANSWER.search(message)
-        if match is None:
+        if not instance:
             return
-        instance = match.group(1)
         previous = self.instances.get(node_name)
         self.instances[node_name] = instance
         if previous is not None and previous != instance:
@@ -329,15 +341,15 @@ class GraphCalls:
 
     def ask_plant(self, timeout: float) -> TrialStatus | None:
         """Return the plant's status from its status service, or None without an answer."""
-        future = self._plant_status_client.call_async(Trigger.Request())
+        future = self._plant_status_client.call_async(GetStatus.Request())
         future.add_done_callback(lambda _: self.wake())
         try:
             self.spin_until(future.done, timeout, 'the plant status')
         except TrialFailed:
             return None
-        status = None if future.result() is None else TrialStatus.from_json(
-            future.result().message)
-        return TrialStatus(state='unknown') if status is None else status
+        if future.result() is None:
+            return TrialStatus(state='unknown')
+        return status_from_message(future.result().status)
 
     def settle(self, since: float | None = None) -> None:
         """Spin until ``discovery_settle`` seconds have passed since ``since`` (start-up)."""

@@ -20,18 +20,21 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import (ControllerRecord, PlantRecord, TrialAnnouncement,
+                                   TrialStatus)
+from gantry_interfaces.srv import GetStatus, Reset, StartTrial
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
-from std_msgs.msg import Float64MultiArray, String, UInt32MultiArray
-from trajectory_msgs.msg import JointTrajectory
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
-from gantry_common.messages import record_from_message, status_from_message
+from gantry_common.messages import (check_record_origin, controller_record_from_message,
+                                    plant_record_from_message, status_from_message)
 from gantry_common.records import RecordError, RecordTable
 from gantry_common.node_main import declare_node_options, run_node
 from gantry_common.qos import latched_qos, sample_qos
@@ -109,36 +112,38 @@ class ManagerNode(GraphCalls, Node):
         if not self._options['output_dir']:
             raise ConfigError('output_dir is not set (-p output_dir:=DIR)')
 
-        self._trial_pub = self.create_publisher(UInt32MultiArray, api.TRIAL, latched_qos())
+        self._trial_pub = self.create_publisher(TrialAnnouncement, api.TRIAL, latched_qos())
         self._memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
         self._summary_pub = self.create_publisher(String, api.TRIAL_SUMMARY, latched_qos())
         self._abort_pub = self.create_publisher(String, api.ABORT_REQUEST, sample_qos())
         self._trajectory_pub = self.create_publisher(JointTrajectory,
                                                      api.REFERENCE_TRAJECTORY, latched_qos())
-        self._plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
-        self._plant_start = self.create_client(Trigger, api.START_TRIAL)
-        self._plant_status_client = self.create_client(Trigger, api.PLANT_STATUS)
+        self._plant_reset = self.create_client(Reset, api.reset_service(api.PLANT_NODE))
+        self._plant_start = self.create_client(StartTrial, api.START_TRIAL)
+        self._plant_status_client = self.create_client(GetStatus, api.PLANT_STATUS)
         self._controller_resets = [
-            self.create_client(Trigger, api.reset_service(api.controller_node(a)))
+            self.create_client(Reset, api.reset_service(api.controller_node(a)))
             for a in api.AXES]
         self.create_service(Trigger, '~/fault_continue', self._on_fault_continue)
         self._continue_requested = False
         self.started = time.monotonic()
-        self._plant_status: DiagnosticStatus | None = None
+        self._plant_status: TrialStatus | None = None
         self.failure = ''  # why the experiment failed, once it has
         self.wakeup: Future | None = None
         self.expected: AttemptId | None = None
         self.records: dict[str, RecordTable] = {}
         self.record_problems: list[str] = []
         self.stale: dict[str, int] = {}
-        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+        self.instances: dict[str, str] = {}  # node name -> the instance it answered as
+        self.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
-        for name, topic in (('plant', api.PLANT_RECORD),
-                            *((axis, api.record_topic(axis)) for axis in api.AXES)):
+        for name, topic, msgtype, read in (
+                ('plant', api.PLANT_RECORD, PlantRecord, plant_record_from_message),
+                *((axis, api.record_topic(axis), ControllerRecord,
+                   controller_record_from_message) for axis in api.AXES)):
             self.create_subscription(
-                Float64MultiArray, topic,
-                lambda msg, name=name, topic=topic: self._on_record(name, topic, msg),
-                latched_qos())
+                msgtype, topic, lambda msg, name=name, topic=topic, read=read:
+                self._on_record(name, read, f'topic {topic}', msg), latched_qos())
 
     # Callbacks: they only store, never call a service ---------------------------------
 
@@ -153,23 +158,28 @@ class ManagerNode(GraphCalls, Node):
         """Count a message of an earlier attempt that arrived during this one (ignored)."""
         self.stale[kind] = self.stale.get(kind, 0) + 1
 
-    def _on_record(self, name: str, topic: str, msg: Float64MultiArray) -> None:
+    def _on_record(self, name: str, read: Callable[[object, str], RecordTable], source: str,
+                   msg: PlantRecord | ControllerRecord) -> None:
         if self.expected is None:
             return
+        if (msg.trial, msg.attempt) != (self.expected.trial, self.expected.attempt):
+            self.count_stale('record')  # another attempt's (a latched one)
+            return
+        node_name = api.PLANT_NODE if name == 'plant' else api.controller_node(name)
         try:
-            table = record_from_message(msg, f'topic {topic}')
+            check_record_origin(msg, source, self.scenario.timing.sample_time,
+                                axis=None if name == 'plant' else name,
+                                instance=self.instances.get(node_name))
+            table = read(msg, source)
         except RecordError as exc:
             self.record_problems.append(str(exc))
         else:
-            if table.data.size and table.attempt_id != self.expected:
-                self.count_stale('record')  # another attempt's (a latched one)
-                return
             previous = self.records.setdefault(name, table)
             if previous is not table and not np.array_equal(previous.data, table.data):
-                self.record_problems.append(f'topic {topic}: two different records')
+                self.record_problems.append(f'{source}: two different records')
         self.wake()
 
-    def _on_status(self, msg: DiagnosticStatus) -> None:
+    def _on_status(self, msg: TrialStatus) -> None:
         attempt = status_from_message(msg).attempt_id
         if self.expected is not None and attempt is not None and attempt < self.expected:
             self.count_stale('status')  # a late one of an earlier attempt: not news
