@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>gantry_common</exec_depend>
+  <exec_depend>gantry_interfaces</exec_depend>
   <exec_depend>gantry_sim</exec_depend>
   <exec_depend>gist_controller</exec_depend>
   <exec_depend>ilc_core</exec_depend>

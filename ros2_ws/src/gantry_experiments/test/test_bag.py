@@ -494,3 +494,58 @@ def test_bag_module_is_ros_free():
     result = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
                             check=True)
     assert result.stdout.strip() == '[]'
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_gantry_types_are_written_read_and_exported(tmp_path, storage):
+    """AxisDiagnostics and TrialStatus: in the bag with their definitions, back, and as CSV."""
+    from gantry_common.interface import DIAGNOSTIC_FIELDS
+    from gantry_common.messages import status_to_message
+    from gantry_common.sample_messages import AXIS_DIAGNOSTICS, encode_axis_diagnostics
+    from gantry_common.status import TrialStatus
+    from ilc_manager.bag_writer import typestore
+    path = tmp_path / 'typed'
+    diagnostics = [(k * 1_000_000, [SPECIAL[(k + i) % len(SPECIAL)]
+                                    for i in range(len(DIAGNOSTIC_FIELDS))]) for k in range(4)]
+    statuses = [TrialStatus(state='running', trial=3, attempt=2, samples_done=7,
+                            instance='p1', rejected={'conflict': 2}, reason=''),
+                TrialStatus(state='aborted', trial=3, attempt=2, samples_done=9,
+                            instance='p1', rejected={'non_finite': 1, 'conflict': 2},
+                            redelivered_commands=4, reason='command rejected, a, b')]
+    with TrialBagWriter(path, storage=storage) as bag:
+        bag.add_topic('/x1/diagnostics', AXIS_DIAGNOSTICS)
+        bag.add_topic('/trial_status', 'gantry_interfaces/msg/TrialStatus', 'transient_local')
+        for stamp, values in diagnostics:
+            bag.write('/x1/diagnostics', stamp, encode_axis_diagnostics(stamp, 'x1', values))
+        for k, status in enumerate(statuses):
+            bag.write('/trial_status', 10_000_000 + k,
+                      serialize_message(status_to_message(status, 5_000_000 + k)))
+    store = typestore()
+    with Reader(path) as reader:
+        connections = {c.topic: c for c in reader.connections}
+    for topic, msgtype in (('/x1/diagnostics', AXIS_DIAGNOSTICS),
+                           ('/trial_status', 'gantry_interfaces/msg/TrialStatus')):
+        assert connections[topic].msgtype == msgtype
+        assert connections[topic].digest == store.hash_rihs01(msgtype)
+        assert connections[topic].msgdef.data == store.generate_msgdef(msgtype,
+                                                                        ros_version=2)[0]
+    read = [m for _, m in read_topic(path, '/x1/diagnostics')]
+    assert [bits([getattr(m, f) for f in DIAGNOSTIC_FIELDS]) for m in read] == \
+        [bits(values) for _, values in diagnostics]
+    table = export_rows(path, '/x1/diagnostics')
+    assert table[0] == ['stamp_ns', 'axis', *DIAGNOSTIC_FIELDS]
+    assert [row[:2] for row in table[1:]] == [[str(s), 'x1'] for s, _ in diagnostics]
+    assert [row[2:] for row in table[1:]] == [[repr(v) for v in values]
+                                              for _, values in diagnostics]
+    table = export_rows(path, '/trial_status')
+    header = table[0]
+    assert header[:8] == ['stamp_ns', 'state', 'trial', 'attempt', 'instance', 'samples_done',
+                          'reason', 'redelivered_commands']
+    assert header[8:10] == ['rejected.conflict', 'rejected.non_finite']
+    rows = [dict(zip(header, row)) for row in table[1:]]
+    assert [r['state'] for r in rows] == ['running', 'aborted']
+    assert [r['stamp_ns'] for r in rows] == ['5000000', '5000001']
+    assert [(r['rejected.conflict'], r['rejected.non_finite']) for r in rows] == \
+        [('2', '0'), ('2', '1')]
+    assert rows[1]['reason'] == 'command rejected, a, b' and rows[1]['samples_done'] == '9'
+    assert rows[0]['wall.mode'] == 'lockstep' and rows[0]['wall.samples'] == '7'

@@ -20,6 +20,7 @@ import pytest
 from gantry_common.cdr import JointStateLayout
 from gantry_common.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
                                      TRIAL_SUMMARY, diagnostics_topic)
+from gantry_common.sample_messages import AXIS_DIAGNOSTICS, encode_axis_diagnostics
 from gantry_experiments import report
 from gantry_experiments.cli import report as report_cli
 from gantry_experiments.cli.experiment import main as experiment_main
@@ -167,7 +168,7 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     Write target/bags/trial_NNNN like the manager node does, from source's series.
 
     Per sample: /gantry/joint_states (x1, x2, y: position, velocity, effort), /gantry/reference
-    (r and r_dot per axis), /gantry/<axis>/diagnostics (names s..u, values in position), all
+    (r and r_dot per axis), /gantry/<axis>/diagnostics (AxisDiagnostics, s..u), all
     stamped k * Ts; then one /gantry/trial_summary (JSON of the iteration entry) at N * Ts.
     """
     from ilc_manager.bag_writer import TrialBagWriter, typestore
@@ -179,7 +180,6 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     ts_ns = int(round(summary['config']['sample_time'] * 1e9))
     state = JointStateLayout(AXES, 3, 3, 3)
     ref = JointStateLayout(AXES, 3, 3)
-    diag = JointStateLayout(DIAGNOSTIC_FIELDS, len(DIAGNOSTIC_FIELDS))
     (target / 'bags').mkdir(parents=True)
     for entry in summary['iterations']:
         trial = entry['iteration']
@@ -189,7 +189,7 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
             bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
             bag.add_topic(REFERENCE, 'sensor_msgs/msg/JointState')
             for axis in AXES:
-                bag.add_topic(diagnostics_topic(axis), 'sensor_msgs/msg/JointState')
+                bag.add_topic(diagnostics_topic(axis), AXIS_DIAGNOSTICS)
             bag.add_topic(TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local')
             for k in range(n):
                 stamp = k * ts_ns
@@ -199,8 +199,8 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
                 bag.write(REFERENCE, stamp, ref.encode(
                     stamp, [cols['r'][k]] * 3, [cols['r_dot'][k]] * 3), canonical=True)
                 for axis in AXES:
-                    bag.write(diagnostics_topic(axis), stamp, diag.encode(
-                        stamp, [cols[f'{axis}_{f}'][k] for f in DIAGNOSTIC_FIELDS]),
+                    bag.write(diagnostics_topic(axis), stamp, encode_axis_diagnostics(
+                        stamp, axis, [cols[f'{axis}_{f}'][k] for f in DIAGNOSTIC_FIELDS]),
                         canonical=True)
             summary_cdr = store.serialize_cdr(string_type(data=json.dumps(entry)),
                                               'std_msgs/msg/String')

@@ -1,8 +1,9 @@
 """
 Read the trial bags of :mod:`ilc_manager.bag_writer`: info, one topic, or CSV, with no ROS.
 
-A bag whose writer did not finish is marked by its ``.partial`` name and refused with
-:class:`~ilc_manager.bag_writer.IncompleteBagError`.
+Messages are decoded with the writer's typestore: the ROS 2 Jazzy types and the graph's own
+``gantry_interfaces`` messages. A bag whose writer did not finish is marked by its
+``.partial`` name and refused with :class:`~ilc_manager.bag_writer.IncompleteBagError`.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence, TextIO
 
+import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.serde import SerdeError
 
+from gantry_common.interface import AXES, DIAGNOSTIC_FIELDS
 from ilc_manager.bag_writer import (METADATA_FILE, PARTIAL_SUFFIX, BagError, IncompleteBagError,
                                     partial_path, typestore)
 
@@ -118,8 +121,8 @@ def _read(path: Path | str, topic: str) -> tuple[str, list[tuple[int, Any]]]:
             raise BagError(f'{path}: topic {topic} has several types: {sorted(types)}')
         msgtype = types.pop()
         if msgtype not in store.fielddefs:
-            raise BagError(f'{path}: {topic} has type {msgtype}, which is not in the ROS 2 '
-                           'Jazzy typestore')
+            raise BagError(f'{path}: {topic} has type {msgtype}, which is neither a ROS 2 '
+                           'Jazzy type nor one of gantry_interfaces')
         try:
             messages = [(stamp, store.deserialize_cdr(raw, msgtype))
                         for _, stamp, raw in reader.messages(connections=connections)]
@@ -133,7 +136,8 @@ def read_topic(path: Path | str, topic: str) -> list[tuple[int, object]]:
     Return the messages of ``topic`` as (bag time stamp in ns, message) pairs in time order.
 
     The messages are rosbags message objects (dataclasses with the ROS field names; arrays
-    of numbers are numpy arrays), decoded with the Jazzy typestore: no ROS install is needed.
+    of numbers are numpy arrays), decoded with the Jazzy typestore and the gantry_interfaces
+    .msg files of the install: no ROS install is needed.
     """
     return _read(path, topic)[1]
 
@@ -206,12 +210,71 @@ def _diagnostic_status_table(messages: Sequence[tuple[int, Any]]) -> Table:
     return fixed + list(keys), rows
 
 
+def _axis_diagnostics_table(messages: Sequence[tuple[int, Any]]) -> Table:
+    """Flatten gantry AxisDiagnostics: stamp_ns (header.stamp), axis, s ... u."""
+    return (['stamp_ns', 'axis', *DIAGNOSTIC_FIELDS],
+            [[str(_stamp_ns(msg.header.stamp)), msg.axis,
+              *(_float(getattr(msg, name)) for name in DIAGNOSTIC_FIELDS)]
+             for _, msg in messages])
+
+
+TRIAL_STATUS_TYPE = 'gantry_interfaces/msg/TrialStatus'
+_WALL_FIGURES = ('longest_miss_run', 'latency_p50', 'latency_p99', 'latency_max',
+                 'period_mean', 'period_std', 'period_worst', 'samples')
+"""The scalars of a WallClockStats after its mode and overruns, in message order."""
+
+
+def _state_names() -> dict[int, str]:
+    """Return TrialStatus' state constants by value, as lower-case names ('idle', ...)."""
+    constants, _ = typestore().fielddefs[TRIAL_STATUS_TYPE]
+    return {int(value): name.lower() for name, _, value in constants}
+
+
+def _trial_status_table(messages: Sequence[tuple[int, Any]]) -> Table:
+    """
+    Flatten gantry TrialStatus: its scalars, one column per rejection reason, the wall figures.
+
+    stamp_ns is header.stamp (when the state last changed); a reason a message does not list
+    has the count 0; ``wall.overruns.<axis>`` are empty where the status has no overruns.
+    """
+    states = _state_names()
+    reasons: dict[str, None] = {}
+    for _, msg in messages:
+        stamp = _stamp_ns(msg.header.stamp)
+        own = [entry.reason for entry in msg.rejected]
+        if len(set(own)) != len(own):
+            raise BagError(f'TrialStatus at {stamp} ns counts a reason twice: {own}')
+        if len(msg.wall.overruns) not in (0, len(AXES)):
+            raise BagError(f'TrialStatus at {stamp} ns: {len(msg.wall.overruns)} overrun '
+                           f'counts, expected one per axis ({len(AXES)})')
+        reasons.update(dict.fromkeys(own))
+    header = ['stamp_ns', 'state', 'trial', 'attempt', 'instance', 'samples_done', 'reason',
+              'redelivered_commands', *(f'rejected.{reason}' for reason in reasons),
+              'wall.mode', *(f'wall.overruns.{axis}' for axis in AXES),
+              *(f'wall.{name}' for name in _WALL_FIGURES)]
+    rows = []
+    for _, msg in messages:
+        counts = {entry.reason: int(entry.count) for entry in msg.rejected}
+        state = int(msg.state)
+        overruns = [str(int(n)) for n in msg.wall.overruns] or [''] * len(AXES)
+        wall = [str(int(value)) if isinstance(value, (int, np.integer)) else _float(value)
+                for value in (getattr(msg.wall, name) for name in _WALL_FIGURES)]
+        rows.append([str(_stamp_ns(msg.header.stamp)), states.get(state, str(state)),
+                     str(int(msg.trial)), str(int(msg.attempt)), msg.instance,
+                     str(int(msg.samples_done)), msg.reason, str(int(msg.redelivered_commands)),
+                     *(str(counts.get(reason, 0)) for reason in reasons),
+                     msg.wall.mode, *overruns, *wall])
+    return header, rows
+
+
 #: The message types ``export_csv`` can flatten, and how.
 EXPORTERS: dict[str, Callable[[Sequence[tuple[int, Any]]], Table]] = {
     'sensor_msgs/msg/JointState': _joint_state_table,
     'rosgraph_msgs/msg/Clock': _clock_table,
     'std_msgs/msg/String': _string_table,
     'diagnostic_msgs/msg/DiagnosticStatus': _diagnostic_status_table,
+    'gantry_interfaces/msg/AxisDiagnostics': _axis_diagnostics_table,
+    TRIAL_STATUS_TYPE: _trial_status_table,
 }
 
 
@@ -224,7 +287,14 @@ def export_csv(path: Path | str, topic: str, out_file: Path | str | TextIO) -> i
     first appearance; a cell is empty where a message has no such value);
     ``rosgraph_msgs/msg/Clock``: stamp_ns (the clock value); ``std_msgs/msg/String``:
     stamp_ns (bag time), data; ``diagnostic_msgs/msg/DiagnosticStatus``: stamp_ns (bag time),
-    level, name, message and one column per key of ``values``. Floats are written with repr
+    level, name, message and one column per key of ``values``;
+    ``gantry_interfaces/msg/AxisDiagnostics``: stamp_ns (header.stamp), axis, s, phi, rho, v,
+    u_st, u_ilc, u; ``gantry_interfaces/msg/TrialStatus``: stamp_ns (header.stamp), state
+    (its constant's name in lower case: idle, ready, running, done, aborted), trial,
+    attempt, instance, samples_done, reason, redelivered_commands, ``rejected.<reason>`` per
+    reason (in order of first appearance; 0 where a message does not list it), then
+    ``wall.mode``, ``wall.overruns.<axis>`` and the other WallClockStats figures as
+    ``wall.<name>``. Floats are written with repr
     (exact). ``out_file`` is a text stream, or a file path that must not exist (the file
     appears complete or not at all).
     """

@@ -5,6 +5,7 @@ Example::
 
     gantry-bag info results/run1/bags/trial_0001
     gantry-bag export results/run1/bags/trial_0001 /joint_states --out trial_0001.csv
+    gantry-bag export results/run1/bags/trial_0001 /gantry/trial_status
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from ilc_manager.bag_writer import BagError
 
 DESCRIPTION = (
     'Inspect a rosbag2 bag (mcap or sqlite3) and export a topic to CSV. The bag is read with '
-    'the pure-Python rosbags library and the ROS 2 Jazzy message types it bundles: no ROS '
-    'install (and no ros2 CLI) is needed. An incomplete bag (a <name>.partial folder left by '
-    'an interrupted writer) is refused.')
+    'the pure-Python rosbags library, the ROS 2 Jazzy message types it bundles and the '
+    'gantry_interfaces .msg files of this install: no ROS install (and no ros2 CLI) is '
+    'needed. An incomplete bag (a <name>.partial folder left by an interrupted writer) is '
+    'refused.')
 
 
 def format_ns(ns: int) -> str:

@@ -14,7 +14,8 @@ that reads them reads a finished run's bags too. Two channels are derived, in JS
 - :data:`LIVE_TABLE2`: one message per iteration, the Table II indices of
   /gantry/trial_summary (``iteration`` and the metric keys of summary.json) as numbers.
 
-ROS-free but for the message definitions, which come from the bags' typestore.
+ROS-free but for the message definitions, which come from the bags' typestore (the Jazzy
+types and the gantry_interfaces .msg files of the install).
 """
 
 from __future__ import annotations
@@ -51,13 +52,13 @@ REBUILT = 'rebuilt'
 FORWARDED = (
     Forwarded(api.JOINT_STATES, 'sensor_msgs/msg/JointState', SAMPLE),
     Forwarded(api.COMMAND, 'sensor_msgs/msg/JointState', REBUILT),
-    *(Forwarded(api.diagnostics_topic(a), 'sensor_msgs/msg/JointState', SAMPLE)
+    *(Forwarded(api.diagnostics_topic(a), 'gantry_interfaces/msg/AxisDiagnostics', SAMPLE)
       for a in api.AXES),
     Forwarded(api.REFERENCE_TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', LATCHED),
-    Forwarded(api.TRIAL_STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', LATCHED),
+    Forwarded(api.TRIAL_STATUS, 'gantry_interfaces/msg/TrialStatus', LATCHED),
     Forwarded(api.TRIAL_SUMMARY, 'std_msgs/msg/String', LATCHED),
-    Forwarded(api.PLANT_RECORD, 'std_msgs/msg/Float64MultiArray', LATCHED),
-    *(Forwarded(api.record_topic(a), 'std_msgs/msg/Float64MultiArray', LATCHED)
+    Forwarded(api.PLANT_RECORD, 'gantry_interfaces/msg/PlantRecord', LATCHED),
+    *(Forwarded(api.record_topic(a), 'gantry_interfaces/msg/ControllerRecord', LATCHED)
       for a in api.AXES),
 )
 """

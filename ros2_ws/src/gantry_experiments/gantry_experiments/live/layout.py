@@ -87,12 +87,11 @@ def samples_tab() -> fl.TabItem:
         x_axis_label='x1 (m)'))
     positions = _sample_plot('Positions (m)', {f'{state}.position[{j}]': a
                                                for j, a in enumerate(api.AXES)}, 'm')
-    u_index = api.DIAGNOSTIC_FIELDS.index('u')
-    s_index = api.DIAGNOSTIC_FIELDS.index('s')
+    # AxisDiagnostics: each of the law's internals is a field of its own.
     u = _sample_plot('u per axis (A), from the diagnostics', {
-        f'{api.diagnostics_topic(a)}.position[{u_index}]': f'u {a}' for a in api.AXES}, 'A')
+        f'{api.diagnostics_topic(a)}.u': f'u {a}' for a in api.AXES}, 'A')
     s = _sample_plot('s per axis (m/s), from the diagnostics', {
-        f'{api.diagnostics_topic(a)}.position[{s_index}]': f's {a}' for a in api.AXES}, 'm/s')
+        f'{api.diagnostics_topic(a)}.s': f's {a}' for a in api.AXES}, 'm/s')
     status = fl.RawMessagesPanel(title='Trial status',
                                  config=fl.RawMessagesConfig(topic_path=api.TRIAL_STATUS))
     summary = fl.RawMessagesPanel(title='Trial summary (JSON)', config=fl.RawMessagesConfig(

@@ -29,21 +29,21 @@ from typing import Callable
 
 import foxglove
 from foxglove.websocket import Capability
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import AxisDiagnostics, ControllerRecord, PlantRecord, TrialStatus
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.cdr import CdrError, stamp_of
-from gantry_common.messages import record_from_message
+from gantry_common.messages import controller_record_from_message, plant_record_from_message
 from gantry_common.node_main import declare_node_options, make_executor
 from gantry_common.qos import SAMPLE_DEPTH, latched_qos
-from gantry_common.records import RecordError
+from gantry_common.records import RecordError, RecordTable
 from gantry_common.sample_messages import command_messages, state_messages
 from gantry_common.spec import ConfigError
 from gantry_experiments.live.channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL, REBUILT,
@@ -61,9 +61,11 @@ STATES = ('trial', 'sample')
 SUBPROTOCOL = 'foxglove.sdk.v1'
 MESSAGE_TYPES = {'sensor_msgs/msg/JointState': JointState,
                  'trajectory_msgs/msg/JointTrajectory': JointTrajectory,
-                 'diagnostic_msgs/msg/DiagnosticStatus': DiagnosticStatus,
                  'std_msgs/msg/String': String,
-                 'std_msgs/msg/Float64MultiArray': Float64MultiArray}
+                 'gantry_interfaces/msg/AxisDiagnostics': AxisDiagnostics,
+                 'gantry_interfaces/msg/TrialStatus': TrialStatus,
+                 'gantry_interfaces/msg/PlantRecord': PlantRecord,
+                 'gantry_interfaces/msg/ControllerRecord': ControllerRecord}
 """The ROS type of every forwarded type name (the pip route has no rosidl_runtime_py)."""
 BACKLOG = 32768
 """Messages queued per viewer (the SDK drops the oldest beyond): a trial's rebuilt burst."""
@@ -190,16 +192,23 @@ class LiveNode(Node):
                            for p in points]
             if len(points) > 1:
                 self.sample_time = self.stamps[1] * 1e-9
+        elif topic == api.PLANT_RECORD:
+            table = plant_record_from_message(deserialize_message(data, PlantRecord), topic)
+            self._assemble('plant', table)
         elif topic.startswith(api.PLANT_RECORD.rsplit('/', 1)[0]):
-            source = topic.rsplit('/', 1)[1]
-            table = record_from_message(deserialize_message(data, Float64MultiArray), topic)
-            done = self.assembler.add(source, table)
-            if done is not None:
-                self._replay(api.COMMAND, command_messages(done[1], self.stamps))
-                if self.states == 'trial':
-                    self._replay(api.JOINT_STATES, state_messages(done[0], self.stamps))
-                self.trial_channel.log(trial_series(*done, self.sample_time),
-                                       log_time=self.now_ns)
+            table = controller_record_from_message(
+                deserialize_message(data, ControllerRecord), topic)
+            self._assemble(topic.rsplit('/', 1)[1], table)
+
+    def _assemble(self, source: str, table: RecordTable) -> None:
+        """Keep one record; at the last of a trial's four, serve what they rebuild."""
+        done = self.assembler.add(source, table)
+        if done is not None:
+            self._replay(api.COMMAND, command_messages(done[1], self.stamps))
+            if self.states == 'trial':
+                self._replay(api.JOINT_STATES, state_messages(done[0], self.stamps))
+            self.trial_channel.log(trial_series(*done, self.sample_time),
+                                   log_time=self.now_ns)
 
     def _replay(self, topic: str, messages: list[tuple[int, bytes]]) -> None:
         """Serve a trial's rebuilt per-sample messages, each at its own stamp."""

@@ -164,7 +164,7 @@ def _bag_paths(folder: Path, listed: Sequence[int] | None) -> dict[int, Path]:
 
 
 def _stamp_ns(message: Any) -> int:
-    """Return the header stamp of a JointState in nanoseconds."""
+    """Return the header stamp of a stamped message in nanoseconds."""
     stamp = message.header.stamp
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
@@ -196,6 +196,24 @@ def _by_stamp(path: Path, topic: str, names: Sequence[str], fields: Sequence[str
     return out
 
 
+def _diagnostics_by_stamp(path: Path, axis: str) -> dict[int, np.ndarray]:
+    """Return {stamp_ns: the DIAGNOSTIC_FIELDS values} of one axis' AxisDiagnostics topic."""
+    from gantry_experiments.bags.read import read_topic
+    topic = diagnostics_topic(axis)
+    out: dict[int, np.ndarray] = {}
+    for _, message in read_topic(path, topic):
+        stamp = _stamp_ns(message)
+        if message.axis != axis:
+            raise ReportError(f'{path}: {topic} at {stamp} ns is of axis {message.axis!r}')
+        if stamp in out:
+            raise ReportError(f'{path}: {topic}: two messages of sample {stamp} ns')
+        out[stamp] = np.array([getattr(message, name) for name in DIAGNOSTIC_FIELDS],
+                              dtype=float)
+    if not out:
+        raise ReportError(f'{path}: {topic} has no messages')
+    return out
+
+
 def load_bag_record(path: Path, iteration: int, sample_time: float | None = None
                     ) -> tuple[TrialRecord, dict[str, Any]]:
     """
@@ -203,7 +221,7 @@ def load_bag_record(path: Path, iteration: int, sample_time: float | None = None
 
     The samples are those of ``/gantry/joint_states`` (position, velocity), ``/gantry/reference``
     (position r, velocity r_dot, the same for every axis) and ``/gantry/<axis>/diagnostics``
-    (the fields s, phi, rho, v, u_st, u_ilc, u as names and positions), matched by header
+    (AxisDiagnostics: the fields s, phi, rho, v, u_st, u_ilc, u), matched by header
     stamp; t = k * Ts with k = stamp / Ts when ``sample_time`` (Ts) is known, else the stamp
     in seconds.
     """
@@ -212,8 +230,7 @@ def load_bag_record(path: Path, iteration: int, sample_time: float | None = None
     try:
         states = _by_stamp(path, JOINT_STATES, AXES, ('position', 'velocity'))
         refs = _by_stamp(path, REFERENCE, AXES, ('position', 'velocity'))
-        diags = [_by_stamp(path, diagnostics_topic(a), DIAGNOSTIC_FIELDS, ('position',))
-                 for a in AXES]
+        diags = [_diagnostics_by_stamp(path, a) for a in AXES]
         summaries = read_topic(path, TRIAL_SUMMARY)
     except BagError as exc:
         raise ReportError(str(exc)) from None
@@ -248,7 +265,7 @@ def load_bag_record(path: Path, iteration: int, sample_time: float | None = None
         reference_rate=np.array([refs[s][1][0] for s in stamps]),
         position=np.array([states[s][0] for s in stamps]),
         velocity=np.array([states[s][1] for s in stamps]),
-        diagnostics=np.stack([np.array([d[s][0] for s in stamps]) for d in diags], axis=1),
+        diagnostics=np.stack([np.array([d[s] for s in stamps]) for d in diags], axis=1),
     )
     return record, entry
 
