@@ -66,6 +66,8 @@ RUN source "/opt/ros/$ROS_DISTRO/setup.bash" \
     && [ "$(head -n 1 install/gantry_sim/lib/gantry_sim/plant)" = '#!/opt/venv/bin/python3' ] \
     && source install/setup.bash \
     && ros2 pkg executables ilc_manager | grep -x 'ilc_manager manager' \
+    && ros2 interface show gantry_interfaces/msg/TrialStatus | grep -q '^uint8 RUNNING' \
+    && ros2 interface show gantry_interfaces/srv/Reset | grep -q '^uint32 attempt' \
     && /opt/venv/bin/python3 -c 'import rosbags, matplotlib, numba, numpy, yaml, rclpy'
 
 # The venv first on PATH, so `python3` in the container is the nodes' interpreter; the ros2

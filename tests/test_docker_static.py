@@ -41,6 +41,9 @@ LAUNCH = SRC / 'gantry_experiments' / 'launch' / 'experiment.launch.py'
 LOCK = ROOT / 'requirements' / 'lock-py312.txt'
 PACKAGES = ('gantry_common', 'gantry_sim', 'gist_controller', 'ilc_core', 'ilc_manager',
             'gantry_experiments')
+"""The Python packages of the workspace, whose manifests and imports are checked."""
+WORKSPACE = (*PACKAGES, 'gantry_interfaces')
+"""Every package colcon builds: a dependency on one is met by the workspace itself."""
 
 CONTAINER_WS = '/ws'
 """The workspace in the image (WORKDIR of the Dockerfile); its install is /ws/install."""
@@ -62,7 +65,8 @@ ROSDEP_KEYS = frozenset({
     'rcl_interfaces', 'builtin_interfaces', 'geometry_msgs', 'trajectory_msgs', 'launch',
     'launch_ros',
     'ament_index_python', 'ament_copyright', 'ament_flake8', 'ament_pep257',
-    'rosbag2_storage_mcap',
+    'rosbag2_storage_mcap', 'ament_cmake', 'rosidl_default_generators',
+    'rosidl_default_runtime',
     # System keys (rosdistro rosdep/python.yaml) for Ubuntu 24.04.
     'python3-numpy', 'python3-yaml', 'python3-pytest', 'python3-matplotlib',
     'python3-setuptools', 'python3-hypothesis', 'python3-scipy',
@@ -626,19 +630,19 @@ def module_key(module: str) -> str:
     """Return the rosdep key (or PIP) that provides an imported module."""
     if module in MODULE_KEYS:
         return MODULE_KEYS[module]
-    if module in ROSDEP_KEYS or module in PACKAGES:
+    if module in ROSDEP_KEYS or module in WORKSPACE:
         return module
     raise AssertionError(f'import {module}: unknown module; map it to a rosdep key or to pip '
                          'in MODULE_KEYS of this test')
 
 
-@pytest.mark.parametrize('package', PACKAGES)
+@pytest.mark.parametrize('package', WORKSPACE)
 def test_manifest_dependencies_are_installable(package):
     """Every package.xml key is a Jazzy rosdep key, a workspace package, or pip-installed."""
     pip = pip_requirements()
     skipped = rosdep_skip_keys()
     for key in manifest_dependencies(package):
-        if key in ROSDEP_KEYS or key in PACKAGES:
+        if key in ROSDEP_KEYS or key in WORKSPACE:
             continue
         assert canonical(key) in pip, (
             f'{package}/package.xml: {key} is not a rosdep key of Jazzy (allowlist in this '
