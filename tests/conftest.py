@@ -89,10 +89,9 @@ class RosHarness:
             self.executor.spin_once(timeout_sec=0.01)
 
     def call(self, client, request=None, timeout: float = 10.0):
-        """Call a service with call_async and spin_until_future_complete; return the answer."""
-        from std_srvs.srv import Trigger
+        """Call a service (default: an empty request) with call_async; return the answer."""
         assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not ready'
-        future = client.call_async(request or Trigger.Request())
+        future = client.call_async(request or client.srv_type.Request())
         self.executor.spin_until_future_complete(future, timeout_sec=timeout)
         assert future.done(), f'no answer from {client.srv_name} within {timeout} s'
         return future.result()

@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt32MultiArray
 
 from gantry_common import interface as api
 from gantry_common.messages import status_from_message
@@ -168,7 +167,7 @@ class Watcher:
 
     def __init__(self, harness) -> None:
         """Subscribe to /gantry/trial, /gantry/trial_status and /gantry/joint_states."""
-        from diagnostic_msgs.msg import DiagnosticStatus
+        from gantry_interfaces.msg import TrialAnnouncement, TrialStatus
         from rclpy.node import Node
         self.harness = harness
         self.node = harness.add(Node('fault_watcher', context=harness.context))
@@ -176,9 +175,9 @@ class Watcher:
         self.attempt = 0
         self.running = False
         self.sample = -1
-        self.node.create_subscription(UInt32MultiArray, api.TRIAL, self._on_trial,
+        self.node.create_subscription(TrialAnnouncement, api.TRIAL, self._on_trial,
                                       latched_qos())
-        self.node.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+        self.node.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                       latched_qos())
         self.node.create_subscription(JointState, api.JOINT_STATES, self._on_state,
                                       monitor_qos())
@@ -197,7 +196,7 @@ class Watcher:
                                 f'{text!r} on the console')
 
     def _on_trial(self, msg) -> None:
-        self.trial, self.attempt = msg.data
+        self.trial, self.attempt = msg.trial, msg.attempt
         self.running = False
         self.sample = -1
 

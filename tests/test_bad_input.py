@@ -7,6 +7,7 @@ Property-based (hypothesis): whatever arrives, no callback raises, and the node'
 state stays consistent.
 """
 
+import contextlib
 import json
 import os
 import stat
@@ -18,13 +19,17 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
-from std_msgs.msg import String, UInt32MultiArray
-from std_srvs.srv import Trigger
+from gantry_interfaces.msg import ControllerRecord, PlantAxisSeries, PlantRecord
+from gantry_interfaces.msg import TrialAnnouncement
+from gantry_interfaces.srv import Reset, StartTrial
+from std_msgs.msg import String
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
 from gantry_common.cdr import encode_joint_state
-from gantry_common.messages import announcement_message
+from gantry_common.messages import (CONTROLLER_SERIES, announcement_message,
+                                    controller_record_from_message, plant_record_from_message)
+from gantry_common.records import RecordError
 from gantry_sim.plant_node import PlantNode
 from gist_controller.controller_node import ControllerNode
 from gist_controller.memory import LearningMemory, encode_memory
@@ -76,43 +81,98 @@ def test_random_bytes_at_every_sample_callback(nodes, data):
     assert (plant.plant.state, plant.plant.sample, controller.runtime.next_sample) == before
 
 
+uint32 = st.integers(min_value=0, max_value=2**32 - 1)
+series = st.lists(floats, max_size=6)
+axis_names = st.sampled_from(['x1', 'x2', 'y', 'z', ''])
+plant_records = st.builds(
+    lambda trial, attempt, instance, ts, axes: PlantRecord(
+        trial=trial, attempt=attempt, instance=instance, sample_time=ts, axes=axes),
+    st.sampled_from([0, 1, 2]), st.sampled_from([0, 1, 2]), st.sampled_from(['', 'p1', 'p2']),
+    st.sampled_from([0.001, 0.002, float('nan')]),
+    st.lists(st.builds(lambda axis, p, v, f, c: PlantAxisSeries(
+        axis=axis, position=p, velocity=v, force=f, command=c),
+        axis_names, series, series, series, series), max_size=4))
+controller_records = st.builds(
+    lambda trial, attempt, axis, ts, columns: ControllerRecord(
+        trial=trial, attempt=attempt, axis=axis, instance='c1', law='gist', sample_time=ts,
+        **dict(zip(CONTROLLER_SERIES, columns))),
+    st.sampled_from([0, 1, 2]), st.sampled_from([0, 1, 2]), axis_names,
+    st.sampled_from([0.001, 0.002]),
+    st.lists(series, min_size=len(CONTROLLER_SERIES), max_size=len(CONTROLLER_SERIES)))
+
+
 @FUZZ
-@given(labels=st.lists(st.text(max_size=20), min_size=0, max_size=3),
-       sizes=st.lists(st.integers(min_value=0, max_value=20), min_size=0, max_size=3),
-       values=st.lists(floats, max_size=60), trial_value=floats)
-def test_random_trial_records_are_refused_or_kept_never_raise(nodes, labels, sizes, values,
-                                                              trial_value):
-    """A record of any shape: refused with a reason, or kept only if it is this attempt's."""
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+@given(records=st.lists(st.one_of(plant_records, controller_records), max_size=4))
+def test_random_trial_records_are_refused_or_kept_never_raise(nodes, records):
+    """A record of any shape: refused with a reason, or kept only if it fits this attempt."""
     harness, plant, controller, manager = nodes
     manager.begin_attempt(AttemptId(1, 1))
-    dims = [MultiArrayDimension(label=label, size=size, stride=size)
-            for label, size in zip(labels, sizes)]
-    msg = Float64MultiArray(layout=MultiArrayLayout(dim=dims), data=[trial_value] + values)
-    manager._on_record('plant', api.PLANT_RECORD, msg)
-    kept = manager.records.get('plant')
-    assert kept is None or kept.data.size == 0 or kept.attempt_id == AttemptId(1, 1)
-    assert kept is not None or manager.record_problems or 'plant' not in manager.records
+    manager.instances.clear()
+    manager.remember_instance(api.PLANT_NODE, 'p1')
+    ts = manager.scenario.timing.sample_time
+    for msg in records:
+        if isinstance(msg, PlantRecord):
+            manager._on_record('plant', plant_record_from_message, 'plant record', msg)
+        else:
+            manager._on_record('x1', controller_record_from_message, 'x1 record', msg)
+    for name, kind, read in (('plant', PlantRecord, plant_record_from_message),
+                             ('x1', ControllerRecord, controller_record_from_message)):
+        readable = []
+        for msg in records:
+            if isinstance(msg, kind) and fits_record(msg, ts):
+                with contextlib.suppress(RecordError):
+                    readable.append(read(msg, 'check'))
+        kept = manager.records.get(name)
+        if readable:  # the first record that fits is kept, as it came
+            assert kept is not None
+            assert np.array_equal(kept.data, readable[0].data, equal_nan=True), name
+        else:
+            assert kept is None, name
+    assert manager.stale.get('record', 0) == sum((m.trial, m.attempt) != (1, 1)
+                                                 for m in records)
+    assert all(manager.record_problems)
+
+
+def fits_record(msg, sample_time: float) -> bool:
+    """Return True if a fuzzed record is of attempt 1.1, Ts, plant p1 or axis x1."""
+    return ((msg.trial, msg.attempt) == (1, 1) and msg.sample_time == sample_time
+            and (msg.instance == 'p1' if isinstance(msg, PlantRecord) else msg.axis == 'x1'))
 
 
 @FUZZ
 @given(text=st.one_of(st.text(max_size=300), st.just('{}'), st.just('[]'), st.just('null')),
-       announced=st.lists(st.integers(min_value=0, max_value=2**32 - 1), max_size=3))
-def test_random_memory_and_trial_messages(nodes, text, announced):
+       trial=uint32, attempt=uint32)
+def test_random_memory_and_trial_messages(nodes, text, trial, attempt):
     """Garbage memory documents are refused with a reason; reset then refuses too."""
     harness, plant, controller, manager = nodes
-    controller._on_trial(UInt32MultiArray(data=announced))
+    before = controller.runtime.announced
+    controller._on_trial(TrialAnnouncement(trial=trial, attempt=attempt))
+    if trial == 0 or attempt == 0:  # names no attempt: logged and ignored
+        assert controller.runtime.announced == before
+    else:
+        assert controller.runtime.announced == AttemptId(trial, attempt)
     controller._on_memory(String(data=text))
     assert controller.runtime.offered is None
     assert controller.runtime.offer_error
-    ok, message = controller.runtime.reset()
+    ok, message = controller.runtime.reset(controller.runtime.announced or AttemptId(1, 1))
     assert not ok and message
 
 
 OPS = st.lists(st.sampled_from(['plant_reset', 'plant_start', 'controller_reset',
+                                'plant_reset_other', 'plant_start_other',
+                                'controller_reset_other',
                                 'announce_1_1', 'announce_1_2', 'announce_2_1', 'memory_1',
                                 'memory_bad', 'reference', 'reference_bad']),
                max_size=12)
+
+
+OTHER = AttemptId(7, 3)
+"""An attempt no op announces: a request for it is always refused."""
+
+
+def request(service, attempt: AttemptId):
+    """Return a Reset or StartTrial request for ``attempt``."""
+    return service.Request(trial=attempt.trial, attempt=attempt.attempt)
 
 
 @FUZZ
@@ -135,36 +195,41 @@ def test_random_service_calls_follow_the_state_machine(nodes, ops):
             stamps = [k * 10**6 for k in range(5 if op == 'reference' else 4)]
             controller.runtime.offer_reference(stamps, [0.0] * len(stamps),
                                                [0.0] * len(stamps), 'test')
-        elif op == 'plant_reset':
+        elif op.startswith('plant_reset'):
             session = plant.session
+            asked = OTHER if op.endswith('_other') else session.announced or AttemptId(1, 1)
             # The manager's reset wins, but over a repeat of the running attempt's own.
             repeat = session.state == api.STATE_RUNNING and session.announced == session.attempt
-            expected = session.announced is not None and not repeat
-            answer = plant._on_reset(Trigger.Request(), Trigger.Response())
+            expected = session.announced == asked and not repeat
+            answer = plant._on_reset(request(Reset, asked), Reset.Response())
             assert answer.success == expected, answer.message
             assert answer.message
             if expected:
                 assert session.state == api.STATE_READY and session.attempt == session.announced
-        elif op == 'plant_start':
+        elif op.startswith('plant_start'):
             session = plant.session
-            was, same = session.state, session.announced == session.attempt
-            answer = plant._on_start(Trigger.Request(), Trigger.Response())
+            asked = OTHER if op.endswith('_other') else session.attempt or AttemptId(1, 1)
+            was, same = session.state, session.announced == session.attempt == asked
+            answer = plant._on_start(request(StartTrial, asked), StartTrial.Response())
             assert answer.success == (was in (api.STATE_READY, api.STATE_RUNNING) and same), \
                 answer.message
             if answer.success and was == api.STATE_READY:
                 assert session.state == api.STATE_RUNNING and plant.plant.sample == 0
         else:
             runtime = controller.runtime
+            asked = OTHER if op.endswith('_other') else runtime.announced or AttemptId(1, 1)
             # A reset again of the running attempt is refused only after its sample 0.
             repeat = runtime.running and runtime.announced == runtime.attempt \
                 and runtime.next_sample > 0
             expected = (controller.connected() is None
-                        and not repeat and runtime.announced is not None
+                        and not repeat and runtime.announced == asked
                         and runtime.offered is not None
                         and runtime.reference is not None
                         and runtime.offered.trial == runtime.announced.trial)
-            answer = controller._on_reset(Trigger.Request(), Trigger.Response())
+            answer = controller._on_reset(request(Reset, asked), Reset.Response())
             assert answer.success == expected, answer.message
+            if answer.success:
+                assert (answer.trial, answer.attempt) == (asked.trial, asked.attempt)
 
 
 def test_out_of_range_parameters_at_run_time(nodes):
@@ -198,8 +263,9 @@ def test_plant_node_trips_on_a_huge_command(nodes):
     """A finite command beyond the current limit aborts the trial with zero force."""
     harness, plant, controller, manager = nodes
     plant._on_trial(announcement_message(AttemptId(1, 1)))
-    assert plant._on_reset(Trigger.Request(), Trigger.Response()).success
-    assert plant._on_start(Trigger.Request(), Trigger.Response()).success
+    assert plant._on_reset(request(Reset, AttemptId(1, 1)), Reset.Response()).success
+    assert plant._on_start(request(StartTrial, AttemptId(1, 1)),
+                           StartTrial.Response()).success
     for axis, u in (('x1', 0.0), ('x2', 1e6), ('y', 0.0)):
         plant._on_command(encode_joint_state(0, [axis], effort=[u]))
     assert plant.session.state == api.STATE_ABORTED

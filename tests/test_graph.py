@@ -113,6 +113,14 @@ def test_every_trial_has_a_bag_that_round_trips(offline_run, tmp_path, domain_id
             u[m.name[0]].append(m.effort[0])
         for axis in api.AXES:
             assert np.array_equal(u[axis], series[f'{axis}_u'])
+            diagnostics = read_topic(bag, api.diagnostics_topic(axis))
+            assert {m.axis for _, m in diagnostics} == {axis}
+            for name in api.DIAGNOSTIC_FIELDS:
+                assert np.array_equal([getattr(m, name) for _, m in diagnostics],
+                                      series[f'{axis}_{name}']), (axis, name)
+        ((_, status),) = read_topic(bag, api.TRIAL_STATUS)  # the plant's last, typed
+        assert (status.state, status.trial, status.attempt) == (status.DONE, trial, 1)
+        assert status.samples_done == n and status.wall.mode == status.wall.MODE_LOCKSTEP
         summary = json.loads(read_topic(bag, api.TRIAL_SUMMARY)[0][1].data)
         expected = iterations(out)[trial - 1]
         assert {k: summary[k] for k in METRIC_KEYS} == {k: expected[k] for k in METRIC_KEYS}
@@ -173,15 +181,15 @@ def test_learning_options_act_the_same_on_the_graph(tmp_path, domain_id):
 
 def test_live_diagnostics_publish_every_sample_and_change_nothing(ros, tmp_path, domain_id):
     """With live_diagnostics each controller publishes N diagnostics; the numbers agree."""
+    from gantry_interfaces.msg import AxisDiagnostics
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState
 
     from gantry_common.qos import sample_qos
     harness = ros()
     watcher = harness.add(Node('diagnostics_watcher', context=harness.context))
     seen = {axis: [] for axis in api.AXES}
     for axis in api.AXES:
-        watcher.create_subscription(JointState, api.diagnostics_topic(axis),
+        watcher.create_subscription(AxisDiagnostics, api.diagnostics_topic(axis),
                                     seen[axis].append, sample_qos())
     overrides = ['samples_per_trial:=300']
     offline = tmp_path / 'offline'
@@ -210,5 +218,7 @@ def test_live_diagnostics_publish_every_sample_and_change_nothing(ros, tmp_path,
     assert all(len(v) == 300 for v in seen.values()), {a: len(v) for a, v in seen.items()}
     series = read_series(live / 'series' / 'trial_0001.csv')
     for axis in api.AXES:
-        assert [m.position[-1] for m in seen[axis]] == series[f'{axis}_u'].tolist()
+        assert {m.axis for m in seen[axis]} == {axis}
+        assert [m.u for m in seen[axis]] == series[f'{axis}_u'].tolist()
+        assert [m.s for m in seen[axis]] == series[f'{axis}_s'].tolist()
     assert iterations(live) == iterations(offline)

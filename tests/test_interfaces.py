@@ -29,7 +29,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 import rosidl_parser.definition as idl
 
-from gantry_interfaces.msg import PlantAxisSeries, PlantRecord, TrialStatus, WallClockStats
+from gantry_common.cdr import CdrError
+from gantry_common.interface import DIAGNOSTIC_FIELDS
+from gantry_common.sample_messages import (AXIS_DIAGNOSTICS, decode_axis_diagnostics,
+                                           encode_axis_diagnostics)
+from gantry_interfaces.msg import (AxisDiagnostics, PlantAxisSeries, PlantRecord, TrialStatus,
+                                   WallClockStats)
 from gantry_interfaces.srv import Reset
 from graph_harness import deadline
 
@@ -253,6 +258,26 @@ def test_rosbags_and_rclpy_agree_on_every_type_hash(typestore, ros):
         node.create_publisher(message_class('msg', name), topic, 1)
         (info,) = node.get_publishers_info_by_topic(topic)
         assert str(info.topic_type_hash) == typestore.hash_rihs01(f'{PACKAGE}/msg/{name}'), name
+
+
+@pytest.mark.parametrize('axis', ['x1', 'x2', 'y', 'longer_axis'])
+def test_the_diagnostics_fast_path_writes_what_rclpy_and_rosbags_read(typestore, axis):
+    """encode_axis_diagnostics: rosbags' bytes exactly, rclpy's values; it decodes rclpy's."""
+    values = tuple(-(n + 1) / 3.0 if n % 2 else (n + 1) / 7.0
+                   for n in range(len(DIAGNOSTIC_FIELDS)))
+    stamp_ns = 12_345_678_901
+    msg = AxisDiagnostics(axis=axis, **dict(zip(DIAGNOSTIC_FIELDS, values)))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    ours = encode_axis_diagnostics(stamp_ns, axis, values)
+    canonical = typestore.serialize_cdr(
+        typestore.deserialize_cdr(serialize_message(msg), AXIS_DIAGNOSTICS), AXIS_DIAGNOSTICS)
+    assert ours == bytes(canonical)
+    assert deserialize_message(ours, AxisDiagnostics) == msg
+    assert decode_axis_diagnostics(serialize_message(msg)) == (stamp_ns, axis, values)
+    with pytest.raises(CdrError):
+        decode_axis_diagnostics(ours[:-1])
+    with pytest.raises(ValueError, match='6 diagnostics values, expected 7'):
+        encode_axis_diagnostics(stamp_ns, axis, values[:-1])
 
 
 CHILD = """

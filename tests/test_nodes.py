@@ -10,18 +10,20 @@ import math
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
+from gantry_interfaces.msg import (AxisDiagnostics, ControllerRecord, PlantRecord,
+                                   TrialAnnouncement, TrialStatus as TrialStatusMsg)
+from gantry_interfaces.srv import GetStatus, Reset, StartTrial
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String, UInt32MultiArray
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
-from std_srvs.srv import Trigger
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
 from gantry_common.cdr import JointStateLayout, encode_joint_state
-from gantry_common.messages import (announcement_message, record_from_message, status_values,
+from gantry_common.messages import (announcement_message, controller_record_from_message,
+                                    plant_record_from_message, status_from_message,
                                     trajectory_message)
 from gantry_common.status import TrialStatus
 from gantry_sim.plant import GantryPlant
@@ -45,19 +47,19 @@ class Probe(Node):
     def __init__(self, **kwargs) -> None:
         """Open the publishers, subscriptions and clients a test needs."""
         super().__init__('probe', **kwargs)
-        self.trial_pub = self.create_publisher(UInt32MultiArray, api.TRIAL, latched_qos())
+        self.trial_pub = self.create_publisher(TrialAnnouncement, api.TRIAL, latched_qos())
         self.memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
         self.command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
         self.state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
         self.trajectory_pub = self.create_publisher(JointTrajectory, api.REFERENCE_TRAJECTORY,
                                                     latched_qos())
         self.records = []
-        self.create_subscription(Float64MultiArray, api.record_topic('x1'),
+        self.create_subscription(ControllerRecord, api.record_topic('x1'),
                                  self.records.append, latched_qos())
         self.plant_records = []
-        self.create_subscription(Float64MultiArray, api.PLANT_RECORD,
+        self.create_subscription(PlantRecord, api.PLANT_RECORD,
                                  self.plant_records.append, latched_qos())
-        self.status_pub = self.create_publisher(DiagnosticStatus, api.TRIAL_STATUS,
+        self.status_pub = self.create_publisher(TrialStatusMsg, api.TRIAL_STATUS,
                                                 latched_qos())
         self.states = []
         self.commands = []
@@ -66,22 +68,22 @@ class Probe(Node):
         self.create_subscription(JointState, api.JOINT_STATES, self.states.append,
                                  sample_qos())
         self.create_subscription(JointState, api.COMMAND, self.commands.append, sample_qos())
-        self.create_subscription(JointState, api.diagnostics_topic('x1'),
+        self.create_subscription(AxisDiagnostics, api.diagnostics_topic('x1'),
                                  self.diagnostics.append, sample_qos())
-        self.create_subscription(DiagnosticStatus, api.TRIAL_STATUS, self._on_status,
+        self.create_subscription(TrialStatusMsg, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
-        self.plant_reset = self.create_client(Trigger, api.reset_service(api.PLANT_NODE))
-        self.plant_start = self.create_client(Trigger, api.START_TRIAL)
-        self.plant_status = self.create_client(Trigger, api.PLANT_STATUS)
-        self.x1_reset = self.create_client(Trigger,
+        self.plant_reset = self.create_client(Reset, api.reset_service(api.PLANT_NODE))
+        self.plant_start = self.create_client(StartTrial, api.START_TRIAL)
+        self.plant_status = self.create_client(GetStatus, api.PLANT_STATUS)
+        self.x1_reset = self.create_client(Reset,
                                            api.reset_service(api.controller_node('x1')))
 
     def _on_status(self, msg) -> None:
-        self.status = msg
+        self.status = status_from_message(msg)
 
     def state(self) -> str | None:
         """Return the plant's reported trial state, if any arrived."""
-        return None if self.status is None else status_values(self.status)['state']
+        return None if self.status is None else self.status.state
 
     def command(self, stamp_ns: int, names, efforts) -> None:
         """Publish one command message with arbitrary content."""
@@ -111,47 +113,66 @@ def announce(harness, probe, trial: int, plant, attempt: int = 1) -> None:
                        what='the trial announcement')
 
 
+def reset(harness, client, trial: int = 1, attempt: int = 1):
+    """Ask a node's reset service for an attempt; return the answer."""
+    return harness.call(client, Reset.Request(trial=trial, attempt=attempt))
+
+
+def start(harness, client, trial: int = 1, attempt: int = 1):
+    """Ask the plant's start service for an attempt; return the answer."""
+    return harness.call(client, StartTrial.Request(trial=trial, attempt=attempt))
+
+
 def test_plant_reset_and_start_refusals(ros):
     """Reset needs an announcement, start a reset; the running attempt's own reset is refused."""
     harness, plant, probe = start_plant(ros)
-    answer = harness.call(probe.plant_reset)
-    assert not answer.success and 'no trial announced' in answer.message
-    answer = harness.call(probe.plant_start)
-    assert not answer.success and 'call reset first' in answer.message
+    answer = reset(harness, probe.plant_reset)
+    assert not answer.success
+    assert 'trial 1 attempt 1 asked for, but no trial is announced here' in answer.message
+    answer = start(harness, probe.plant_start)
+    assert not answer.success and 'reset for no trial; reset first' in answer.message
     announce(harness, probe, 1, plant)
-    answer = harness.call(probe.plant_reset)
+    answer = reset(harness, probe.plant_reset)
     assert answer.success and answer.message.startswith('trial 1 attempt 1: reset')
-    answer = harness.call(probe.plant_start)
+    answer = start(harness, probe.plant_start)
     assert answer.success and answer.message == 'trial 1 attempt 1: started'
     harness.spin_until(lambda: len(probe.states) >= 1, what='state of sample 0')
-    status = json.loads(harness.call(probe.plant_status).message)  # read-only service
-    assert status['state'] == api.STATE_RUNNING and status['trial'] == '1'
-    assert status['attempt'] == '1'
+    status = status_from_message(harness.call(probe.plant_status).status)  # read-only
+    assert status.state == api.STATE_RUNNING and status.attempt_id == AttemptId(1, 1)
+    assert status.instance == plant.instance
     # A start asked again (its answer was lost) changes nothing: no second sample 0.
-    answer = harness.call(probe.plant_start)
+    answer = start(harness, probe.plant_start)
     assert answer.success and 'already running' in answer.message
     for _ in range(20):
         harness.executor.spin_once(timeout_sec=0.005)
     assert len(probe.states) == 1
-    answer = harness.call(probe.plant_reset)
+    answer = reset(harness, probe.plant_reset)
     assert not answer.success and 'running' in answer.message
+    # A start or reset for an attempt not announced is refused, to be asked again.
+    answer = start(harness, probe.plant_start, attempt=2)
+    assert not answer.success and 'reset for trial 1 attempt 1; reset first' in answer.message
+    answer = reset(harness, probe.plant_reset, attempt=2)
+    assert not answer.success
+    assert 'but trial 1 attempt 1 is announced here; retry once' in answer.message
+    assert plant.session.state == api.STATE_RUNNING
     # The manager's reset for another attempt wins over the running one.
     announce(harness, probe, 1, plant, attempt=2)
-    answer = harness.call(probe.plant_reset)
+    answer = reset(harness, probe.plant_reset, attempt=2)
     assert answer.success, answer.message
+    assert (answer.trial, answer.attempt, answer.instance) == (1, 2, plant.instance)
     assert 'trial 1 attempt 1 (sample 0) was stopped' in answer.message
     assert plant.session.state == api.STATE_READY
     assert plant.session.attempt == AttemptId(1, 2)
     harness.spin_until(lambda: probe.status is not None
-                       and status_values(probe.status)['attempt'] == '2', what='the status')
+                       and probe.status.attempt == 2, what='the status')
 
 
 def test_plant_start_waits_for_every_controller(ros):
     """A plant that does not see three controllers' topics refuses to start, saying so."""
     harness, plant, probe = start_plant(ros, overrides=())
     announce(harness, probe, 1, plant)
-    assert harness.call(probe.plant_reset).success
-    answer = harness.call(probe.plant_start)
+    assert reset(harness, probe.plant_reset).success
+    answer = start(harness, probe.plant_start)
     assert not answer.success and 'not yet connected' in answer.message
     assert f'readers of {api.JOINT_STATES} 1 of 3' in answer.message
     assert f'writers of {api.COMMAND} 1 of 3' in answer.message
@@ -162,8 +183,8 @@ def test_plant_steps_in_lock_step_and_matches_the_core(ros):
     """The node integrates a sample only with all three commands, like the core."""
     harness, plant, probe = start_plant(ros)
     announce(harness, probe, 1, plant)
-    assert harness.call(probe.plant_reset).success
-    assert harness.call(probe.plant_start).success
+    assert reset(harness, probe.plant_reset).success
+    assert start(harness, probe.plant_start).success
     scenario = load_scenario(overrides=SHORT)
     currents = [(0.1 * (k + 1), -0.05 * k, 0.2) for k in range(5)]
     for k, u in enumerate(currents):
@@ -190,7 +211,9 @@ def test_plant_steps_in_lock_step_and_matches_the_core(ros):
     assert tuple(plant.plant.state) == core.state
     # Done: one record of the trial, row k = what the plant published and applied.
     harness.spin_until(lambda: probe.plant_records, what='the plant record')
-    table = record_from_message(probe.plant_records[0], 'test')
+    record = probe.plant_records[0]
+    assert (record.trial, record.attempt, record.instance) == (1, 1, plant.instance)
+    table = plant_record_from_message(record, 'test')
     assert table.fields == api.PLANT_RECORD_FIELDS
     for k, msg in enumerate(probe.states):
         assert table.data[k].tolist() == [1.0, 1.0, k, *msg.position, *msg.velocity,
@@ -201,8 +224,8 @@ def running_plant(ros):
     """Return (harness, plant, probe, Ts in ns) with trial 1 running at sample 0."""
     harness, plant, probe = start_plant(ros)
     announce(harness, probe, 1, plant)
-    assert harness.call(probe.plant_reset).success
-    assert harness.call(probe.plant_start).success
+    assert reset(harness, probe.plant_reset).success
+    assert start(harness, probe.plant_start).success
     harness.spin_until(lambda: len(probe.states) == 1, what='state 0')
     return harness, plant, probe, load_scenario(overrides=SHORT).timing.sample_time_ns
 
@@ -222,9 +245,8 @@ def test_a_refused_command_aborts_the_trial_with_zero_force(ros, stamp_in_ts, na
     probe.command(int(stamp_in_ts * ts), names, efforts)
     harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
     assert {k: v for k, v in plant.gate.rejected.items() if v} == {reason: 1}
-    values = status_values(probe.status)
-    assert values['rejected_commands'] == '1' and values[f'rejected.{reason}'] == '1'
-    assert 'command rejected' in probe.status.message
+    assert probe.status.rejected_commands == 1 and probe.status.rejected[reason] == 1
+    assert 'command rejected' in probe.status.reason
     assert plant.plant.applied_force == (0.0, 0.0, 0.0) and plant.plant.sample == 0
 
 
@@ -238,7 +260,7 @@ def test_a_conflicting_command_aborts_and_a_redelivery_is_dropped(ros):
     probe.command(0, ['x1'], [0.7])
     harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
     assert plant.gate.rejected['conflict'] == 1
-    assert 'conflicting command for sample 0: 0.7 after 0.5' in probe.status.message
+    assert 'conflicting command for sample 0: 0.7 after 0.5' in probe.status.reason
 
 
 def test_an_abort_request_stops_the_running_trial_only(ros):
@@ -248,19 +270,19 @@ def test_an_abort_request_stops_the_running_trial_only(ros):
     harness.spin_until(lambda: abort_pub.get_subscription_count() >= 1, what='abort topic')
     abort_pub.publish(String(data='probe: not running yet'))
     announce(harness, probe, 1, plant)
-    assert harness.call(probe.plant_reset).success
+    assert reset(harness, probe.plant_reset).success
     harness.spin_until(lambda: probe.state() == api.STATE_READY, what='ready')
-    assert harness.call(probe.plant_start).success
+    assert start(harness, probe.plant_start).success
     abort_pub.publish(String(data='probe: corrupt data'))
     harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, what='the abort')
-    assert 'abort requested: probe: corrupt data' in probe.status.message
+    assert 'abort requested: probe: corrupt data' in probe.status.reason
 
 
 def test_the_plant_reports_an_instance_id_of_its_own(ros):
     """Two plant nodes report different instance ids (a restart is told apart)."""
     harness, plant, probe = start_plant(ros)
     harness.spin_until(lambda: probe.status is not None, what='the status')
-    first = status_values(probe.status)[api.STATE_KEY_INSTANCE]
+    first = probe.status.instance
     assert first == plant.instance and len(first) == 12
     other = PlantNode(context=harness.context)
     try:
@@ -273,17 +295,17 @@ def test_plant_watchdog_aborts_with_zero_force(ros):
     """No command for longer than the watchdog: zero force, aborted, reason given."""
     harness, plant, probe = start_plant(ros, ONE_CONTROLLER + ['watchdog_timeout:=0.2'])
     announce(harness, probe, 1, plant)
-    assert harness.call(probe.plant_reset).success
-    assert harness.call(probe.plant_start).success
+    assert reset(harness, probe.plant_reset).success
+    assert start(harness, probe.plant_start).success
     harness.spin_until(lambda: len(probe.states) == 1, what='state 0')
     probe.command(0, ['x1'], [1.0])
     harness.spin_until(lambda: probe.state() == api.STATE_ABORTED, timeout=5.0,
                        what='the watchdog abort')
-    assert probe.status.level == DiagnosticStatus.ERROR
-    assert 'x2, y' in probe.status.message and 'sample 0' in probe.status.message
+    assert 'x2, y' in probe.status.reason and 'sample 0' in probe.status.reason
     assert plant.plant.applied_force == (0.0, 0.0, 0.0)
     # After an abort the plant can be reset for the next attempt.
-    assert harness.call(probe.plant_reset).success
+    announce(harness, probe, 1, plant, attempt=2)
+    assert reset(harness, probe.plant_reset, attempt=2).success
 
 
 def start_controller(ros, overrides=(), live_diagnostics=False):
@@ -321,7 +343,7 @@ def test_controller_reset_refused_until_connected_to_the_plant(ros):
     """A controller that does not yet see the plant's topics refuses reset, saying so."""
     harness = ros(SHORT)
     node = harness.add(ControllerNode(api.controller_node('x1'), context=harness.context))
-    answer = node._on_reset(Trigger.Request(), Trigger.Response())
+    answer = node._on_reset(Reset.Request(trial=1, attempt=1), Reset.Response())
     assert not answer.success and 'not yet connected' in answer.message
     assert api.JOINT_STATES in answer.message and api.COMMAND in answer.message
 
@@ -331,24 +353,25 @@ def test_controller_reset_refusals_and_success(ros):
     harness, node, probe = start_controller(ros)
     scenario = load_scenario(overrides=SHORT)
     fingerprint = scenario.learning_fingerprint()
-    answer = harness.call(probe.x1_reset)
-    assert not answer.success and 'no trial announced' in answer.message
+    answer = reset(harness, probe.x1_reset)
+    assert not answer.success and 'but no trial is announced here' in answer.message
     good = LearningMemory(2, np.full((5, 3), 0.25), fingerprint)
     document = json.loads(encode_memory(good))
     document['axes']['x1'][3] = 9.0  # tampered: the checksum no longer matches
     offer(harness, probe, node, good, json.dumps(document))
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, trial=2)
     assert not answer.success and 'checksum' in answer.message
     offer(harness, probe, node, LearningMemory(2, np.zeros((4, 3)), fingerprint))
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, trial=2)
     assert not answer.success and '4 samples, expected 5' in answer.message
     probe.trial_pub.publish(announcement_message(AttemptId(3)))
     harness.spin_until(lambda: node.runtime.announced == AttemptId(3), what='trial 3')
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, trial=3)
     assert not answer.success and 'for trial 2, not 3' in answer.message
     offer(harness, probe, node, good)
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, trial=2)
     assert answer.success, answer.message
+    assert (answer.trial, answer.attempt, answer.instance) == (2, 1, node.runtime.instance)
 
 
 def test_controller_publishes_the_law_output_for_each_sample(ros):
@@ -357,15 +380,16 @@ def test_controller_publishes_the_law_output_for_each_sample(ros):
     scenario = load_scenario(overrides=SHORT)
     memory = LearningMemory(1, np.full((5, 3), 0.125), scenario.learning_fingerprint())
     offer(harness, probe, node, memory)
-    assert harness.call(probe.x1_reset).success
+    assert reset(harness, probe.x1_reset).success
     probe.state_pub.publish(STATE.encode(0, (0.01, 0.5, 0.5), (0.02, 0.0, 0.0), (0.0,) * 3))
     harness.spin_until(lambda: probe.commands and probe.diagnostics, what='the command')
     law = GIST.axis_controller(scenario.law_gains, 0, scenario.timing.sample_time)
     expected = law.step(0.01, 0.02, TRAJECTORY_R[0], TRAJECTORY_R_DOT[0], 0.125)
     assert list(probe.commands[0].name) == ['x1']
     assert probe.commands[0].effort[0] == expected.u
-    assert list(probe.diagnostics[0].name) == list(api.DIAGNOSTIC_FIELDS)
-    assert tuple(probe.diagnostics[0].position) == tuple(expected)
+    diagnostics = probe.diagnostics[0]
+    assert diagnostics.axis == 'x1' and diagnostics.header.stamp.sec == 0
+    assert tuple(getattr(diagnostics, f) for f in api.DIAGNOSTIC_FIELDS) == tuple(expected)
     # A sample beyond the trial produces nothing.
     probe.state_pub.publish(STATE.encode(5 * 10**6, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
     harness.spin_until(lambda: node.runtime.ignored >= 1, what='the ignored sample')
@@ -378,7 +402,7 @@ def test_controller_sends_its_record_once_the_trial_is_complete(ros):
     scenario = load_scenario(overrides=SHORT)
     memory = LearningMemory(1, np.full((5, 3), -0.25), scenario.learning_fingerprint())
     offer(harness, probe, node, memory)
-    assert harness.call(probe.x1_reset).success
+    assert reset(harness, probe.x1_reset).success
     law = GIST.axis_controller(scenario.law_gains, 0, scenario.timing.sample_time)
     expected = []
     for k in range(5):
@@ -389,7 +413,10 @@ def test_controller_sends_its_record_once_the_trial_is_complete(ros):
                          *law.step(y, y_dot, TRAJECTORY_R[k], TRAJECTORY_R_DOT[k], -0.25)))
         harness.spin_until(lambda: len(probe.commands) == k + 1, what=f'command {k}')
     harness.spin_until(lambda: probe.records, what='the record')
-    table = record_from_message(probe.records[0], 'test')
+    record = probe.records[0]
+    assert (record.axis, record.trial, record.attempt) == ('x1', 1, 1)
+    assert record.law == GIST.name and record.instance == node.runtime.instance
+    table = controller_record_from_message(record, 'test')
     assert table.fields == api.CONTROLLER_RECORD_FIELDS
     assert table.data.tolist() == [list(map(float, row)) for row in expected]
     assert not probe.diagnostics  # live_diagnostics is off by default
@@ -407,7 +434,7 @@ def test_controller_gains_change_between_trials_only(ros):
     assert node.runtime.pending_gains.lam == 5.0
     scenario = load_scenario(overrides=SHORT)
     offer(harness, probe, node, LearningMemory.zeros(5, scenario.learning_fingerprint()))
-    assert harness.call(probe.x1_reset).success
+    assert reset(harness, probe.x1_reset).success
     assert node.runtime.gains.k1 == 0.5
 
 
@@ -424,18 +451,18 @@ def test_controller_stops_when_the_plant_aborts(ros):
     scenario = load_scenario(overrides=SHORT)
     memory = LearningMemory.zeros(5, scenario.learning_fingerprint())
     offer(harness, probe, node, memory, attempt=2)
-    assert harness.call(probe.x1_reset).success
-    assert harness.call(probe.x1_reset).success  # again before sample 0: a fresh reset
+    assert reset(harness, probe.x1_reset, attempt=2).success
+    assert reset(harness, probe.x1_reset, attempt=2).success  # again before sample 0: fresh
     probe.state_pub.publish(STATE.encode(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
     harness.spin_until(lambda: probe.commands, what='the command of sample 0')
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, attempt=2)
     assert not answer.success and 'running' in answer.message
     publish_status(probe, api.STATE_ABORTED, 1, 1)  # an earlier attempt's, arriving late
     harness.spin_until(lambda: node.runtime.stale == 1, what='the stale status')
     assert node.runtime.running
     publish_status(probe, api.STATE_ABORTED, 1, 2)
     harness.spin_until(lambda: not node.runtime.running, what='the controller to stop')
-    assert harness.call(probe.x1_reset).success
+    assert reset(harness, probe.x1_reset, attempt=2).success
 
 
 def test_a_reset_for_another_attempt_wins_over_a_stale_trial(ros):
@@ -444,11 +471,11 @@ def test_a_reset_for_another_attempt_wins_over_a_stale_trial(ros):
     scenario = load_scenario(overrides=SHORT)
     memory = LearningMemory.zeros(5, scenario.learning_fingerprint())
     offer(harness, probe, node, memory)
-    assert harness.call(probe.x1_reset).success
+    assert reset(harness, probe.x1_reset).success
     probe.state_pub.publish(STATE.encode(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
     harness.spin_until(lambda: probe.commands, what='the command of sample 0')
     offer(harness, probe, node, memory, attempt=2)
-    answer = harness.call(probe.x1_reset)
+    answer = reset(harness, probe.x1_reset, attempt=2)
     assert answer.success and answer.message.startswith('trial 1 attempt 2: x1 ready')
     assert 'trial 1 attempt 1 (sample 1) was stopped' in answer.message
     assert node.runtime.running and node.runtime.next_sample == 0
