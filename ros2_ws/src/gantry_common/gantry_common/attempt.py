@@ -43,7 +43,13 @@ class AttemptId:
         return f'{self}: {text}'
 
 
-def not_announced(requested: AttemptId, announced: AttemptId | None) -> str:
+NO_ATTEMPT = 'the request names no attempt (trial and attempt count from 1); refused'
+"""The answer to a request whose trial or attempt is 0."""
+
+
+def not_announced(requested: AttemptId | None, announced: AttemptId | None) -> str:
     """Return why a request for ``requested`` waits: another attempt (or none) is announced."""
+    if requested is None:
+        return NO_ATTEMPT
     held = f'{announced} is announced' if announced is not None else 'no trial is announced'
     return f'{requested} asked for, but {held} here; retry once the announcement has arrived'

@@ -18,7 +18,7 @@ The typed messages of ``gantry_interfaces`` to and from the ROS-free records the
 from __future__ import annotations
 
 from array import array
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -32,6 +32,7 @@ from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
 from gantry_common.records import RecordError, RecordTable
 from gantry_common.status import TrialStatus
+from gantry_common.wall_figures import WallClockFigures, lockstep_figures
 
 STATE_CODES = {api.STATE_IDLE: TrialStatusMsg.IDLE, api.STATE_READY: TrialStatusMsg.READY,
                api.STATE_RUNNING: TrialStatusMsg.RUNNING, api.STATE_DONE: TrialStatusMsg.DONE,
@@ -56,20 +57,38 @@ def doubles(values: np.ndarray) -> array:
     return array('d', np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
-def lockstep_wall(samples: int) -> WallClockStats:
-    """Return the wall-clock figures of a lock-step attempt: no deadline, none measured."""
-    return WallClockStats(mode=WallClockStats.MODE_LOCKSTEP, overruns=[0] * len(api.AXES),
-                          samples=samples)
+WALL_SCALARS = ('longest_miss_run', 'latency_p50', 'latency_p99', 'latency_max',
+                'period_mean', 'period_std', 'period_worst', 'samples', 'latency_bin_width')
+"""The scalar fields that WallClockStats and WallClockFigures share, by name."""
 
 
-def status_to_message(status: TrialStatus, stamp_ns: int = 0) -> TrialStatusMsg:
-    """Return the TrialStatus published on /gantry/trial_status, stamped ``stamp_ns``."""
+def wall_to_message(figures: WallClockFigures) -> WallClockStats:
+    """Return the timing figures of a trial as a WallClockStats."""
+    return WallClockStats(mode=figures.mode, overruns=list(figures.overruns),
+                          latency_histogram=list(figures.latency_histogram),
+                          **{name: getattr(figures, name) for name in WALL_SCALARS})
+
+
+def wall_from_message(msg: WallClockStats) -> WallClockFigures:
+    """Read a WallClockStats."""
+    return WallClockFigures(mode=msg.mode, overruns=tuple(int(n) for n in msg.overruns),
+                            latency_histogram=tuple(int(n) for n in msg.latency_histogram),
+                            **{name: getattr(msg, name) for name in WALL_SCALARS})
+
+
+def status_to_message(status: TrialStatus, stamp_ns: int = 0,
+                      wall: WallClockFigures | None = None) -> TrialStatusMsg:
+    """
+    Return the TrialStatus published on /gantry/trial_status, stamped ``stamp_ns``.
+
+    ``wall`` is the attempt's timing so far (lock-step's zeros when None).
+    """
     return TrialStatusMsg(
         header=stamp(stamp_ns), state=STATE_CODES[status.state], trial=status.trial,
         attempt=status.attempt, instance=status.instance, samples_done=status.samples_done,
         reason=status.reason, redelivered_commands=status.redelivered_commands,
         rejected=[RejectionCount(reason=r, count=n) for r, n in status.rejected.items()],
-        wall=lockstep_wall(status.samples_done))
+        wall=wall_to_message(wall or lockstep_figures(status.samples_done)))
 
 
 def status_from_message(msg: TrialStatusMsg) -> TrialStatus:
@@ -79,6 +98,25 @@ def status_from_message(msg: TrialStatusMsg) -> TrialStatus:
                        instance=msg.instance,
                        rejected={r.reason: r.count for r in msg.rejected},
                        redelivered_commands=msg.redelivered_commands, reason=msg.reason)
+
+
+def requested_attempt(request) -> AttemptId | None:
+    """Return the attempt a Reset or StartTrial request names, or None if it names none."""
+    try:
+        return AttemptId(request.trial, request.attempt)
+    except ValueError:
+        return None
+
+
+def fill_answer(response, result: tuple[bool, str], instance: str,
+                attempt: AttemptId | None = None):
+    """Fill a Reset or StartTrial answer: success, message, instance (and a Reset's attempt)."""
+    response.success, response.message = result
+    response.instance = instance
+    if hasattr(response, 'attempt'):
+        response.trial, response.attempt = (attempt.trial, attempt.attempt) if attempt \
+            else (0, 0)
+    return response
 
 
 def announcement_message(attempt: AttemptId) -> TrialAnnouncement:
@@ -111,15 +149,41 @@ def _attempt_of(table: RecordTable, source: str) -> AttemptId:
 
 
 def plant_record_message(table: RecordTable, instance: str, sample_time: float,
-                         stamp_ns: int) -> PlantRecord:
-    """Return the plant's record table as a PlantRecord stamped ``stamp_ns`` (sim time)."""
+                         stamp_ns: int, wall: WallClockFigures | None = None,
+                         held: Mapping[str, Sequence[int]] | None = None) -> PlantRecord:
+    """
+    Return the plant's record table as a PlantRecord stamped ``stamp_ns`` (sim time).
+
+    On the wall clock, ``wall`` holds the attempt's timing and ``held`` each axis's samples
+    whose command was held; in lock-step both are None (zeros, nothing held).
+    """
     attempt = _attempt_of(table, 'plant record')
-    axes = [PlantAxisSeries(axis=axis, **{field: doubles(table.column(f'{column}_{axis}'))
-                                          for field, column in PLANT_SERIES})
+    held = held or {}
+    axes = [PlantAxisSeries(axis=axis, held=list(held.get(axis, ())),
+                            **{field: doubles(table.column(f'{column}_{axis}'))
+                               for field, column in PLANT_SERIES})
             for axis in api.AXES]
     return PlantRecord(header=stamp(stamp_ns), trial=attempt.trial, attempt=attempt.attempt,
                        instance=instance, sample_time=sample_time, axes=axes,
-                       wall=lockstep_wall(table.data.shape[0]))
+                       wall=wall_to_message(wall or lockstep_figures(table.data.shape[0])))
+
+
+def held_from_message(msg: PlantRecord, source: str) -> dict[str, tuple[int, ...]]:
+    """
+    Return each axis's held samples of a PlantRecord (all empty in lock-step).
+
+    RecordError names ``source`` if a list is not strictly increasing within the trial.
+    """
+    out = {}
+    for series in msg.axes:
+        held = tuple(int(k) for k in series.held)
+        if any(b <= a for a, b in zip(held, held[1:])):
+            raise RecordError(f'{source}: held samples of {series.axis} are not increasing')
+        if held and held[-1] >= len(series.command):
+            raise RecordError(f'{source}: {series.axis} held at sample {held[-1]}, beyond '
+                              f'the {len(series.command)} samples')
+        out[series.axis] = held
+    return out
 
 
 def controller_record_message(table: RecordTable, axis: str, instance: str, law: str,
@@ -165,13 +229,18 @@ def controller_record_from_message(msg: ControllerRecord, source: str) -> Record
 
 
 def check_record_origin(msg: PlantRecord | ControllerRecord, source: str, sample_time: float,
-                        axis: str | None = None, instance: str | None = None) -> None:
+                        axis: str | None = None, instance: str | None = None,
+                        mode: str | None = None) -> None:
     """
     Raise RecordError, naming ``source``, if a record is not of this run's configuration.
 
-    Its sample time must be ``sample_time``, a ControllerRecord's axis ``axis``, and its
-    sender ``instance`` (the one that answered this attempt's reset) when that is known.
+    Its sample time must be ``sample_time``, a ControllerRecord's axis ``axis``, its
+    sender ``instance`` (the one that answered this attempt's reset) when that is known,
+    and a PlantRecord's clock mode ``mode`` when given.
     """
+    if mode is not None and msg.wall.mode != mode:
+        raise RecordError(f'{source}: a record of clock mode {msg.wall.mode!r}, but this run '
+                          f'is {mode!r}')
     if msg.sample_time != sample_time:
         raise RecordError(f'{source}: sample time {msg.sample_time!r} s, expected '
                           f'{sample_time!r} s (a record of another configuration)')
@@ -180,6 +249,23 @@ def check_record_origin(msg: PlantRecord | ControllerRecord, source: str, sample
     if instance and msg.instance != instance:
         raise RecordError(f'{source}: sent by instance {msg.instance!r}, but this attempt was '
                           f'reset by instance {instance!r}')
+
+
+def read_record_message(msg: PlantRecord | ControllerRecord, source: str, sample_time: float,
+                        axis: str | None = None, instance: str | None = None,
+                        mode: str | None = None):
+    """
+    Check where a whole-trial record comes from (:func:`check_record_origin`) and read it.
+
+    Return ``(table, wall)``: ``wall`` is a PlantRecord's wall-clock figures and held samples
+    per axis, None for a ControllerRecord. RecordError names ``source``.
+    """
+    if isinstance(msg, PlantRecord):
+        check_record_origin(msg, source, sample_time, None, instance, mode)
+        return plant_record_from_message(msg, source), (wall_from_message(msg.wall),
+                                                        held_from_message(msg, source))
+    check_record_origin(msg, source, sample_time, axis, instance)
+    return controller_record_from_message(msg, source), None
 
 
 def trajectory_message(stamps_ns: np.ndarray, positions: np.ndarray,

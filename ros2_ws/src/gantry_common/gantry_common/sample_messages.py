@@ -18,7 +18,7 @@ import struct
 from typing import Iterator, Mapping, Sequence
 
 from gantry_common import interface as api
-from gantry_common.cdr import _Reader, ENCAPSULATION, JointStateLayout
+from gantry_common.cdr import _Reader, ENCAPSULATION, JointStateLayout, decode_joint_state
 from gantry_common.records import RecordTable
 
 STATE_LAYOUT = JointStateLayout(api.AXES, 3, 3, 3)
@@ -78,6 +78,21 @@ def decode_axis_diagnostics(data: bytes | bytearray | memoryview
     reader.string()  # frame_id, unused
     axis = reader.string()
     return stamp_ns, axis, reader.fixed_doubles(_DIAGNOSTIC_COUNT)
+
+
+def decode_command(data: bytes) -> tuple[int, Sequence[str], Sequence[float]]:
+    """
+    Return ``(stamp_ns, names, efforts)`` of a /gantry/command message.
+
+    The one-axis layouts first (the fast path of every well-formed command), then any
+    JointState; :class:`gantry_common.cdr.CdrError` if it is none.
+    """
+    for axis, layout in zip(api.AXES, COMMAND_LAYOUTS):
+        decoded = layout.decode(data)
+        if decoded is not None:
+            return decoded[0], (axis,), decoded[3]
+    stamp_ns, names, _, _, effort = decode_joint_state(data)
+    return stamp_ns, names, effort
 
 
 def state_messages(plant: RecordTable, stamps: Sequence[int]) -> list[Stamped]:

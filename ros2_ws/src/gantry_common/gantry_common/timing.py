@@ -53,3 +53,37 @@ class Timing:
         """Return k for an exact sample stamp, or None if the stamp is between samples."""
         k, rest = divmod(stamp_ns, self.sample_time_ns)
         return k if rest == 0 else None
+
+
+LOCKSTEP = 'lockstep'
+"""The plant steps a sample once it holds every axis's command for it: exact, repeatable."""
+WALL = 'wall'
+"""The plant steps every Ts on the monotonic clock; a command that comes late is not waited for."""
+CLOCK_MODES = (LOCKSTEP, WALL)
+
+
+@dataclass(frozen=True)
+class ClockOptions:
+    """How the plant paces a trial (the scenario's ``timing`` block)."""
+
+    mode: str = param(
+        'lockstep: the plant steps a sample once it holds every command (bit-exact, the '
+        'default); wall: it steps sample k at t0 + k Ts on the monotonic clock, applying the '
+        'newest command of each axis and counting a late one as an overrun', '',
+        choices=CLOCK_MODES)
+    max_overrun_fraction: float = param(
+        'Wall clock: an axis whose overruns pass this share of the samples aborts the '
+        'attempt, which is run again and never stored', '', low=0.0, high=1.0)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate_fields(self, 'timing')
+
+    @property
+    def wall(self) -> bool:
+        """Return True when the plant runs on the wall clock."""
+        return self.mode == WALL
+
+
+LOCKSTEP_CLOCK = ClockOptions(mode=LOCKSTEP, max_overrun_fraction=0.02)
+"""The default: lock-step (the overrun limit acts only on the wall clock)."""

@@ -1,6 +1,5 @@
 # Timing of one trial on the wall clock. In lock-step mode the plant waits for every command,
-# so no deadline exists: overruns and longest_miss_run are zero and only the latency and
-# period figures carry information.
+# so no deadline exists: the mode is MODE_LOCKSTEP and every figure is zero.
 
 string MODE_LOCKSTEP='lockstep'  # the plant steps once it holds all commands of the sample
 string MODE_WALL='wall'          # the plant steps on a wall-clock period, late or not
@@ -16,3 +15,6 @@ float64 period_mean        # plant step period on the wall clock, mean (s)
 float64 period_std         # plant step period, standard deviation (s)
 float64 period_worst       # plant step period, longest (s)
 uint32 samples             # samples these figures cover
+float64 latency_bin_width  # width of each bin of latency_histogram (s)
+uint32[] latency_histogram # commands by latency: bin i counts [i, i + 1) widths; the last bin
+                           # also counts every longer one
