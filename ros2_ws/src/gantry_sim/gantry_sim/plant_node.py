@@ -1,20 +1,19 @@
 """
-The ``gantry_sim`` node: the simulated H-gantry, stepped in lock-step with its commands.
+The ``gantry_sim`` node: the simulated H-gantry, in lock-step or on the wall clock.
 
-For sample k it publishes the carriage states and /clock, stamped t_k; it integrates one
-period only once it holds a valid command of every axis stamped t_k, and when the trial is
-done it publishes its record of the trial once. The attempt is announced on /gantry/trial,
-prepared by ``~/reset`` (which wins over any other attempt still running) and started by
-``~/start_trial`` once every controller is matched; its state is reported on
-/gantry/trial_status. A wall-clock watchdog aborts a trial whose commands stop coming; it
-never changes the numbers of a trial that completes. A refused command during a trial
-(non-finite, mis-stamped, conflicting) aborts it at once: a trial that saw one is never
-stored, so running it on would be wasted. A controller or the manager that finds the
-trial's data corrupt asks for the same abort on /gantry/abort_request.
+For sample k it publishes the carriage states and /clock, stamped t_k. In lock-step
+(:mod:`gantry_sim.session`) it integrates a period once it holds a valid command of every
+axis stamped t_k; on the wall clock (``timing.mode: wall``, :mod:`gantry_sim.wall_session`)
+a pacer thread steps sample k at t0 + k Ts, holding the last command of an axis that is
+late. Done, it publishes the trial's record once. ``~/reset`` prepares the attempt announced
+on /gantry/trial (winning over any other still running), ``~/start_trial`` starts it once
+every controller is matched; /gantry/trial_status reports it. A watchdog, a refused command
+(non-finite, mis-stamped, conflicting) or a request on /gantry/abort_request aborts it.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 from gantry_interfaces.msg import PlantRecord, TrialAnnouncement
@@ -28,16 +27,18 @@ from std_msgs.msg import String
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
-from gantry_common.cdr import CdrError, decode_joint_state, encode_clock
-from gantry_common.messages import (plant_record_message, take_announcement,
-                                    status_to_message)
+from gantry_common.cdr import CdrError, encode_clock
+from gantry_common.messages import (fill_answer, plant_record_message, requested_attempt,
+                                    status_to_message, take_announcement)
 from gantry_common.node_main import declare_node_options, node_instance, run_node
-from gantry_common.sample_messages import COMMAND_LAYOUTS, STATE_LAYOUT
+from gantry_common.sample_messages import STATE_LAYOUT, decode_command
 from gantry_common.qos import clock_qos, latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
-from gantry_common.timing import Timing
+from gantry_common.timing import ClockOptions, Timing
 from gantry_sim.plant import GantryPlant, PlantParams
-from gantry_sim.session import ENDED, STEPPED, PlantSession
+from gantry_sim.session import ENDED, STEPPED
+from gantry_sim.wall_clock import PacerThread
+from gantry_sim.wall_session import make_session
 
 WATCHDOG_TIMEOUT = 0.5
 """Default of ``watchdog_timeout``: a command missing this long aborts the trial [s]."""
@@ -56,16 +57,19 @@ class PlantNode(Node):
         self.declare_parameter('expected_controllers', len(api.AXES), ParameterDescriptor(
             description='Readers of the states and writers of commands that must be matched '
             'before a trial may start (one per controller)', read_only=True))
-        declare_record(self, Timing, '')
-        declare_record(self, PlantParams, 'plant')
+        for cls, prefix in ((Timing, ''), (PlantParams, 'plant'), (ClockOptions, 'timing')):
+            declare_record(self, cls, prefix)
         self.timing = read_record(self, Timing, '')
+        self.clock_options = read_record(self, ClockOptions, 'timing')
         self._expected_controllers = int(self.get_parameter('expected_controllers').value)
         watchdog = float(self.get_parameter('watchdog_timeout').value)
         # The instance id is not part of any result: it only tells a restarted plant from
         # the one it replaced.
-        self.session = PlantSession(GantryPlant(read_record(self, PlantParams, 'plant'),
-                                                self.timing),
-                                    self.timing, watchdog, node_instance(self))
+        self.session = make_session(
+            GantryPlant(read_record(self, PlantParams, 'plant'), self.timing), self.timing,
+            watchdog, node_instance(self), self.clock_options)
+        self._lock = threading.Lock()  # the pacer thread and the callbacks share the session
+        self._pacer: PacerThread | None = None
         self._state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
         self._record_pub = self.create_publisher(PlantRecord, api.PLANT_RECORD, latched_qos())
         self._clock_pub = self.create_publisher(Clock, api.CLOCK, clock_qos())
@@ -99,47 +103,62 @@ class PlantNode(Node):
         return self.session.gate
 
     def _on_trial(self, msg: TrialAnnouncement) -> None:
-        take_announcement(msg, self.session.announce, self.get_logger())
+        with self._lock:
+            take_announcement(msg, self.session.announce, self.get_logger())
 
     def _on_abort_request(self, msg: String) -> None:
-        self._after(self.session.request_abort(msg.data))
+        with self._lock:
+            self._after(self.session.request_abort(msg.data))
 
     def _on_reset(self, request: Reset.Request, response: Reset.Response):
-        superseding = self.session.state == api.STATE_RUNNING
-        try:
-            requested = AttemptId(request.trial, request.attempt)
-        except ValueError as exc:
-            response.success, response.message = False, f'reset refused: {exc}'
-        else:
-            response.success, response.message = self.session.reset(requested)
-        response.instance = self.instance
-        held = self.session.attempt
-        response.trial, response.attempt = (held.trial, held.attempt) if held else (0, 0)
-        if response.success:
-            if superseding:  # the manager gave up on the attempt this plant still ran
-                self.get_logger().warning(response.message)
-            self._publish_status()
+        with self._lock:
+            superseding = self.session.state == api.STATE_RUNNING
+            fill_answer(response, self.session.reset(requested_attempt(request)),
+                        self.instance, self.session.attempt)
+            if response.success:
+                if superseding:  # the manager gave up on the attempt this plant still ran
+                    self.get_logger().warning(response.message)
+                self._publish_status()
+        self._stop_pacer()  # a superseded attempt's pacer ends
         return response
 
     def _on_start(self, request: StartTrial.Request, response: StartTrial.Response):
         # A restarted plant may be asked to start before DDS has matched it with every
         # controller: sample 0 would then be lost. The manager asks again.
-        response.instance = self.instance
         missing = self.unmatched()
         if missing is not None:
-            response.success, response.message = False, f'not yet connected: {missing}; retry'
-            return response
-        try:
-            requested = AttemptId(request.trial, request.attempt)
-        except ValueError as exc:
-            response.success, response.message = False, f'start refused: {exc}'
-            return response
-        was_running = self.session.state == api.STATE_RUNNING
-        response.success, response.message = self.session.start(requested, time.monotonic())
-        if response.success and not was_running:
-            self._publish_status()
-            self._publish_sample()
+            return fill_answer(response, (False, f'not yet connected: {missing}; retry'),
+                               self.instance)
+        requested = requested_attempt(request)
+        with self._lock:
+            was_running = self.session.state == api.STATE_RUNNING
+            now_ns = time.monotonic_ns()
+            fill_answer(response, self.session.start(requested, now_ns * 1e-9), self.instance)
+            if response.success and not was_running:
+                self._publish_status()
+                self._publish_sample()
+                if self.clock_options.wall:
+                    self._pacer = PacerThread(self.timing.sample_time_ns, now_ns, self._lock,
+                                              lambda now: self._tick(requested, now))
         return response
+
+    def _tick(self, attempt: AttemptId, now_ns: int) -> bool:
+        """Step the wall-clock attempt at ``now_ns``; return False once it is over."""
+        if self.session.attempt != attempt:
+            return False
+        event = self.session.tick(now_ns * 1e-9)
+        self._after(event)
+        return event == STEPPED
+
+    def _stop_pacer(self) -> None:
+        pacer, self._pacer = self._pacer, None
+        if pacer is not None:
+            pacer.stop()
+
+    def destroy_node(self) -> None:
+        """Stop the pacer thread (if one runs), then destroy the node."""
+        self._stop_pacer()
+        super().destroy_node()
 
     def unmatched(self) -> str | None:
         """Return what is not yet matched with the controllers, or None when all is."""
@@ -152,26 +171,22 @@ class PlantNode(Node):
 
     def _on_status_request(self, request: GetStatus.Request, response: GetStatus.Response):
         # Read-only, for a caller that cannot wait for the topic.
-        response.status = self._status_message()
+        with self._lock:
+            response.status = self._status_message()
         return response
 
     def _on_command(self, data: bytes) -> None:
-        for axis, layout in zip(api.AXES, COMMAND_LAYOUTS):
-            decoded = layout.decode(data)
-            if decoded is not None:
-                event = self.session.offer(decoded[0], (axis,), decoded[3], time.monotonic())
-                break
-        else:
+        with self._lock:
             try:
-                stamp_ns, names, _, _, effort = decode_joint_state(data)
+                stamp_ns, names, effort = decode_command(data)
             except CdrError as exc:
-                event = self.session.malformed(str(exc))
+                self._after(self.session.malformed(str(exc)))
             else:
-                event = self.session.offer(stamp_ns, names, effort, time.monotonic())
-        self._after(event)
+                self._after(self.session.offer(stamp_ns, names, effort, time.monotonic()))
 
     def _on_watchdog(self) -> None:
-        self._after(self.session.check_watchdog(time.monotonic()))
+        with self._lock:
+            self._after(self.session.check_watchdog(time.monotonic()))
 
     def _after(self, event: str | None) -> None:
         if event == STEPPED:
@@ -184,7 +199,7 @@ class PlantNode(Node):
             if record is not None:  # done: the trial's record, once, before the status
                 self._record_pub.publish(plant_record_message(
                     record, self.instance, self.timing.sample_time,
-                    self.timing.stamp_ns(record.data.shape[0] - 1)))
+                    self.timing.stamp_ns(record.data.shape[0] - 1), *self.session.wall_clock()))
             self._publish_status()
 
     def _publish_sample(self) -> None:
@@ -196,7 +211,8 @@ class PlantNode(Node):
 
     def _status_message(self) -> TrialStatusMsg:
         status = self.session.status()
-        return status_to_message(status, self.timing.stamp_ns(status.samples_done))
+        return status_to_message(status, self.timing.stamp_ns(status.samples_done),
+                                 self.session.wall_clock()[0])
 
     def _publish_status(self) -> None:
         self._status_pub.publish(self._status_message())

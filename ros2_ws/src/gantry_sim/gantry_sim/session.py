@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from gantry_common import interface as api
-from gantry_common.attempt import AttemptId, not_announced
+from gantry_common.attempt import NO_ATTEMPT, AttemptId, not_announced
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
 from gantry_common.timing import Timing
@@ -73,19 +73,20 @@ class PlantSession:
         """Note the attempt the manager announced."""
         self.announced = attempt
 
-    def reset(self, requested: AttemptId) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId | None) -> tuple[bool, str]:
         """
         Prepare the ``requested`` attempt from the zero state; return (success, message).
 
         Only the announced attempt is reset for: a request for another one is refused, to be
-        asked again once the announcement has arrived (it travels apart from the request).
+        asked again once the announcement has arrived (it travels apart from the request); a
+        request that names none (None) is refused.
         The manager's reset wins over any trial that is not the announced attempt running:
         a trial of another attempt still running (the manager gave up on it while this
         plant was stalled or cut off) is aborted first. Only a repeat of the reset of the
         attempt already running is refused, so that a late duplicate never restarts it.
         """
         announced = self.announced
-        if announced != requested:
+        if requested is None or announced != requested:
             return False, not_announced(requested, announced)
         superseded = ''
         if self.state == api.STATE_RUNNING:
@@ -104,7 +105,7 @@ class PlantSession:
                                      self.timing.samples_per_trial)
         return True, announced.answer(f'reset (plant {self.instance}){superseded}')
 
-    def start(self, requested: AttemptId, now: float) -> tuple[bool, str]:
+    def start(self, requested: AttemptId | None, now: float) -> tuple[bool, str]:
         """
         Start the ``requested`` attempt, which it was reset for; on success sample 0 is next.
 
@@ -112,6 +113,8 @@ class PlantSession:
         manager asks again when an answer is lost); the state before the call tells the
         two apart.
         """
+        if requested is None:
+            return False, NO_ATTEMPT
         if requested != self.attempt:
             return False, (f'cannot start {requested}: the plant is reset for '
                            f'{self.attempt or "no trial"}; reset first')
@@ -211,6 +214,10 @@ class PlantSession:
         self.state = api.STATE_ABORTED
         self.reason = reason
         return ENDED
+
+    def wall_clock(self) -> tuple[None, None]:
+        """Return the attempt's wall-clock figures and held samples: none in lock-step."""
+        return None, None
 
     def status(self) -> TrialStatus:
         """Return the trial status to report."""

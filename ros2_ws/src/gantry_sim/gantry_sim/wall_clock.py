@@ -8,7 +8,8 @@ A command that is not there by then is an *overrun*: the plant applies the axis'
 command again (it *holds* it) and counts the miss, as the controller manager of ros2_control
 counts missed cycles. :class:`WallClockAccount` keeps those counts, the state-to-command
 latencies and the plant's step times of one trial, and gives the figures of
-``gantry_interfaces/WallClockStats`` (:class:`WallClockFigures`) and a latency histogram.
+``gantry_interfaces/WallClockStats`` (:class:`~gantry_common.wall_figures.WallClockFigures`,
+with the latency histogram).
 
 :class:`WallGate` is the plant's command gate in that mode: the lock-step
 :class:`~gantry_sim.lockstep.CommandGate` rules for each command, plus the deadline: at each
@@ -22,18 +23,28 @@ hand-made timelines; the pacer takes its clock and its sleep as arguments for th
 
 from __future__ import annotations
 
+import sys
+import threading
 import time
-from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
 
 from gantry_common.interface import AXES
-from gantry_common.timing import Timing
+from gantry_common.timing import WALL, Timing
+from gantry_common.wall_figures import WallClockFigures
 from gantry_sim.lockstep import CommandGate
 
 NS = 1e-9
 """Seconds per nanosecond."""
+SWITCH_INTERVAL = 1e-4
+"""The interpreter's thread switch interval while a pacer runs [s]: a thread running Python
+(another node of the process, say) yields to the pacer within this, not within the default
+5 ms, which is five periods at 1 kHz."""
+LATENCY_BIN_WIDTH = 50e-6
+"""Width of a bin of the latency histogram [s]."""
+LATENCY_BINS = 40
+"""Bins of the latency histogram: 0 to 2 ms, the last also counting every longer latency."""
 
 
 def step_time(t0_ns: int, period_ns: int, k: int) -> int:
@@ -66,9 +77,9 @@ class Pacer:
         self.t0_ns: int | None = None
         self.late_steps = 0
 
-    def start(self) -> int:
-        """Take now as the time of step 0 and return it."""
-        self.t0_ns = self.clock()
+    def start(self, t0_ns: int | None = None) -> int:
+        """Take ``t0_ns`` (default: now) as the time of step 0 and return it."""
+        self.t0_ns = self.clock() if t0_ns is None else t0_ns
         self.late_steps = 0
         return self.t0_ns
 
@@ -86,28 +97,47 @@ class Pacer:
         return now
 
 
-@dataclass(frozen=True)
-class WallClockFigures:
-    """The timing figures of one trial (units: seconds; counts per axis in axis order)."""
+class PacerThread:
+    """
+    A thread that calls ``tick(now_ns)`` at each step time k = 1, 2, ... (step 0 is at t0).
 
-    overruns: tuple[int, ...]
-    longest_miss_run: int
-    latency_p50: float
-    latency_p99: float
-    latency_max: float
-    period_mean: float
-    period_std: float
-    period_worst: float
-    samples: int
+    Each call holds ``lock`` (shared with whatever else touches the plant); the thread ends
+    when ``tick`` returns False or :meth:`stop` is called, and ``stop`` waits for it.
+    """
+
+    def __init__(self, period_ns: int, t0_ns: int, lock: threading.Lock,
+                 tick: Callable[[int], bool]) -> None:
+        """Start pacing at once (and let the interpreter switch threads quickly enough)."""
+        if sys.getswitchinterval() > SWITCH_INTERVAL:
+            sys.setswitchinterval(SWITCH_INTERVAL)
+        self._pacer = Pacer(period_ns)
+        self._pacer.start(t0_ns)
+        self._lock = lock
+        self._tick = tick
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='gantry_sim pacer',
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        k = 1
+        while not self._stopping.is_set():
+            now_ns = self._pacer.wait(k)
+            with self._lock:
+                if self._stopping.is_set() or not self._tick(now_ns):
+                    return
+            k += 1
 
     @property
-    def total_overruns(self) -> int:
-        """Return the overruns of every axis together."""
-        return sum(self.overruns)
+    def late_steps(self) -> int:
+        """Return the steps taken more than one period after their time."""
+        return self._pacer.late_steps
 
-    def miss_rate(self) -> tuple[float, ...]:
-        """Return each axis's overruns as a fraction of the samples."""
-        return tuple(n / self.samples if self.samples else 0.0 for n in self.overruns)
+    def stop(self) -> None:
+        """End the thread (after its current step) and wait for it; call without the lock."""
+        self._stopping.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join()
 
 
 class WallClockAccount:
@@ -178,13 +208,20 @@ class WallClockAccount:
         """Return the plant's step periods (ns) between consecutive stepped samples."""
         return np.diff(self._step_ns[self._step_ns >= 0])
 
-    def figures(self) -> WallClockFigures:
+    def held_samples(self, axis: str) -> tuple[int, ...]:
+        """Return the samples at which ``axis``'s command was missing and its last one held."""
+        return tuple(int(k) for k in np.flatnonzero(self._missed[self._axis(axis)]))
+
+    def figures(self, bin_width: float = LATENCY_BIN_WIDTH,
+                bins: int = LATENCY_BINS) -> WallClockFigures:
         """Return the trial's figures (zeros where nothing was measured)."""
         any_missed = self._missed.any(axis=0)
         # Statistics of the integer nanoseconds, scaled last: equal periods give std 0.
         latency = self.latencies_ns().astype(np.float64)
         period = self.periods_ns().astype(np.float64)
+        counts, _ = self.histogram(bin_width, bins)
         return WallClockFigures(
+            mode=WALL,
             overruns=self.overruns(),
             longest_miss_run=longest_run(any_missed),
             latency_p50=_percentile(latency, 50.0) * NS,
@@ -193,10 +230,12 @@ class WallClockAccount:
             period_mean=(float(period.mean()) if period.size else 0.0) * NS,
             period_std=(float(period.std()) if period.size else 0.0) * NS,
             period_worst=(float(period.max()) if period.size else 0.0) * NS,
-            samples=int((self._step_ns >= 0).sum()))
+            samples=int((self._step_ns >= 0).sum()),
+            latency_bin_width=bin_width,
+            latency_histogram=tuple(int(n) for n in counts))
 
-    def histogram(self, bin_width: float = 50e-6, bins: int = 40) -> tuple[np.ndarray,
-                                                                              np.ndarray]:
+    def histogram(self, bin_width: float = LATENCY_BIN_WIDTH,
+                  bins: int = LATENCY_BINS) -> tuple[np.ndarray, np.ndarray]:
         """
         Return ``(counts, edges)`` of the latencies in ``bins`` bins of ``bin_width`` s.
 

@@ -23,11 +23,12 @@ from typing import Sequence
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
-from gantry_common.timing import Timing
+from gantry_common.timing import ClockOptions, Timing
+from gantry_common.wall_figures import WallClockFigures
 from gantry_sim.lockstep import NOT_RUNNING
 from gantry_sim.plant import GantryPlant
 from gantry_sim.session import ENDED, STEPPED, PlantSession
-from gantry_sim.wall_clock import WallClockFigures, WallGate
+from gantry_sim.wall_clock import WallGate
 
 NS_PER_S = 1_000_000_000
 
@@ -47,7 +48,7 @@ class WallPlantSession(PlantSession):
         self.wall = WallGate(timing)
         self.gate = self.wall.gate
 
-    def reset(self, requested: AttemptId) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId | None) -> tuple[bool, str]:
         """Reset as in lock-step, with a new account of the deadlines."""
         ok, message = super().reset(requested)
         if ok:
@@ -94,6 +95,14 @@ class WallPlantSession(PlantSession):
         """Return the deadline figures of the current (or last) attempt."""
         return self.wall.account.figures()
 
+    def held(self) -> dict[str, tuple[int, ...]]:
+        """Return each axis's samples whose command was held, in the current attempt."""
+        return {axis: self.wall.account.held_samples(axis) for axis in self.wall.axes}
+
+    def wall_clock(self) -> tuple[WallClockFigures, dict[str, tuple[int, ...]]]:
+        """Return the attempt's figures and held samples (what its record and status send)."""
+        return self.figures(), self.held()
+
     def _limit_passed(self, k: int) -> str | None:
         account = self.wall.account
         for axis in self.wall.axes:
@@ -110,4 +119,13 @@ class WallPlantSession(PlantSession):
         return None
 
 
-__all__ = ['ENDED', 'STEPPED', 'WallPlantSession']
+def make_session(plant: GantryPlant, timing: Timing, watchdog_timeout: float, instance: str,
+                 clock: ClockOptions) -> PlantSession:
+    """Return the plant's session for ``clock``: lock-step, or paced on the wall clock."""
+    if clock.wall:
+        return WallPlantSession(plant, timing, watchdog_timeout, instance,
+                                clock.max_overrun_fraction)
+    return PlantSession(plant, timing, watchdog_timeout, instance)
+
+
+__all__ = ['ENDED', 'STEPPED', 'WallPlantSession', 'make_session']

@@ -59,6 +59,13 @@ def test_overruns_and_the_longest_run_count_what_was_missed():
     assert figures.miss_rate() == (4 / 60, 2 / 60, 0.0)
     late_latency = TS + TS // 2  # from the step to half a period after the deadline
     assert figures.latency_max == pytest.approx(late_latency * 1e-9, abs=1e-15)
+    assert [account.held_samples(a) for a in AXES] == [(3, 4, 5, 40), (5, 6), ()]
+    assert figures.mode == 'wall'
+    # The figures carry the default histogram, every received command in one bin or another.
+    counts, edges = account.histogram()
+    assert figures.latency_histogram == tuple(counts.tolist())
+    assert figures.latency_bin_width == edges[1] - edges[0]
+    assert sum(figures.latency_histogram) == account.latencies_ns().size
 
 
 def test_the_watchdog_sees_consecutive_misses_and_a_good_command_ends_the_run():

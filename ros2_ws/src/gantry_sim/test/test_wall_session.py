@@ -92,6 +92,7 @@ def test_a_missed_command_is_held_and_counted():
     figures = wall.figures()
     assert figures.overruns == (0, 2, 1)
     assert figures.longest_miss_run == 2
+    assert wall.held() == {'x1': (), 'x2': (4, 5), 'y': (9,)}
 
 
 def test_the_watchdog_aborts_after_its_timeout_in_consecutive_misses():
