@@ -14,6 +14,8 @@ asks the plant to abort the trial on /gantry/abort_request, with the reason.
 
 from __future__ import annotations
 
+import time
+
 from gantry_interfaces.msg import (AxisDiagnostics, ControllerRecord, TrialAnnouncement,
                                    TrialStatus)
 from gantry_interfaces.srv import Reset
@@ -24,17 +26,17 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
-from gantry_common.attempt import AttemptId
 from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
-from gantry_common.messages import (controller_record_message, status_from_message,
-                                    take_announcement, trajectory_arrays)
+from gantry_common.messages import (controller_record_message, fill_answer,
+                                    requested_attempt, status_from_message, take_announcement,
+                                    trajectory_arrays)
 from gantry_common.node_main import declare_node_options, node_instance, run_node
 from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.sample_messages import (COMMAND_LAYOUTS, STATE_LAYOUT,
                                            encode_axis_diagnostics)
 from gantry_common.timing import Timing
-from gist_controller.law_params import LAW_PARAMETER, declare_law
+from gist_controller.law_params import LAW_PARAMETER, declare_compute_delay, declare_law
 from gist_controller.runtime import AxisRuntime, axis_named
 
 
@@ -67,6 +69,7 @@ class ControllerNode(Node):
             description='Also publish the law internals of every sample on '
             '/gantry/<axis>/diagnostics (2 more DDS operations per sample and axis)',
             read_only=True))
+        self._delay = declare_compute_delay(self)
         self._command_pub = self.create_publisher(JointState, api.COMMAND, sample_qos())
         self._diag_pub = (self.create_publisher(AxisDiagnostics, api.diagnostics_topic(axis),
                                                 sample_qos())
@@ -130,25 +133,17 @@ class ControllerNode(Node):
         return ', '.join(missing) or None
 
     def _on_reset(self, request: Reset.Request, response: Reset.Response):
-        response.instance = self.runtime.instance
-        held = self.runtime.attempt
-        response.trial, response.attempt = (held.trial, held.attempt) if held else (0, 0)
         # A (re)started controller may answer before DDS has matched it with the plant;
         # a trial started then would lose sample 0. The manager retries a refusal.
         missing = self.connected()
         if missing is not None:
-            response.success = False
-            response.message = f'not yet connected to the plant on {missing}; retry'
-            return response
-        try:
-            requested = AttemptId(request.trial, request.attempt)
-        except ValueError as exc:
-            response.success, response.message = False, f'reset refused: {exc}'
-            return response
+            return fill_answer(response, (False, f'not yet connected to the plant on '
+                                          f'{missing}; retry'), self.runtime.instance,
+                               self.runtime.attempt)
         superseding = self.runtime.running and self.runtime.attempt != self.runtime.announced
-        response.success, response.message = self.runtime.reset(requested)
+        fill_answer(response, self.runtime.reset(requested_attempt(request)),
+                    self.runtime.instance, self.runtime.attempt)
         if response.success:
-            response.trial, response.attempt = requested.trial, requested.attempt
             if superseding:  # the manager gave up on the attempt this controller still ran
                 self.get_logger().warning(response.message)
             self._reported_fault = None
@@ -172,8 +167,10 @@ class ControllerNode(Node):
         if decoded is not None:
             stamp_ns, position, velocity, _ = decoded
             j = self.runtime.index
-            self._publish(stamp_ns, self.runtime.on_state(stamp_ns, position[j], velocity[j],
-                                                          bytes(data)))
+            out = self.runtime.on_state(stamp_ns, position[j], velocity[j], bytes(data))
+            if out is not None and self._delay.at(self.timing.sample_of(stamp_ns)):
+                time.sleep(self._delay.at(self.timing.sample_of(stamp_ns)))  # on purpose
+            self._publish(stamp_ns, out)
 
     def _publish(self, stamp_ns: int, out) -> None:
         if out is None:

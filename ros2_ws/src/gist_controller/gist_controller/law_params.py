@@ -1,5 +1,6 @@
 """
-The law's ROS parameters: ``controller.law`` and the gain block of the law it names.
+The law's ROS parameters: ``controller.law`` and the gain block of the law it names; and
+the controller's fault injection (``fault.*``, off by default).
 
 The controller nodes and the manager declare them through :func:`declare_law`, so both
 read the same law with the same validated gains (see :mod:`gist_controller.laws`).
@@ -7,14 +8,25 @@ read the same law with the same validated gains (see :mod:`gist_controller.laws`
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from gantry_common.ros_params import declare_record, read_record
-from gantry_common.spec import ConfigError
+from gantry_common.ros_params import declare_record, descriptor_for, read_record
+from gantry_common.spec import ConfigError, spec_of
 from gist_controller.laws import DEFAULT_LAW, LAW_PARAMETER, Law, law_named, law_names
+from gist_controller.runtime import FAULT_PREFIX, NO_DELAY, ComputeDelay
+
+
+def declare_compute_delay(node: Node) -> ComputeDelay:
+    """Declare the fault injection ``fault.*`` with its defaults (off); return it, validated."""
+    for field in dataclasses.fields(ComputeDelay):
+        name = f'{FAULT_PREFIX}.{field.name}'
+        node.declare_parameter(name, getattr(NO_DELAY, field.name),
+                               descriptor_for(name, str(field.type), spec_of(field)))
+    return read_record(node, ComputeDelay, FAULT_PREFIX)
 
 
 def declare_law(node: Node) -> tuple[Law, Any]:

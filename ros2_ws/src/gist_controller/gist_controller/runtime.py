@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -26,10 +27,34 @@ from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
 from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATES,
                                      STATE_ABORTED)
 from gantry_common.records import RecordBuilder, RecordTable
-from gantry_common.spec import ConfigError
+from gantry_common.spec import ConfigError, param, validate_fields
 from gantry_common.timing import Timing
 from gist_controller.laws import AxisOutput, Law
 from gist_controller.memory import InvalidMemory, LearningMemory, decode_memory
+
+
+@dataclass(frozen=True)
+class ComputeDelay:
+    """Fault injection: a law that overruns on purpose, for the wall-clock tests (off: 0)."""
+
+    compute_delay: float = param(
+        'Wait this long before sending the command of every compute_every-th sample, as a '
+        'law that overran would (fault injection; 0 = off)', 's', low=0.0, high=10.0)
+    compute_every: int = param('Delay the samples k with k % compute_every == 0', '', low=1)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate_fields(self, FAULT_PREFIX)
+
+    def at(self, k: int) -> float:
+        """Return how long to hold the command of sample ``k`` back [s]."""
+        return self.compute_delay if self.compute_delay and k % self.compute_every == 0 \
+            else 0.0
+
+
+FAULT_PREFIX = 'fault'
+"""The parameter block of :class:`ComputeDelay` (``fault.compute_delay``, ...)."""
+NO_DELAY = ComputeDelay(compute_delay=0.0, compute_every=1)
 
 
 class AxisRuntime:
@@ -127,7 +152,7 @@ class AxisRuntime:
         self.set_gains(gains)
         return None
 
-    def reset(self, requested: AttemptId) -> tuple[bool, str]:
+    def reset(self, requested: AttemptId | None) -> tuple[bool, str]:
         """
         Start the ``requested`` attempt with the offered memory; return (success, message).
 
@@ -140,7 +165,7 @@ class AxisRuntime:
         midway.
         """
         announced = self.announced
-        if announced != requested:
+        if requested is None or announced != requested:
             return False, not_announced(requested, announced)
         superseded = ''
         if self.running:
