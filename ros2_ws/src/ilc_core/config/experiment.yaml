@@ -5,6 +5,9 @@
   ros__parameters:
     sample_time: 0.001              # Ts, s (a whole number of nanoseconds)
     samples_per_trial: 1500         # N: k = 0..N-1, a 1.5 s trial
+    timing:                         # how the plant paces a trial
+      mode: lockstep                # or 'wall': a sample every Ts on the monotonic clock
+      max_overrun_fraction: 0.02    # wall: an axis missing more deadlines reruns the attempt
     reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
       distance: 0.1                 # D, m
       move_time: 1.0                # T_move, s

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Any, Callable, Protocol
 
 from gantry_common.attempt import AttemptId
 from gantry_common.files import describe_os_error
@@ -62,7 +62,7 @@ class Attempt:
     """
 
     record: TrialRecord
-    counts: dict[str, int] = field(default_factory=lambda: {
+    counts: dict[str, Any] = field(default_factory=lambda: {
         'missed_samples': 0, 'duplicated_samples': 0, 'rejected_commands': 0})
     stale: dict[str, int] = field(default_factory=dict)
 

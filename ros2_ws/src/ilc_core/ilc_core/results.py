@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from gantry_common.files import atomic_write_text, describe_os_error
+from gantry_common.interface import AXES
+from gantry_common.wall_figures import SCALAR_SUMMARY_KEYS, SUMMARY_PREFIX
 from ilc_core.memory import LearningMemory, load_memory, memory_file_name, save_memory
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.scenario import Scenario
@@ -222,11 +224,15 @@ class ResultsFolder:
         atomic_write_text(self.root / SUMMARY, json.dumps(self.summary, indent=2) + '\n')
 
     def _write_metrics(self) -> None:
+        # A wall-clock run adds its timing figures (they are in every entry of such a run).
+        entries = self.summary['iterations']
+        keys = METRIC_KEYS + (SCALAR_SUMMARY_KEYS if entries and SCALAR_SUMMARY_KEYS[0]
+                              in entries[0] else ())
         buffer = io.StringIO()
-        buffer.write(','.join(('iteration',) + METRIC_KEYS) + '\n')
-        for entry in self.summary['iterations']:
+        buffer.write(','.join(('iteration',) + keys) + '\n')
+        for entry in entries:
             buffer.write(','.join([str(entry['iteration'])]
-                                  + [repr(entry[key]) for key in METRIC_KEYS]) + '\n')
+                                  + [repr(entry[key]) for key in keys]) + '\n')
         atomic_write_text(self.root / METRICS, buffer.getvalue())
 
 
@@ -241,7 +247,17 @@ def progress_line(entry: dict, trials: int, elapsed: float) -> str:
             f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
             f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
             f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
-            f'{entry["tv_u_y"]:.1f}) A  [{elapsed:.2f} s]')
+            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}  [{elapsed:.2f} s]')
+
+
+def _wall_note(entry: dict) -> str:
+    """Return a wall-clock trial's overruns and p99 latency for its progress line, or ''."""
+    key = SUMMARY_PREFIX + 'overruns_'
+    if key + 'x1' not in entry:
+        return ''
+    overruns = ', '.join(str(entry[key + axis]) for axis in AXES)
+    return (f', overruns ({overruns}), latency p99 '
+            f'{entry[SUMMARY_PREFIX + "latency_p99"] * 1e3:.3f} ms')
 
 
 def open_results(out: Path, scenario: Scenario, backend: str, trials: int,

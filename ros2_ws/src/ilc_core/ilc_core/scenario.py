@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from gantry_common.spec import ConfigError, from_mapping, to_mapping
-from gantry_common.timing import Timing
+from gantry_common.timing import LOCKSTEP_CLOCK, ClockOptions, Timing
 from gantry_sim.plant import PlantParams
 from gantry_sim.reference import ReferenceParams
 from gist_controller.laws import DEFAULT_LAW, LAW_PARAMETER, Law, law_named, law_of_block
@@ -43,6 +43,7 @@ class Scenario:
     gain_blocks: dict[str, Any] = field(default_factory=dict)
     learning: LearningOptions = PAPER_LEARNING
     law: str = DEFAULT_LAW
+    clock: ClockOptions = LOCKSTEP_CLOCK
 
     def __post_init__(self) -> None:
         """Check that the law exists and that its gain block is given, of its type."""
@@ -77,8 +78,8 @@ class Scenario:
         law = values.pop(LAW_PARAMETER, DEFAULT_LAW)
         if not isinstance(law, str):
             raise ConfigError(f'{LAW_PARAMETER}: expected a law name, got {law!r}')
-        groups: dict[str, dict[str, Any]] = {'': {}, 'reference': {}, 'plant': {},
-                                             'learning': {}}
+        groups: dict[str, dict[str, Any]] = {'': {}, 'timing': {}, 'reference': {},
+                                             'plant': {}, 'learning': {}}
         blocks: dict[str, dict[str, Any]] = {}
         for name, value in values.items():
             head, _, tail = name.partition('.')
@@ -100,6 +101,8 @@ class Scenario:
                                   {**to_mapping(PAPER_LEARNING), **groups['learning']},
                                   'learning'),
             law=law,
+            clock=from_mapping(ClockOptions,
+                               {**to_mapping(LOCKSTEP_CLOCK), **groups['timing']}, 'timing'),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -111,6 +114,7 @@ class Scenario:
         stand beside ``law`` and another law's block follows ``learning``.
         """
         out: dict[str, Any] = dict(to_mapping(self.timing))
+        out['timing'] = to_mapping(self.clock)
         out['reference'] = to_mapping(self.reference)
         out['plant'] = to_mapping(self.plant)
         out[LAW_BLOCK] = {LAW_KEY: self.law}

@@ -67,6 +67,21 @@ def test_overrides_apply():
     assert scenario.learning_fingerprint() != default.learning_fingerprint()
 
 
+def test_the_clock_mode_is_a_scenario_option_outside_the_memory_fingerprint():
+    """timing.mode is lock-step by default, wall on request; a memory serves either."""
+    default = load_scenario()
+    assert default.clock.mode == 'lockstep' and not default.clock.wall
+    wall = load_scenario(overrides=['timing.mode:=wall', 'timing.max_overrun_fraction:=0.1'])
+    assert wall.clock.wall and wall.clock.max_overrun_fraction == 0.1
+    assert wall.to_dict()['timing'] == {'mode': 'wall', 'max_overrun_fraction': 0.1}
+    assert default.to_dict()['timing']['mode'] == 'lockstep'
+    assert wall.learning_fingerprint() == default.learning_fingerprint()
+    with pytest.raises(ConfigError, match="timing.mode = 'free': must be one of lockstep, wall"):
+        load_scenario(overrides=['timing.mode:=free'])
+    with pytest.raises(ConfigError, match='timing.max_overrun_fraction'):
+        load_scenario(overrides=['timing.max_overrun_fraction:=1.5'])
+
+
 @pytest.mark.parametrize('override, needle', [
     ('controller.bogus:=1', 'controller.bogus'),
     ('plant.m_1:=-2.0', 'plant.m_1'),

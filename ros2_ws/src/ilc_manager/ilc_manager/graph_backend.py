@@ -34,6 +34,7 @@ from gantry_common.messages import trajectory_message
 from gantry_common.records import RecordTable
 from gantry_common.sample_messages import trial_messages
 from gantry_common.status import TrialStatus
+from gantry_common.wall_figures import summary_fields
 from gantry_sim.reference import reference_profile
 from gist_controller.memory import LearningMemory
 from ilc_core.experiment import Attempt, AttemptAborted, StorageFailed, TrialFailed
@@ -134,9 +135,11 @@ class GraphBackend:
         final = self.wait_for_end(attempt, instance)
         node.pause('records', attempt)
         records, problems = node.collect_records(attempt)
+        wall = self.scenario.clock.wall
         if not problems:
+            figures, held = node.plant_wall_clock()
             recorder, problems = assemble(attempt, self.scenario.timing, self.r, self.r_dot,
-                                          records['plant'], records)
+                                          records['plant'], records, held if wall else None)
         # A command that came while the plant was not running belongs to no sample of
         # this attempt: an earlier attempt's, late (stale), not a refusal of this one.
         not_running = final.rejected.get('not_running', 0)
@@ -151,10 +154,12 @@ class GraphBackend:
         stale = node.stale_counts()
         if not_running:
             stale['command'] = not_running
-        return Attempt(recorder.finish(), {
-            'missed_samples': recorder.missing(),
-            'duplicated_samples': final.redelivered_commands,
-            'rejected_commands': refused}, stale)
+        counts = {'missed_samples': recorder.missing(),
+                  'duplicated_samples': final.redelivered_commands,
+                  'rejected_commands': refused}
+        if wall:
+            counts.update(summary_fields(figures))
+        return Attempt(recorder.finish(), counts, stale)
 
     def wait_for_end(self, attempt: AttemptId, instance: str) -> TrialStatus:
         """

@@ -33,6 +33,7 @@ from gantry_common.attempt import AttemptId
 from gantry_common.integrity import foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
+from gantry_common.wall_figures import WallClockFigures
 from gantry_common.spec import ConfigError
 from gantry_common.status import TrialStatus
 from gist_controller.memory import LearningMemory, encode_memory
@@ -92,8 +93,8 @@ class GraphCalls:
     node opens (its publishers ``_trial_pub``, ``_memory_pub``, ``_trajectory_pub``,
     ``_summary_pub``, its clients ``_plant_reset``, ``_plant_start``, ``_plant_status_client``
     and ``_controller_resets``), its run options ``_options``, and what its callbacks keep
-    (``records``, ``record_problems``, ``stale``, ``_plant_status``, ``_continue_requested``,
-    and ``instances``, the instance each node last answered as;
+    (``records``, ``plant_timing``, ``record_problems``, ``stale``, ``_plant_status``,
+    ``_continue_requested``, and ``instances``, the instance each node last answered as;
     :meth:`wake` ends a spin slice). :meth:`attach` before use.
     """
 
@@ -338,6 +339,12 @@ class GraphCalls:
             missing = [n for n in names if n not in self.records]
             raise AttemptAborted(f'{attempt}: no record from {", ".join(missing)}') from None
         return dict(self.records), list(self.record_problems)
+
+    def plant_wall_clock(self) -> tuple[WallClockFigures, dict[str, tuple[int, ...]]]:
+        """Return the kept plant record's wall-clock figures and each axis's held samples."""
+        if self.plant_timing is None:
+            raise RuntimeError('no plant record was kept')
+        return self.plant_timing
 
     def ask_plant(self, timeout: float) -> TrialStatus | None:
         """Return the plant's status from its status service, or None without an answer."""

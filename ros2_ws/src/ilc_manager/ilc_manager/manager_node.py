@@ -33,14 +33,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
-from gantry_common.messages import (check_record_origin, controller_record_from_message,
-                                    plant_record_from_message, status_from_message)
+from gantry_common.messages import read_record_message, status_from_message
 from gantry_common.records import RecordError, RecordTable
 from gantry_common.node_main import declare_node_options, run_node
 from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.spec import ConfigError
-from gantry_common.timing import Timing
+from gantry_common.timing import ClockOptions, Timing
+from gantry_common.wall_figures import WallClockFigures
 from gantry_sim.plant import PlantParams
 from gantry_sim.reference import ReferenceParams
 from gist_controller.law_params import declare_law
@@ -94,6 +94,7 @@ class ManagerNode(GraphCalls, Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=text,
                                                                       read_only=True))
         declare_record(self, Timing, '')
+        declare_record(self, ClockOptions, 'timing')
         declare_record(self, ReferenceParams, 'reference')
         declare_record(self, PlantParams, 'plant')
         declare_record(self, LearningOptions, 'learning')
@@ -102,7 +103,8 @@ class ManagerNode(GraphCalls, Node):
             timing=read_record(self, Timing, ''),
             reference=read_record(self, ReferenceParams, 'reference'),
             plant=read_record(self, PlantParams, 'plant'), gain_blocks={law.block: gains},
-            learning=read_record(self, LearningOptions, 'learning'), law=law.name)
+            learning=read_record(self, LearningOptions, 'learning'), law=law.name,
+            clock=read_record(self, ClockOptions, 'timing'))
         self._options = {name: self.get_parameter(name).value for name in MANAGER_OPTIONS}
         if self._options['bag_storage'] not in BAG_STORAGES:
             raise ConfigError(f'bag_storage = {self._options["bag_storage"]!r}: must be one '
@@ -132,18 +134,19 @@ class ManagerNode(GraphCalls, Node):
         self.wakeup: Future | None = None
         self.expected: AttemptId | None = None
         self.records: dict[str, RecordTable] = {}
+        # The kept plant record's wall-clock figures and held samples of each axis.
+        self.plant_timing: tuple[WallClockFigures, dict[str, tuple[int, ...]]] | None = None
         self.record_problems: list[str] = []
         self.stale: dict[str, int] = {}
         self.instances: dict[str, str] = {}  # node name -> the instance it answered as
         self.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
-        for name, topic, msgtype, read in (
-                ('plant', api.PLANT_RECORD, PlantRecord, plant_record_from_message),
-                *((axis, api.record_topic(axis), ControllerRecord,
-                   controller_record_from_message) for axis in api.AXES)):
-            self.create_subscription(
-                msgtype, topic, lambda msg, name=name, topic=topic, read=read:
-                self._on_record(name, read, f'topic {topic}', msg), latched_qos())
+        for name, topic, msgtype in (
+                ('plant', api.PLANT_RECORD, PlantRecord),
+                *((axis, api.record_topic(axis), ControllerRecord) for axis in api.AXES)):
+            self.create_subscription(msgtype, topic, lambda msg, name=name, topic=topic:
+                                     self._on_record(name, f'topic {topic}', msg),
+                                     latched_qos())
 
     # Callbacks: they only store, never call a service ---------------------------------
 
@@ -151,6 +154,7 @@ class ManagerNode(GraphCalls, Node):
         """Expect the status and records of ``attempt``, with none received or ignored."""
         self.expected = attempt
         self.records = {}
+        self.plant_timing = None
         self.record_problems = []
         self.stale = {}
 
@@ -158,8 +162,7 @@ class ManagerNode(GraphCalls, Node):
         """Count a message of an earlier attempt that arrived during this one (ignored)."""
         self.stale[kind] = self.stale.get(kind, 0) + 1
 
-    def _on_record(self, name: str, read: Callable[[object, str], RecordTable], source: str,
-                   msg: PlantRecord | ControllerRecord) -> None:
+    def _on_record(self, name: str, source: str, msg: PlantRecord | ControllerRecord) -> None:
         if self.expected is None:
             return
         if (msg.trial, msg.attempt) != (self.expected.trial, self.expected.attempt):
@@ -167,16 +170,17 @@ class ManagerNode(GraphCalls, Node):
             return
         node_name = api.PLANT_NODE if name == 'plant' else api.controller_node(name)
         try:
-            check_record_origin(msg, source, self.scenario.timing.sample_time,
-                                axis=None if name == 'plant' else name,
-                                instance=self.instances.get(node_name))
-            table = read(msg, source)
+            table, wall = read_record_message(
+                msg, source, self.scenario.timing.sample_time, name,
+                self.instances.get(node_name), self.scenario.clock.mode)
         except RecordError as exc:
             self.record_problems.append(str(exc))
         else:
             previous = self.records.setdefault(name, table)
             if previous is not table and not np.array_equal(previous.data, table.data):
                 self.record_problems.append(f'{source}: two different records')
+            elif previous is table and wall is not None:
+                self.plant_timing = wall
         self.wake()
 
     def _on_status(self, msg: TrialStatus) -> None:

@@ -1,0 +1,111 @@
+"""
+assemble: the trial record from the plant's and the controllers' whole-trial tables.
+
+In lock-step every sample applies its own command; on the wall clock a held sample applies
+the one before. Both are checked against tables built by hand, with distinct values per
+sample and axis, so that a command taken from the wrong sample shows.
+"""
+
+import numpy as np
+import pytest
+
+from gantry_common import interface as api
+from gantry_common.attempt import AttemptId
+from gantry_common.records import RecordTable
+from gantry_common.timing import Timing
+from ilc_core.trial_records import applied_samples, assemble
+
+N = 8
+TIMING = Timing(sample_time=0.001, samples_per_trial=N)
+ATTEMPT = AttemptId(2, 1)
+U_ST, U_ILC, U = (api.DIAGNOSTIC_FIELDS.index(name) for name in ('u_st', 'u_ilc', 'u'))
+
+
+def controller_outputs(j: int) -> np.ndarray:
+    """Return axis j's law outputs (N, 7): every value different, u = u_st + u_ilc."""
+    out = np.array([[(j + 1) * 10.0 + k + f / 10.0 for f in range(len(api.DIAGNOSTIC_FIELDS))]
+                    for k in range(N)])
+    out[:, U] = out[:, U_ST] + out[:, U_ILC]
+    return out
+
+
+def tables(applied: list[np.ndarray]) -> tuple[RecordTable, dict[str, RecordTable], tuple]:
+    """Return plant and controller tables of one trial; the plant applied ``applied[j]``."""
+    r, r_dot = np.linspace(0.0, 0.01, N), np.linspace(0.1, 0.2, N)
+    pos = np.array([[0.001 * k + j for j in range(3)] for k in range(N)])
+    vel = pos * 2.0
+    keys = np.column_stack([np.full(N, ATTEMPT.trial), np.full(N, ATTEMPT.attempt),
+                            np.arange(N)]).astype(float)
+    plant = RecordTable(api.PLANT_RECORD_FIELDS, np.column_stack(
+        [keys, pos, vel, np.zeros((N, 3)), np.column_stack(applied)]))
+    controllers = {axis: RecordTable(api.CONTROLLER_RECORD_FIELDS, np.column_stack(
+        [keys, pos[:, j], vel[:, j], r, r_dot, controller_outputs(j)]))
+        for j, axis in enumerate(api.AXES)}
+    return plant, controllers, (r, r_dot)
+
+
+def test_applied_samples_follow_the_holds_back():
+    assert applied_samples((), 5).tolist() == [0, 1, 2, 3, 4]
+    assert applied_samples((2, 3), 5).tolist() == [0, 1, 1, 1, 4]
+    assert applied_samples((0, 1, 4), 5).tolist() == [-1, -1, 2, 3, 3]
+
+
+def test_lockstep_records_assemble_into_the_controllers_outputs():
+    plant, controllers, (r, r_dot) = tables([controller_outputs(j)[:, U] for j in range(3)])
+    recorder, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers)
+    assert problems == []
+    record = recorder.finish()
+    for j in range(3):
+        assert np.array_equal(record.diagnostics[:, j, :], controller_outputs(j))
+
+
+def test_held_samples_apply_and_learn_from_the_command_before():
+    held = {'x1': (0, 3, 4), 'x2': (), 'y': (7,)}
+    sources = {axis: applied_samples(held[axis], N) for axis in api.AXES}
+    applied = []
+    for j, axis in enumerate(api.AXES):
+        u = controller_outputs(j)[:, U]
+        applied.append(np.where(sources[axis] >= 0, u[np.maximum(sources[axis], 0)], 0.0))
+    plant, controllers, (r, r_dot) = tables(applied)
+    # Read as lock-step, the held samples are a mismatch, named with their sample.
+    _, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers)
+    assert problems[0].startswith('controller x1: u at sample 0 is ')
+    recorder, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers, held)
+    assert problems == []
+    record = recorder.finish()
+    for j, axis in enumerate(api.AXES):
+        mine, source = controller_outputs(j), sources[axis]
+        got = record.diagnostics[:, j, :]
+        # s, phi, rho, v: as computed at each sample; u_st, u_ilc, u: those applied.
+        assert np.array_equal(got[:, :U_ST], mine[:, :U_ST])
+        for k in range(N):
+            expected = mine[source[k], U_ST:] if source[k] >= 0 else np.zeros(3)
+            assert np.array_equal(got[k, U_ST:], expected), (axis, k)
+    # What learning stores: x1's u_ilc at 3 and 4 is sample 2's, and zero before sample 1.
+    u_ilc = record.diagnostic('u_ilc')[:, 0]
+    assert u_ilc[0] == 0.0 and u_ilc[3] == u_ilc[4] == controller_outputs(0)[2, U_ILC]
+
+
+def test_a_held_sample_the_plant_did_not_hold_is_a_problem():
+    held = {'x1': (5,), 'x2': (), 'y': ()}
+    applied = [controller_outputs(j)[:, U].copy() for j in range(3)]
+    applied[0][5] = applied[0][4]
+    applied[0][6] = 99.0  # the plant applied something no controller sent
+    plant, controllers, (r, r_dot) = tables(applied)
+    _, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers, held)
+    assert problems and problems[0] == (
+        f'controller x1: u at sample 6 is {float(controller_outputs(0)[6, U])!r}, the plant has '
+        '99.0')
+    held = {'x1': (4, 5), 'x2': (), 'y': ()}  # a hold the plant did not make
+    _, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers, held)
+    assert problems and 'u at sample 4 is' in problems[0] \
+        and '(held from sample 3)' in problems[0]
+
+
+@pytest.mark.parametrize('held', [{'x1': (1,)}, {'y': (0, 1, 2)}])
+def test_holds_never_change_the_measured_or_reference_columns(held):
+    plant, controllers, (r, r_dot) = tables([controller_outputs(j)[:, U] for j in range(3)])
+    recorder, _ = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers, held)
+    record = recorder.finish()
+    assert np.array_equal(record.position, plant.block('pos_x1', 3))
+    assert np.array_equal(record.reference, r)
