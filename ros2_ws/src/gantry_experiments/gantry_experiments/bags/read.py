@@ -220,8 +220,9 @@ def _axis_diagnostics_table(messages: Sequence[tuple[int, Any]]) -> Table:
 
 TRIAL_STATUS_TYPE = 'gantry_interfaces/msg/TrialStatus'
 _WALL_FIGURES = ('longest_miss_run', 'latency_p50', 'latency_p99', 'latency_max',
-                 'period_mean', 'period_std', 'period_worst', 'samples')
-"""The scalars of a WallClockStats after its mode and overruns, in message order."""
+                 'period_mean', 'period_std', 'period_worst', 'samples', 'latency_bin_width')
+"""The scalars of a WallClockStats after its mode and overruns, in message order (its
+latency histogram is one column, the counts joined by spaces)."""
 
 
 def _state_names() -> dict[int, str]:
@@ -251,7 +252,7 @@ def _trial_status_table(messages: Sequence[tuple[int, Any]]) -> Table:
     header = ['stamp_ns', 'state', 'trial', 'attempt', 'instance', 'samples_done', 'reason',
               'redelivered_commands', *(f'rejected.{reason}' for reason in reasons),
               'wall.mode', *(f'wall.overruns.{axis}' for axis in AXES),
-              *(f'wall.{name}' for name in _WALL_FIGURES)]
+              *(f'wall.{name}' for name in _WALL_FIGURES), 'wall.latency_histogram']
     rows = []
     for _, msg in messages:
         counts = {entry.reason: int(entry.count) for entry in msg.rejected}
@@ -263,7 +264,8 @@ def _trial_status_table(messages: Sequence[tuple[int, Any]]) -> Table:
                      str(int(msg.trial)), str(int(msg.attempt)), msg.instance,
                      str(int(msg.samples_done)), msg.reason, str(int(msg.redelivered_commands)),
                      *(str(counts.get(reason, 0)) for reason in reasons),
-                     msg.wall.mode, *overruns, *wall])
+                     msg.wall.mode, *overruns, *wall,
+                     ' '.join(str(int(n)) for n in msg.wall.latency_histogram)])
     return header, rows
 
 
@@ -294,9 +296,9 @@ def export_csv(path: Path | str, topic: str, out_file: Path | str | TextIO) -> i
     attempt, instance, samples_done, reason, redelivered_commands, ``rejected.<reason>`` per
     reason (in order of first appearance; 0 where a message does not list it), then
     ``wall.mode``, ``wall.overruns.<axis>`` and the other WallClockStats figures as
-    ``wall.<name>``. Floats are written with repr
-    (exact). ``out_file`` is a text stream, or a file path that must not exist (the file
-    appears complete or not at all).
+    ``wall.<name>`` (``wall.latency_histogram``: the counts, joined by spaces). Floats are
+    written with repr (exact). ``out_file`` is a text stream, or a file path that must not
+    exist (the file appears complete or not at all).
     """
     msgtype, messages = _read(path, topic)
     exporter = EXPORTERS.get(msgtype)

@@ -18,6 +18,7 @@ from typing import Sequence
 
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
+from gantry_common.timing import CLOCK_MODES, WALL
 from gantry_experiments.cli import done, interrupted, refuse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from ilc_core.scenario_file import default_scenario_path, load_scenario
@@ -85,8 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
                         'again')
     parser.add_argument('--max-respawns', type=int, default=MAX_RESPAWNS,
                         help=f'with --respawn: restarts per node at most (default {MAX_RESPAWNS})')
+    parser.add_argument('--clock', choices=CLOCK_MODES, default=None,
+                        help='lockstep: the plant waits for every command (exact, '
+                        "repeatable); wall: it steps every Ts on the monotonic clock "
+                        "(graph only). Default: the scenario's timing.mode (lockstep)")
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     return parser
+
+
+CLOCK_PARAMETER = 'timing.mode'
+"""The scenario parameter that ``--clock`` sets."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -108,8 +117,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment that ``args`` asks for; return the exit status."""
+    if args.clock is not None:
+        args.overrides = [*args.overrides, f'{CLOCK_PARAMETER}:={args.clock}']
     try:
         scenario = load_scenario(args.config, args.overrides)
+        if scenario.clock.wall and args.backend == 'offline':
+            raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
+                              'graph; the offline backend runs lock-step only (use '
+                              '--backend graph, or --clock lockstep)')
+        if not args.quiet:
+            print(f'gantry-experiment: {args.backend} backend'
+                  + (f', {args.layout} layout' if args.backend == 'graph' else '')
+                  + f', {scenario.clock.mode} clock', flush=True)
         if args.backend == 'offline':
             run_offline_experiment(scenario, args.trials, args.out, args.quiet, args.resume)
         else:

@@ -12,7 +12,9 @@ The report of a results folder: the paper's Figs. 3-8 and its Table II (``gantry
 - ``fig6_sliding_control.png``: sliding variable and control input of each carriage in the
   same iterations;
 - ``fig7_error_convergence.png`` and ``fig8_sliding_convergence.png``: every Table II index
-  against the iteration number, on a log scale.
+  against the iteration number, on a log scale;
+- ``fig_wall_latency.png``, for a wall-clock run only: each iteration's latency histogram
+  and its missed deadlines per carriage (with a table of the timing figures).
 
 The Table II numbers (and tv_u per axis) follow as a Markdown table, each value formatted
 with :data:`NUMBER_FORMAT` (``%.6e``: seven significant digits). The indices are taken as
@@ -31,7 +33,8 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gantry_experiments.report.figures import (CARRIAGES, FIGURES, figure_error_convergence,
+from gantry_experiments.report.figures import (CARRIAGES, FIGURES, WALL_FIGURES,
+                                               figure_error_convergence,
                                                figure_reference, figure_sliding,
                                                figure_sliding_convergence, figure_tracking,
                                                figure_trajectory, make_figures,
@@ -81,7 +84,7 @@ def write_report(folder: Path, from_bags: bool = False) -> Path:
     run = load_run(Path(folder), from_bags)
     try:
         for key, fig in make_figures(run).items():
-            _save_figure(fig, run.folder / FIGURES[key])
+            _save_figure(fig, run.folder / {**FIGURES, **WALL_FIGURES}[key])
         path = run.folder / REPORT
         atomic_write_text(path, report_markdown(run))
     except OSError as exc:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from gantry_common.interface import AXES
+from gantry_common.wall_figures import SUMMARY_PREFIX
 from gantry_experiments.report.loaders import RunData, select_iterations
 from ilc_core.trial import TrialRecord
 
@@ -29,6 +30,8 @@ FIGURES = {
     'sliding_convergence': 'fig8_sliding_convergence.png',
 }
 """The PNG file of each figure, written beside report.md."""
+WALL_FIGURES = {'wall_latency': 'fig_wall_latency.png'}
+"""The figure of a wall-clock run only: latency histograms and overruns per iteration."""
 
 CARRIAGES = ('X1', 'X2', 'Y')
 """Display names of the carriages, in :data:`AXES` order."""
@@ -229,10 +232,52 @@ def figure_sliding_convergence(metrics: dict[int, dict[str, float]]) -> Figure:
     return _figure_convergence(metrics, panels, 'Fig. 8 - Convergence of sliding variables')
 
 
+def wall_entries(run: RunData) -> dict[int, dict[str, Any]]:
+    """Return the summary entries with wall-clock figures, by iteration ({} in lock-step)."""
+    return {entry['iteration']: entry for entry in run.summary.get('iterations', [])
+            if f'{SUMMARY_PREFIX}latency_histogram' in entry and entry['iteration'] in
+            run.records}
+
+
+def figure_wall_latency(entries: dict[int, dict[str, Any]]) -> Figure:
+    """
+    Return the wall-clock figure: each iteration's latency histogram, and its overruns.
+
+    Left: the share of commands per latency bin (state sent to command received), one
+    line per iteration; the last bin also holds every longer latency. Right: the missed
+    deadlines of each carriage per iteration.
+    """
+    fig = _new_figure(11.0, 4.5)
+    left, right = fig.subplots(1, 2)
+    iterations = sorted(entries)
+    for n, i in enumerate(iterations):
+        counts = np.array(entries[i][f'{SUMMARY_PREFIX}latency_histogram'], dtype=float)
+        width = entries[i][f'{SUMMARY_PREFIX}latency_bin_width'] * 1e3
+        edges = np.arange(counts.size + 1) * width
+        share = counts / counts.sum() if counts.sum() else counts
+        left.stairs(share, edges, color=_COLOURS[n % len(_COLOURS)],
+                    linestyle=_STYLES[(n // len(_COLOURS)) % len(_STYLES)],
+                    label=f'iteration {i}')
+    left.set_yscale('log')
+    _finish_axes(left, 'State-to-command latency', 'share of commands',
+                 xlabel='latency [ms] (last bin: and longer)')
+    offsets = (np.arange(len(AXES)) - 1) * 0.25
+    for j, (axis, name) in enumerate(zip(AXES, CARRIAGES)):
+        right.bar(np.array(iterations) + offsets[j],
+                  [entries[i][f'{SUMMARY_PREFIX}overruns_{axis}'] for i in iterations],
+                  width=0.25, color=_COLOURS[j], label=name)
+    right.set_xticks(iterations)
+    _finish_axes(right, 'Missed deadlines (held commands)', 'overruns',
+                 xlabel='iteration i')
+    fig.suptitle('Wall clock - latency and overruns per iteration')
+    return fig
+
+
 def make_figures(run: RunData) -> dict[str, Figure]:
-    """Return every figure of the report, keyed like :data:`FIGURES`."""
+    """Return every figure of the report, keyed like :data:`FIGURES` (and WALL_FIGURES)."""
     selected = select_iterations(run.iterations)
-    return {
+    wall = wall_entries(run)
+    return ({'wall_latency': figure_wall_latency(wall)} if wall else {}) | {
         'reference': figure_reference(run.records[run.iterations[0]]),
         'trajectory': figure_trajectory(run.records[run.detail]),
         'tracking': figure_tracking(run.records, selected, run.detail),

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from gantry_common.interface import TRIAL_SUMMARY
 from gantry_common.spec import ConfigError
-from gantry_experiments.report.figures import FIGURES
+from gantry_common.interface import AXES
+from gantry_common.wall_figures import SUMMARY_PREFIX
+from gantry_experiments.report.figures import FIGURES, WALL_FIGURES, wall_entries
 from gantry_experiments.report.loaders import BAGS_DIR, RunData, select_iterations
 from gist_controller.laws import law_named
 from ilc_core.metrics import METRIC_KEYS
@@ -105,8 +107,14 @@ def report_markdown(run: RunData) -> str:
         'sliding_convergence': 'Fig. 8 - RMSSV and MaxASV of s1, s2 and sy against the '
                                'iteration (log scale).',
     }
+    wall = wall_entries(run)
+    captions['wall_latency'] = (
+        'Wall clock - left: the share of commands per state-to-command latency, per '
+        'iteration (the last bin also counts every longer one); right: the deadlines each '
+        'carriage missed per iteration (the plant held its last command).')
+    figures = {**FIGURES, **(WALL_FIGURES if wall else {})}
     out += ['## Figures', '']
-    for key, name in FIGURES.items():
+    for key, name in figures.items():
         out += [f'![{captions[key]}]({name})', '', f'*{captions[key]}*', '']
     out += [
         '## Table II indices per iteration', '',
@@ -116,4 +124,33 @@ def report_markdown(run: RunData) -> str:
         metrics_table(run.metrics),
         _recompute_note(run), '',
     ]
+    if wall:
+        out += ['## Wall clock per iteration', '',
+                'The plant stepped every Ts on the monotonic clock; a command that missed its '
+                "sample's deadline was held (an overrun). Latency: from the state sent to "
+                'the command received; period: between two steps of the plant.', '',
+                wall_table(wall), '']
     return '\n'.join(out)
+
+
+WALL_COLUMNS = (
+    *((f'overruns_{a}', f'overruns {a}') for a in AXES),
+    ('longest_miss_run', 'longest miss run'),
+    ('latency_p50', 'latency p50 [ms]'), ('latency_p99', 'latency p99 [ms]'),
+    ('latency_max', 'latency max [ms]'), ('period_mean', 'period mean [ms]'),
+    ('period_std', 'period std [ms]'), ('period_worst', 'period worst [ms]'),
+)
+"""The wall-clock table's columns after 'Iteration': (summary key after 'wall_', header)."""
+
+
+def wall_table(entries: dict[int, dict]) -> str:
+    """Return the Markdown table of the wall-clock figures (times in ms, counts as is)."""
+    lines = ['| Iteration | ' + ' | '.join(h for _, h in WALL_COLUMNS) + ' |',
+             '|---' * (len(WALL_COLUMNS) + 1) + '|']
+    for i in sorted(entries):
+        cells = []
+        for key, _ in WALL_COLUMNS:
+            value = entries[i][SUMMARY_PREFIX + key]
+            cells.append(str(value) if isinstance(value, int) else f'{value * 1e3:.3f}')
+        lines.append(f'| {i} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
