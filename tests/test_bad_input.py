@@ -112,9 +112,9 @@ def test_random_trial_records_are_refused_or_kept_never_raise(nodes, records):
     ts = manager.scenario.timing.sample_time
     for msg in records:
         if isinstance(msg, PlantRecord):
-            manager._on_record('plant', plant_record_from_message, 'plant record', msg)
+            manager._on_record('plant', 'plant record', msg)
         else:
-            manager._on_record('x1', controller_record_from_message, 'x1 record', msg)
+            manager._on_record('x1', 'x1 record', msg)
     for name, kind, read in (('plant', PlantRecord, plant_record_from_message),
                              ('x1', ControllerRecord, controller_record_from_message)):
         readable = []

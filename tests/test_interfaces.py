@@ -280,6 +280,36 @@ def test_the_diagnostics_fast_path_writes_what_rclpy_and_rosbags_read(typestore,
         encode_axis_diagnostics(stamp_ns, axis, values[:-1])
 
 
+def test_wall_figures_and_holds_round_trip_through_a_plant_record():
+    """What the plant sends of the wall clock comes back equal; a bad hold list is refused."""
+    from gantry_common.interface import PLANT_RECORD_FIELDS
+    from gantry_common.messages import (held_from_message, plant_record_message,
+                                        wall_from_message)
+    from gantry_common.records import RecordError, RecordTable
+    from gantry_common.wall_figures import WallClockFigures, lockstep_figures
+    samples = 5
+    data = np.arange(samples * len(PLANT_RECORD_FIELDS), dtype=float).reshape(samples, -1)
+    data[:, 0], data[:, 1], data[:, 2] = 3, 1, np.arange(samples)
+    table = RecordTable(PLANT_RECORD_FIELDS, data)
+    figures = WallClockFigures(mode='wall', overruns=(1, 0, 2), longest_miss_run=2,
+                               latency_p50=1.25e-4, latency_p99=9.5e-4, latency_max=2.5e-3,
+                               period_mean=1.0e-3, period_std=3.0e-5, period_worst=1.5e-3,
+                               samples=samples, latency_bin_width=5e-5,
+                               latency_histogram=(4, 0, 9, 1))
+    msg = plant_record_message(table, 'p1', 1e-3, 4_000_000, figures, {'x1': (3,), 'y': (1, 2)})
+    back = deserialize_message(serialize_message(msg), PlantRecord)
+    assert wall_from_message(back.wall) == figures
+    assert held_from_message(back, 'test') == {'x1': (3,), 'x2': (), 'y': (1, 2)}
+    plain_msg = plant_record_message(table, 'p1', 1e-3, 4_000_000)
+    assert wall_from_message(plain_msg.wall) == lockstep_figures(samples)
+    assert held_from_message(plain_msg, 'test') == {'x1': (), 'x2': (), 'y': ()}
+    for held, needle in (([3, 3], 'not increasing'), ([2, 1], 'not increasing'),
+                         ([samples], 'beyond the 5 samples')):
+        back.axes[1].held = held
+        with pytest.raises(RecordError, match=needle):
+            held_from_message(back, 'test')
+
+
 CHILD = """
 import json, os, sys, threading
 import rclpy

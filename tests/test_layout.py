@@ -23,9 +23,10 @@ LAYERS = {'gantry_common': set(), 'gantry_sim': {'gantry_common'},
           'gantry_experiments': {'gantry_common', 'gantry_sim', 'gist_controller', 'ilc_core',
                                  'ilc_manager'}}
 MAX_LINES = 400
-NODE_FILES = {'gantry_sim/plant_node.py': 215, 'gist_controller/controller_node.py': 205,
+NODE_FILES = {'gantry_sim/plant_node.py': 230, 'gist_controller/controller_node.py': 200,
               'ilc_manager/manager_node.py': 250}
-"""Each node file and its ceiling: they only translate messages, parameters and services."""
+"""Each node file and its ceiling: they only translate messages, parameters and services
+(the plant's also starts and stops the wall clock's pacer thread)."""
 
 
 def modules() -> dict[str, Path]:

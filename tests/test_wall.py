@@ -1,0 +1,163 @@
+"""
+The wall-clock mode on the node graph: accounting and bounds, never bits.
+
+The trials here run at Ts = 10 ms (100 Hz), so that a command has 10 ms to arrive: on the
+development machine a sample costs the one-process graph about 0.4 ms of CPU (it runs 2.6x
+faster than real time at 1 kHz), a margin of 25x, which a machine 3x slower leaves at 8x.
+What misses a deadline there without an injected delay is a scheduler stall of a loaded
+machine: measured beside the fault loop (load average 5 to 7 on 2 cores), 0 to 3 per axis
+and trial at 10 ms, and a third of the samples at 5 ms; MISS_TOLERANCE allows five times
+that.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gantry_common import interface as api
+from gantry_experiments.bags.read import read_topic
+from gantry_experiments.cli import experiment as cli
+from gantry_experiments.runner.supervisor import run_graph
+from ilc_core.scenario_file import default_scenario_path
+
+pytestmark = pytest.mark.graph
+
+TS = 0.01
+N = 150
+WALL = [f'sample_time:={TS}', f'samples_per_trial:={N}', 'timing.mode:=wall']
+"""A wall-clock scenario of 1.5 s trials at 100 Hz."""
+MISS_TOLERANCE = 15
+"""Deadlines an axis may miss in a trial (10 % of N) from load alone (module docstring)."""
+NO_LIMIT = 'timing.max_overrun_fraction:=1.0'
+LOOSE_LIMIT = 'timing.max_overrun_fraction:=0.1'
+"""The limit of the trials without a fault: MISS_TOLERANCE of the samples."""
+
+
+def delayed(axis: str, delay: float, every: int) -> list[str]:
+    """Return the overrides that delay one controller's commands (its fault injection)."""
+    node = api.controller_node(axis)
+    return [f'{node}:fault.compute_delay:={delay}', f'{node}:fault.compute_every:={every}']
+
+
+def summary(folder: Path) -> dict:
+    """Return a results folder's summary.json."""
+    return json.loads((folder / 'summary.json').read_text())
+
+
+def check_accounting(entry: dict) -> None:
+    """Check one wall-clock trial's figures against each other and the clock."""
+    for axis in api.AXES:
+        overruns = entry[f'wall_overruns_{axis}']
+        assert 0 <= overruns <= N
+        assert entry[f'wall_miss_rate_{axis}'] == overruns / N
+    missed = sum(entry[f'wall_overruns_{a}'] for a in api.AXES)
+    assert entry['wall_longest_miss_run'] <= missed
+    assert (entry['wall_longest_miss_run'] == 0) == (missed == 0)
+    # The pacer sleeps to t0 + k Ts, never less: the mean period is Ts or longer.
+    assert entry['wall_period_mean'] >= TS * (1 - 1e-9)
+    assert entry['wall_period_worst'] >= entry['wall_period_mean']
+    assert 0.0 < entry['wall_latency_p50'] <= entry['wall_latency_p99'] <= \
+        entry['wall_latency_max']
+    # Every command that came while the trial ran is in the histogram, one bin each; only
+    # one that missed its deadline can have come after the end.
+    received = sum(entry['wall_latency_histogram'])
+    assert len(api.AXES) * N - missed <= received <= len(api.AXES) * N
+    width = entry['wall_latency_bin_width']
+    assert width > 0 and len(entry['wall_latency_histogram']) * width >= 1e-3
+
+
+@pytest.mark.parametrize('layout, bags', [('one_process', 'none'), ('composed', 'mcap')])
+def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, domain_id,
+                                                                    layout, bags):
+    """4 trials: every figure consistent, few misses, learning converges; the bag agrees."""
+    out = tmp_path / 'wall'
+    assert run_graph(default_scenario_path(), WALL + [LOOSE_LIMIT], 4, out, layout,
+                     domain_id=domain_id, bag_storage=bags) == 0
+    result = summary(out)
+    assert result['status'] == 'complete', result.get('reason')
+    assert result['config']['timing']['mode'] == 'wall'
+    entries = result['iterations']
+    for entry in entries:
+        check_accounting(entry)
+        for axis in api.AXES:
+            assert entry[f'wall_overruns_{axis}'] <= MISS_TOLERANCE, (entry['iteration'], axis)
+    if bags != 'none':  # the plant's last status, in the bag, holds the same figures
+        for entry in entries:
+            bag = out / 'bags' / f'trial_{entry["iteration"]:04d}'
+            ((_, status),) = read_topic(bag, api.TRIAL_STATUS)
+            assert status.wall.mode == 'wall'
+            assert list(status.wall.overruns) == [entry[f'wall_overruns_{a}'] for a in api.AXES]
+            assert status.wall.latency_p99 == entry['wall_latency_p99']
+            assert list(status.wall.latency_histogram) == entry['wall_latency_histogram']
+    metrics = (out / 'metrics.csv').read_text().splitlines()
+    assert 'wall_overruns_x1' in metrics[0].split(',') and len(metrics) == 5
+    # Learning on the wall clock: the error falls as in lock-step, and ends within 2x of it.
+    lockstep = tmp_path / 'lockstep'
+    assert cli.main(['--backend', 'offline', '--trials', '4', '--out', str(lockstep), '--quiet',
+                     *(x for o in WALL[:2] for x in ('--set', o))]) == 0
+    reference = summary(lockstep)['iterations']
+    maxae = [e['maxae'] for e in entries]
+    assert maxae[3] < 0.5 * maxae[0], maxae
+    assert maxae[3] <= 2.0 * reference[3]['maxae'], (maxae, [e['maxae'] for e in reference])
+
+
+def test_a_compute_delay_gives_the_overruns_it_implies(tmp_path, domain_id):
+    """x1 late by 1.5 Ts on every 10th sample: exactly those overruns, the others none."""
+    every = 10
+    late = len(range(0, N, every))
+    out = tmp_path / 'delay'
+    overrides = WALL + [NO_LIMIT, *delayed('x1', 1.5 * TS, every)]
+    assert run_graph(default_scenario_path(), overrides, 1, out, 'processes',
+                     domain_id=domain_id, bag_storage='none') == 0
+    (entry,) = summary(out)['iterations']
+    check_accounting(entry)
+    # A delayed command comes 1.5 Ts after its state: past its deadline, always. The next
+    # sample's state waits 0.5 Ts behind it and still has 0.5 Ts (5 ms) left.
+    assert late <= entry['wall_overruns_x1'] <= late + MISS_TOLERANCE
+    assert entry['wall_overruns_x2'] <= MISS_TOLERANCE
+    assert entry['wall_overruns_y'] <= MISS_TOLERANCE
+    assert entry['wall_latency_max'] >= 1.5 * TS
+
+
+def test_too_many_overruns_abort_every_attempt_and_store_nothing(tmp_path, domain_id):
+    """x1 late every other sample passes the 2 % limit: each attempt aborted, none kept."""
+    out = tmp_path / 'over'
+    overrides = WALL + delayed('x1', 1.5 * TS, 2)
+    assert run_graph(default_scenario_path(), overrides, 1, out, 'one_process',
+                     domain_id=domain_id, bag_storage='none') != 0
+    result = summary(out)
+    assert result['status'] == 'failed' and result['iterations'] == []
+    reasons = [a['reason'] for a in result['aborted_attempts']]
+    assert len(reasons) == 3  # max_attempts
+    limit = int(0.02 * N)
+    for reason in reasons:
+        assert 'missed' in reason and f'more than 0.02 of the {N} samples' in reason, reason
+        missed = int(reason.split(' missed ')[1].split()[0])
+        assert missed == limit + 1, reason
+    assert not list((out / 'memory').glob('memory_for_trial_0002*'))
+    assert not (out / 'series').exists() or not list((out / 'series').iterdir())
+
+
+def test_the_watchdog_aborts_on_a_controller_that_stops_answering(tmp_path, domain_id):
+    """A controller silent for 1 s: zero force and the abort after watchdog_timeout's samples."""
+    out = tmp_path / 'stall'
+    overrides = WALL + [NO_LIMIT, f'{api.PLANT_NODE}:watchdog_timeout:=0.1',
+                        *delayed('y', 1.0, 100)]
+    assert run_graph(default_scenario_path(), overrides, 1, out, 'processes',
+                     domain_id=domain_id, bag_storage='none') != 0
+    reasons = [a['reason'] for a in summary(out)['aborted_attempts']]
+    assert reasons, summary(out)
+    samples = int(np.ceil(0.1 / TS))
+    for reason in reasons:
+        assert f'no command from y for {samples} consecutive samples' in reason, reason
+        assert 'zero force applied' in reason
+
+
+def test_the_offline_backend_refuses_the_wall_clock(tmp_path, capsys):
+    """Only the graph runs on the wall clock; the refusal says what to use instead."""
+    assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(tmp_path / 'o'),
+                     '--clock', 'wall', '--quiet']) == 2
+    err = capsys.readouterr().err
+    assert "timing.mode = 'wall'" in err and '--backend graph' in err
