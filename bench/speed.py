@@ -15,12 +15,16 @@ Benchmark: every speed figure of one run, as a table or as one JSON object.
   viewer subscribed to every channel (bench/live_speed.py), run back to back with a plain
   run; the slowdown is 1 - (live / plain), the median over the rounds (target <= 0.10);
   ``graph_live_sample_rtf`` and ``live_sample_slowdown`` the same with
-  ``--live-states sample``; ``live_states_received`` the viewer's share of the states.
+  ``--live-states sample``; ``live_states_received`` the viewer's share of the states;
+- ``wall_miss_rate`` and ``wall_latency_p99_ms`` per layout (processes, composed,
+  one_process) over ``--wall-trials`` trials on the wall clock, ``cpu_ms_per_sample`` and
+  ``rss_mb_total_by_layout`` per layout and clock, and MaxAE at iteration 6 on the wall clock
+  over lock-step's (bench/wall_speed.py).
 
 Prints figures; asserts nothing. The figures depend on the machine: say which.
 
     python bench/speed.py [--json] [--trials 8] [--monte-carlo 1000 | --monte-carlo 0]
-                          [--live-pairs 2 | --live-pairs 0]
+                          [--live-pairs 2 | --live-pairs 0] [--wall-trials 20 | 0]
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import graph_speed  # noqa: E402
 import live_speed  # noqa: E402
+import wall_speed  # noqa: E402
 
 from gantry_common import interface as api  # noqa: E402
 from ilc_core.scenario_file import load_scenario  # noqa: E402
@@ -140,6 +145,8 @@ def main() -> int:
                         help='plants of the Monte Carlo figure (0: skip)')
     parser.add_argument('--live-pairs', type=int, default=2,
                         help='plain/--live run pairs of the live-view figure (0: skip)')
+    parser.add_argument('--wall-trials', type=int, default=20,
+                        help='trials of each wall-clock and lock-step layout run (0: skip)')
     args = parser.parse_args()
     figures: dict = {'machine': f'{os.cpu_count()} cores, Python {sys.version.split()[0]}',
                      'load_average_at_start': os.getloadavg()[0]}
@@ -148,6 +155,8 @@ def main() -> int:
     figures.update(graph_figures(args.trials))
     if args.live_pairs:
         figures.update(live_speed.live_figures(args.trials, args.live_pairs))
+    if args.wall_trials:
+        figures.update(wall_speed.wall_figures(args.wall_trials))
     if args.monte_carlo:
         seconds = monte_carlo_seconds(args.monte_carlo, 10)
         figures[f'monte_carlo_{args.monte_carlo}_s'] = seconds
@@ -168,6 +177,11 @@ def main() -> int:
         rows.append(('  the same, --live-states sample',
                      f'{figures["graph_live_sample_rtf"]:.2f}x real time, '
                      f'{100 * figures["live_sample_slowdown"]:.1f} % slower'))
+    for layout, rate in figures.get('wall_miss_rate', {}).items():
+        rows.append((f'wall clock, {layout}',
+                     f'{100 * rate:.3f} % missed (worst axis), latency p99 '
+                     f'{figures["wall_latency_p99_ms"][layout]:.3f} ms, '
+                     f'{figures["cpu_ms_per_sample"][layout + "/wall"]:.3f} ms CPU/sample'))
     if args.monte_carlo:
         rows.append((f'Monte Carlo, {args.monte_carlo} plants x 10 trials',
                      f'{figures[f"monte_carlo_{args.monte_carlo}_s"]:.1f} s'))

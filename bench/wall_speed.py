@@ -1,0 +1,175 @@
+"""
+Benchmark: the graph on the wall clock and in lock-step, per layout, at 1 kHz.
+
+For each layout (processes, composed, one_process) and each clock (lockstep, wall) it runs
+the default experiment and prints, from the run's summary and the processes' /proc:
+
+- the real-time factor over the trials (start-up excluded; a wall-clock run is 1.0 by
+  construction unless the plant falls behind);
+- the CPU time per sample of every process together (ms) and their peak memory (MB);
+- on the wall clock: the missed deadlines per axis as a share of the samples (the worst
+  axis, over all trials), the latency p99 (the worst trial's), and MaxAE at iteration 6
+  against the same iteration in lock-step.
+
+Prints figures; asserts nothing. The figures depend on the machine and its load: say which.
+
+    python bench/wall_speed.py [--trials 20] [--layouts processes composed one_process]
+                               [--clocks lockstep wall] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import resource
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph_speed import elapsed_from, proc_usage  # noqa: E402
+
+from gantry_common import interface as api  # noqa: E402
+from gantry_experiments.runner.supervisor import (graph_environment, graph_nodes,  # noqa: E402
+                                                  run_graph, run_processes)
+from ilc_core.scenario_file import default_scenario_path, load_scenario  # noqa: E402
+
+LAYOUTS = ('processes', 'composed', 'one_process')
+CLOCKS = ('lockstep', 'wall')
+DETAIL_ITERATION = 6
+"""The iteration whose MaxAE is compared (the paper's detail iteration)."""
+
+
+def run_layout(layout: str, clock: str, trials: int, domain: int) -> dict:
+    """Run one layout on one clock; return its elapsed trial time, CPU, memory and summary."""
+    overrides = [f'timing.mode:={clock}']
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'run'
+        if layout == 'one_process':
+            before = resource.getrusage(resource.RUSAGE_SELF)
+            text = io.StringIO()
+            with contextlib.redirect_stdout(text):
+                status = run_graph(default_scenario_path(), overrides, trials, out,
+                                   'one_process', domain_id=domain, bag_storage='none')
+            after = resource.getrusage(resource.RUSAGE_SELF)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            usage = {'one_process': (cpu, after.ru_maxrss / 1024.0)}
+            console = text.getvalue()
+        else:
+            manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={out}',
+                            '-p', 'bag_storage:=none']
+            nodes = graph_nodes(default_scenario_path(), overrides, 'events', manager_args,
+                                composed=layout == 'composed')
+            procs: dict = {}
+            usage = {}
+            done = threading.Event()
+
+            def sample() -> None:
+                while not done.is_set():
+                    for name, proc in list(procs.items()):
+                        value = proc_usage(proc.pid)
+                        if value is not None:
+                            usage[name] = value
+                    time.sleep(0.1)
+
+            watcher = threading.Thread(target=sample, daemon=True)
+            watcher.start()
+            capture = Path(tmp) / 'stdout.txt'
+            with open(capture, 'w') as stream:
+                status = run_processes(nodes, graph_environment(domain), out / 'logs', 3600.0,
+                                       procs, stream)
+            done.set()
+            watcher.join()
+            console = capture.read_text()
+        summary = json.loads((out / 'summary.json').read_text())
+        if status != 0:
+            raise RuntimeError(f'{layout}, {clock}: status {status}: {summary.get("reason")}')
+        return {'elapsed': elapsed_from(console), 'usage': usage, 'summary': summary}
+
+
+def figures_of(run: dict, trials: int) -> dict:
+    """Return one run's figures."""
+    timing = load_scenario().timing
+    samples = trials * timing.samples_per_trial
+    entries = run['summary']['iterations']
+    out = {'rtf': trials * timing.duration / run['elapsed'],
+           'cpu_ms_per_sample': 1e3 * sum(cpu for cpu, _ in run['usage'].values()) / samples,
+           'rss_mb_total': sum(peak for _, peak in run['usage'].values()),
+           'maxae': [e['maxae'] for e in entries]}
+    if 'wall_overruns_x1' in entries[0]:
+        per_axis = {a: sum(e[f'wall_overruns_{a}'] for e in entries) / samples
+                    for a in api.AXES}
+        out['wall_miss_rate_by_axis'] = per_axis
+        out['wall_miss_rate'] = max(per_axis.values())
+        out['wall_latency_p99_ms'] = 1e3 * max(e['wall_latency_p99'] for e in entries)
+        out['wall_period_worst_ms'] = 1e3 * max(e['wall_period_worst'] for e in entries)
+    return out
+
+
+def wall_figures(trials: int, layouts=LAYOUTS, clocks=CLOCKS, domain: int = 70) -> dict:
+    """Run every layout on every clock; return the figures of bench/speed.py's wall keys."""
+    runs = {}
+    for layout in layouts:
+        for clock in clocks:
+            runs[(layout, clock)] = figures_of(run_layout(layout, clock, trials, domain),
+                                               trials)
+            domain += 1
+    result: dict = {'wall_trials': trials, 'by_layout': {
+        f'{layout}/{clock}': figures for (layout, clock), figures in runs.items()}}
+    result['cpu_ms_per_sample'] = {k: v['cpu_ms_per_sample']
+                                   for k, v in result['by_layout'].items()}
+    result['rss_mb_total_by_layout'] = {k: v['rss_mb_total']
+                                        for k, v in result['by_layout'].items()}
+    result['wall_miss_rate'] = {layout: runs[(layout, 'wall')]['wall_miss_rate']
+                                for layout in layouts if (layout, 'wall') in runs}
+    result['wall_latency_p99_ms'] = {layout: runs[(layout, 'wall')]['wall_latency_p99_ms']
+                                     for layout in layouts if (layout, 'wall') in runs}
+    detail = DETAIL_ITERATION - 1
+    ratios = {}
+    for layout in layouts:
+        if (layout, 'wall') in runs and (layout, 'lockstep') in runs and trials > detail:
+            ratios[layout] = (runs[(layout, 'wall')]['maxae'][detail]
+                              / runs[(layout, 'lockstep')]['maxae'][detail])
+    result[f'wall_maxae_it{DETAIL_ITERATION}_over_lockstep'] = ratios
+    return result
+
+
+def main() -> int:
+    """Measure and print."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--layouts', nargs='+', choices=LAYOUTS, default=list(LAYOUTS))
+    parser.add_argument('--clocks', nargs='+', choices=CLOCKS, default=list(CLOCKS))
+    parser.add_argument('--json', action='store_true', help='one JSON object')
+    args = parser.parse_args()
+    start_load = os.getloadavg()[0]
+    result = wall_figures(args.trials, args.layouts, args.clocks)
+    result['machine'] = f'{os.cpu_count()} cores, Python {sys.version.split()[0]}'
+    result['load_average_at_start'] = start_load
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f'{result["machine"]}; load average {start_load:.2f} at start; '
+          f'{args.trials} trials per run')
+    for key, figures in result['by_layout'].items():
+        line = (f'  {key:22s} {figures["rtf"]:5.2f}x real time, '
+                f'{figures["cpu_ms_per_sample"]:.3f} ms CPU/sample, '
+                f'{figures["rss_mb_total"]:.0f} MB')
+        if 'wall_miss_rate' in figures:
+            line += (f', misses {100 * figures["wall_miss_rate"]:.3f} % (worst axis), '
+                     f'latency p99 {figures["wall_latency_p99_ms"]:.3f} ms, '
+                     f'worst period {figures["wall_period_worst_ms"]:.2f} ms')
+        print(line)
+    for layout, ratio in result[f'wall_maxae_it{DETAIL_ITERATION}_over_lockstep'].items():
+        print(f'  {layout}: MaxAE at iteration {DETAIL_ITERATION}, wall / lockstep = '
+              f'{ratio:.3f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
