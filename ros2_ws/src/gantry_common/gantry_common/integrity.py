@@ -58,6 +58,7 @@ class SampleLedger:
     def __init__(self) -> None:
         """Start a trial with nothing seen."""
         self._seen: dict[tuple[Hashable, int], object] = {}
+        self._latest = -1  # the highest sample noted: nothing beyond it to forget
         self.redeliveries = 0
 
     def offer(self, key: Hashable, k: int, content: object) -> str:
@@ -70,6 +71,7 @@ class SampleLedger:
         slot = (key, k)
         if slot not in self._seen:
             self._seen[slot] = content
+            self._latest = max(self._latest, k)
             return NEW
         if self._seen[slot] == content:
             self.redeliveries += 1
@@ -85,6 +87,14 @@ class SampleLedger:
         return self._seen[(key, k)]
 
     def forget_from(self, k: int) -> None:
-        """Forget every sample from k on (a sample that is begun again)."""
+        """
+        Forget every sample from k on (a sample that is begun again).
+
+        Called as each sample begins, so the usual case, k beyond every sample noted, costs
+        nothing: the scan (of the whole trial) runs only when there is something to forget.
+        """
+        if k > self._latest:
+            return
         for slot in [s for s in self._seen if s[1] >= k]:
             del self._seen[slot]
+        self._latest = max((s[1] for s in self._seen), default=-1)

@@ -75,3 +75,11 @@ def test_the_ledger_forgets_from_a_sample_on():
     ledger.forget_from(2)
     assert [ledger.seen('a', k) for k in range(4)] == [True, True, False, False]
     assert ledger.offer('a', 2, 'other') == NEW
+    ledger.forget_from(3)  # beyond every sample noted: nothing goes
+    assert [ledger.seen('a', k) for k in range(4)] == [True, True, True, False]
+    ledger.offer('b', 5, 'late')  # another key further on counts too
+    ledger.forget_from(4)
+    assert not ledger.seen('b', 5) and ledger.seen('a', 2)
+    ledger.forget_from(0)
+    assert not any(ledger.seen(key, k) for key in 'ab' for k in range(6))
+    assert ledger.offer('a', 0, 'again') == NEW
