@@ -371,6 +371,6 @@ def test_a_wall_clock_run_adds_its_latency_figure_and_table(run_dir, reported, t
     rows = [line for line in text.split('## Wall clock per iteration')[1].splitlines()
             if line.startswith('| ')]
     assert rows[0].startswith('| Iteration | overruns x1 | overruns x2 | overruns y |')
-    assert rows[2] == '| 1 | 0 | 0 | 0 | 0 | 0.150 | 0.825 | 3.000 | 1.000 | 0.020 | 1.750 |'
-    assert rows[3].startswith('| 2 | 1 | 0 | 2 | 1 | 0.150 | 0.925 |')
-    assert len(rows) == 2 + TRIALS
+    assert rows[1] == '| 1 | 0 | 0 | 0 | 0 | 0.150 | 0.825 | 3.000 | 1.000 | 0.020 | 1.750 |'
+    assert rows[2].startswith('| 2 | 1 | 0 | 2 | 1 | 0.150 | 0.925 |')
+    assert len(rows) == 1 + TRIALS  # the header, then one row per iteration
