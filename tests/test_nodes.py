@@ -94,6 +94,11 @@ ONE_CONTROLLER = ['expected_controllers:=1']
 """The probe plays the three controllers: one reader of the states, one writer of commands."""
 
 
+def own(records, instance: str) -> list:
+    """Return the records that the node of ``instance`` sent."""
+    return [record for record in records if record.instance == instance]
+
+
 def start_plant(ros, overrides=ONE_CONTROLLER):
     """Return (harness, plant node, probe) with the plant's topics matched."""
     harness = ros(SHORT + list(overrides))
@@ -210,8 +215,10 @@ def test_plant_steps_in_lock_step_and_matches_the_core(ros):
         core.step(currents[k])
     assert tuple(plant.plant.state) == core.state
     # Done: one record of the trial, row k = what the plant published and applied.
-    harness.spin_until(lambda: probe.plant_records, what='the plant record')
-    record = probe.plant_records[0]
+    # This plant's record: a domain is claimed per test, but a latched record of another
+    # graph on the machine once reached this probe while the fault loop ran beside the suite.
+    harness.spin_until(lambda: own(probe.plant_records, plant.instance), what='the plant record')
+    record = own(probe.plant_records, plant.instance)[0]
     assert (record.trial, record.attempt, record.instance) == (1, 1, plant.instance)
     table = plant_record_from_message(record, 'test')
     assert table.fields == api.PLANT_RECORD_FIELDS
@@ -412,8 +419,8 @@ def test_controller_sends_its_record_once_the_trial_is_complete(ros):
         expected.append((1.0, 1.0, k, y, y_dot, TRAJECTORY_R[k], TRAJECTORY_R_DOT[k],
                          *law.step(y, y_dot, TRAJECTORY_R[k], TRAJECTORY_R_DOT[k], -0.25)))
         harness.spin_until(lambda: len(probe.commands) == k + 1, what=f'command {k}')
-    harness.spin_until(lambda: probe.records, what='the record')
-    record = probe.records[0]
+    harness.spin_until(lambda: own(probe.records, node.runtime.instance), what='the record')
+    record = own(probe.records, node.runtime.instance)[0]
     assert (record.axis, record.trial, record.attempt) == ('x1', 1, 1)
     assert record.law == GIST.name and record.instance == node.runtime.instance
     table = controller_record_from_message(record, 'test')
