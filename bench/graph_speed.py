@@ -49,35 +49,41 @@ def proc_usage(pid: int) -> tuple[float, float] | None:
     return None
 
 
+def run_sampled(nodes: list, domain: int, out: Path) -> tuple[int, str, dict]:
+    """Run node processes, sampling their /proc; return (status, console, {node: (cpu, MB)})."""
+    procs: dict = {}
+    usage: dict = {}
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            for name, proc in list(procs.items()):
+                value = proc_usage(proc.pid)
+                if value is not None:
+                    usage[name] = value
+            time.sleep(0.1)
+
+    watcher = threading.Thread(target=sample, daemon=True)
+    watcher.start()
+    capture = out.parent / 'stdout.txt'
+    with open(capture, 'w') as console:
+        status = run_processes(nodes, graph_environment(domain), out / 'logs', 3600.0,
+                               procs, console)
+    done.set()
+    watcher.join()
+    return status, capture.read_text(), usage
+
+
 def run_multi(trials: int, executor: str, domain: int) -> tuple[float, dict]:
     """Run the multi-process graph; return (elapsed, {node: (cpu, peak MB)})."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={out}']
         nodes = graph_nodes(default_scenario_path(), [], executor, manager_args)
-        procs: dict = {}
-        usage: dict = {}
-        done = threading.Event()
-
-        def sample() -> None:
-            while not done.is_set():
-                for name, proc in list(procs.items()):
-                    value = proc_usage(proc.pid)
-                    if value is not None:
-                        usage[name] = value
-                time.sleep(0.1)
-
-        watcher = threading.Thread(target=sample, daemon=True)
-        watcher.start()
-        capture = Path(tmp) / 'stdout.txt'
-        with open(capture, 'w') as console:
-            status = run_processes(nodes, graph_environment(domain), out / 'logs', 3600.0,
-                                   procs, console)
-        done.set()
-        watcher.join()
+        status, console, usage = run_sampled(nodes, domain, out)
         if status != 0:
             raise RuntimeError(f'graph failed with status {status}')
-        return elapsed_from(capture.read_text()), usage
+        return elapsed_from(console), usage
 
 
 def run_single(trials: int, executor: str, domain: int) -> tuple[float, float, float]:

@@ -27,16 +27,13 @@ import os
 import resource
 import sys
 import tempfile
-import threading
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_speed import elapsed_from, proc_usage  # noqa: E402
+from graph_speed import elapsed_from, run_sampled  # noqa: E402
 
 from gantry_common import interface as api  # noqa: E402
-from gantry_experiments.runner.supervisor import (graph_environment, graph_nodes,  # noqa: E402
-                                                  run_graph, run_processes)
+from gantry_experiments.runner.supervisor import graph_nodes, run_graph  # noqa: E402
 from ilc_core.scenario_file import default_scenario_path, load_scenario  # noqa: E402
 
 LAYOUTS = ('processes', 'composed', 'one_process')
@@ -65,27 +62,7 @@ def run_layout(layout: str, clock: str, trials: int, domain: int) -> dict:
                             '-p', 'bag_storage:=none']
             nodes = graph_nodes(default_scenario_path(), overrides, 'events', manager_args,
                                 composed=layout == 'composed')
-            procs: dict = {}
-            usage = {}
-            done = threading.Event()
-
-            def sample() -> None:
-                while not done.is_set():
-                    for name, proc in list(procs.items()):
-                        value = proc_usage(proc.pid)
-                        if value is not None:
-                            usage[name] = value
-                    time.sleep(0.1)
-
-            watcher = threading.Thread(target=sample, daemon=True)
-            watcher.start()
-            capture = Path(tmp) / 'stdout.txt'
-            with open(capture, 'w') as stream:
-                status = run_processes(nodes, graph_environment(domain), out / 'logs', 3600.0,
-                                       procs, stream)
-            done.set()
-            watcher.join()
-            console = capture.read_text()
+            status, console, usage = run_sampled(nodes, domain, out)
         summary = json.loads((out / 'summary.json').read_text())
         if status != 0:
             raise RuntimeError(f'{layout}, {clock}: status {status}: {summary.get("reason")}')
