@@ -64,8 +64,8 @@ def test_no_writable_cache_compiles_per_process_with_one_warning():
     """Where numba can cache nowhere, the kernels still compile (uncached), and it says so."""
     done = python('''
         from gantry_sim import kernels
-        assert kernels.reference_sample(0.5, 0.1, 1.0) == (0.05, 0.1875)
-        assert kernels.reference_sample.stats.cache_path is None
+        assert kernels.quantise(0.7, 0.5) == 0.5
+        assert kernels.quantise.stats.cache_path is None
     ''', {'GANTRY_JIT': '1', 'NUMBA_CACHE_LOCATOR_CLASSES': 'IPythonCacheLocator'})
     assert done.returncode == 0, done.stderr
     assert done.stderr.count('RuntimeWarning: numba has no writable cache') == 1, done.stderr

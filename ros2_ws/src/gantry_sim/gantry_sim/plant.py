@@ -17,10 +17,26 @@ on X2 for ``v = Kv (y1 - y2)``, which pushes the carriages apart; ``flexure_sign
 'literal'`` runs that sign as printed. The lumped disturbance is friction plus cogging:
 ``d_j = -Fc_j tanh(y_j' / vs) - A_j sin(2 pi y_j / p)``.
 
+Limits of a real stage, each off by default (then the equations and floats are the
+above): ``command_delay`` (the command of sample k acts from k + d), ``amplifier_bandwidth``
+(a first-order current loop ``i' = wc (u - i)`` between the command u and the current i
+whose force Kf i acts), ``encoder_noise`` (white noise on the measured positions, before
+the quantiser) and a structural mode per axis (``mode_frequency``, ``mode_damping``,
+``mode_mass_fraction``): the axis mass M splits into a motor side (1 - mu) M, which takes
+every force above, and the measured part mu M that the encoder reads, joined by
+``k = w^2 mu (1 - mu) M`` and ``c = 2 zeta w mu (1 - mu) M``, so that w is the mode's
+natural frequency. On Y the motor side keeps the cos T of the equation above (with its
+mass (1 - mu) me); the link acts along the guide, without cos T (|T| < 1e-3 rad here).
+The RK4 substeps resolve a mode above Nyquist (500 Hz at 1 kHz); w h <= 1 is required.
+The state then carries the modes' deflections, the actual currents and the delay line
+(layout: :mod:`gantry_sim.kernels`); :attr:`GantryPlant.state` stays the six rigid (with
+a mode, motor-side) states, and the envelope checks the command as received and the
+motor-side positions.
+
 The arithmetic is written once, in the compiled kernels of :mod:`gantry_sim.kernels`
 (``GANTRY_JIT=0`` runs them as plain Python); this module holds the parameters, the
-seeded non-repeating force (drawn here, with numpy) and the per-sample API of the node
-and of the offline loop.
+per-sample API of the node and of the offline loop; :mod:`gantry_sim.draws` the seeded
+non-repeating force and encoder noise (drawn with numpy, at reset).
 """
 
 from __future__ import annotations
@@ -35,11 +51,17 @@ from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError, param, validate_fields
 from gantry_common.timing import Timing
 from gantry_sim import kernels
+from gantry_sim.draws import encoder_noise_draws, non_repeating_force
 
 State = tuple[float, float, float, float, float, float]
 Triple = tuple[float, float, float]
 
 ZERO_STATE: State = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+MAX_DELAY = 100
+"""The longest command delay, samples."""
+MODE_STEP_LIMIT = 1.0
+"""The largest w h of a mode per RK4 substep h: RK4 is stable to |w h| < 2.8 on the
+imaginary axis, and at w h = 1 its phase error is about 1e-3 rad a step."""
 
 
 @dataclass(frozen=True)
@@ -82,10 +104,36 @@ class PlantParams:
         low=0.0, low_open=True)
     encoder_resolution: float = param(
         'Encoder quantum of the measured positions; 0 = ideal sensor', 'm', low=0.0)
+    command_delay: int = param(
+        'Dead time: the command of sample k acts from sample k + d (zero before), as a '
+        'loop closed over a fieldbus; 0 = none', 'samples', low=0, high=MAX_DELAY)
+    amplifier_bandwidth: float = param(
+        "Bandwidth f of each axis's current loop, di/dt = 2 pi f (u - i): the drive's lag "
+        'from commanded to actual current; 0 = ideal current source', 'Hz', low=0.0,
+        high=1e7)
+    encoder_noise: float = param(
+        'Std. dev. of white noise on each measured position, added before the quantiser '
+        '(the read head\'s electronic noise), seeded per trial; 0 = off', 'm', low=0.0,
+        high=1e-3)
+    mode_frequency: tuple[float, ...] = param(
+        'Natural frequency f of a structural mode of (X1, X2, Y) between the motor and '
+        'the measured carriage (non-collocated); 0 = rigid axis', 'Hz', low=0.0,
+        high=1e5, length=3)
+    mode_damping: tuple[float, ...] = param(
+        'Damping ratio zeta of each structural mode of (X1, X2, Y)', '', low=0.0,
+        high=1.0, length=3)
+    mode_mass_fraction: tuple[float, ...] = param(
+        'Share mu of the axis mass on the measured side of each mode of (X1, X2, Y); in '
+        '(0, 1) when the mode is on', '', low=0.0, high=1.0, length=3)
 
     def __post_init__(self) -> None:
-        """Validate every field."""
+        """Validate every field, and each mode that is on."""
         validate_fields(self, 'plant')
+        for j, (f, mu) in enumerate(zip(self.mode_frequency, self.mode_mass_fraction)):
+            if f != 0.0 and not 0.0 < mu < 1.0:
+                raise ConfigError(
+                    f'plant.mode_mass_fraction[{j}] = {mu!r}: must be in (0, 1) while '
+                    f'plant.mode_frequency[{j}] = {f!r} Hz is on')
 
     @property
     def mass_x1(self) -> float:
@@ -103,20 +151,31 @@ def cross_arm_angle(y1: float, y2: float, params: PlantParams) -> float:
     return math.atan((y1 - y2) / params.cross_arm_length)
 
 
-def plant_kernel_params(params: PlantParams, sample_time: float) -> np.ndarray:
-    """
-    Return the kernels' parameter array ``pp`` (layout: :mod:`gantry_sim.kernels`).
+def check_modes(params: PlantParams, sample_time: float) -> None:
+    """Refuse a mode that the RK4 substep h = Ts / substeps does not resolve."""
+    h = sample_time / params.substeps
+    for j, f in enumerate(params.mode_frequency):
+        if 2.0 * math.pi * f * h > MODE_STEP_LIMIT:
+            needed = math.ceil(2.0 * math.pi * f * sample_time / MODE_STEP_LIMIT)
+            raise ConfigError(
+                f'plant.mode_frequency[{j}] = {f!r} Hz: 2 pi f h = {2.0 * math.pi * f * h:.3g}'
+                f' > {MODE_STEP_LIMIT} with the RK4 substep h = Ts / plant.substeps = {h!r} s;'
+                f' raise plant.substeps to at least {needed}')
 
-    The derived constants (inverse masses, ``Ge / me``, the signed flexure coefficient,
-    ``1 / L``, ``1 / vs``, ``2 pi / p``) are computed here, once per plant.
-    """
-    pp = np.zeros(kernels.PLANT_LEN)
-    pp[kernels.PP_INV_M1] = 1.0 / params.mass_x1
-    pp[kernels.PP_INV_M2] = 1.0 / params.mass_x2
-    pp[kernels.PP_INV_ME] = 1.0 / params.m_e
+
+def rhs_constants(params: PlantParams) -> list[float]:
+    """Return rhs()'s constants, pp[:RHS_LEN]; with a mode, the motor side's masses."""
+    masses = [params.mass_x1, params.mass_x2, params.m_e]
+    for j, (f, mu) in enumerate(zip(params.mode_frequency, params.mode_mass_fraction)):
+        if f != 0.0:  # the motor side takes the forces; the measured part hangs on it
+            masses[j] = (1.0 - mu) * masses[j]
+    pp = np.zeros(kernels.RHS_LEN)
+    pp[kernels.PP_INV_M1] = 1.0 / masses[0]
+    pp[kernels.PP_INV_M2] = 1.0 / masses[1]
+    pp[kernels.PP_INV_ME] = 1.0 / masses[2]
     pp[kernels.PP_G1] = params.gamma_1
     pp[kernels.PP_G2] = params.gamma_2
-    pp[kernels.PP_GE_OVER_ME] = params.gamma_e / params.m_e
+    pp[kernels.PP_GE_OVER_ME] = params.gamma_e / masses[2]
     # The flexure force on X1 is kv_x1 * (y1 - y2); X2 gets the opposite.
     pp[kernels.PP_KV_X1] = -params.k_v if params.flexure_sign == 'restoring' else params.k_v
     pp[kernels.PP_INV_L] = 1.0 / params.cross_arm_length
@@ -124,13 +183,49 @@ def plant_kernel_params(params: PlantParams, sample_time: float) -> np.ndarray:
     pp[kernels.PP_AMP1:kernels.PP_AMPY + 1] = params.cogging_amplitude
     pp[kernels.PP_INV_VS] = 1.0 / params.friction_velocity
     pp[kernels.PP_WAVE] = 2.0 * math.pi / params.cogging_period
+    return pp.tolist()
+
+
+def plant_kernel_params(params: PlantParams, sample_time: float) -> np.ndarray:
+    """
+    Return the kernels' parameter array ``pp`` (layout: :mod:`gantry_sim.kernels`).
+
+    The derived constants (inverse masses, ``Ge / me``, the signed flexure coefficient,
+    ``1 / L``, ``1 / vs``, ``2 pi / p``, the amplifier's decay over a substep, the modes'
+    coefficients) are computed here, once per plant.
+    """
+    check_modes(params, sample_time)
+    pp = np.zeros(kernels.PLANT_LEN)
+    pp[:kernels.RHS_LEN] = rhs_constants(params)
     pp[kernels.PP_KF] = params.k_f
     pp[kernels.PP_TS] = sample_time
     pp[kernels.PP_SUBSTEPS] = params.substeps
     pp[kernels.PP_ENC_Q] = params.encoder_resolution
     pp[kernels.PP_TRAVEL] = params.travel_limit
     pp[kernels.PP_CURRENT] = params.current_limit
+    pp[kernels.PP_DELAY] = params.command_delay
+    pp[kernels.PP_ENC_NOISE] = params.encoder_noise
+    if params.amplifier_bandwidth != 0.0:
+        wc = 2.0 * math.pi * params.amplifier_bandwidth
+        wch = wc * (sample_time / params.substeps)
+        pp[kernels.PP_AMP_WC] = wc
+        pp[kernels.PP_AMP_DECAY] = math.exp(-wch)
+        pp[kernels.PP_AMP_MEAN] = -math.expm1(-wch) / wch
+    for j, (f, zeta, mu) in enumerate(zip(params.mode_frequency, params.mode_damping,
+                                          params.mode_mass_fraction)):
+        if f != 0.0:
+            w = 2.0 * math.pi * f
+            pp[kernels.PP_MODE_W2 + j] = w * w
+            pp[kernels.PP_MODE_2ZW + j] = 2.0 * zeta * w
+            pp[kernels.PP_MODE_MU + j] = mu
+    flexible = params.amplifier_bandwidth != 0.0 or any(params.mode_frequency)
+    pp[kernels.PP_FLEXIBLE] = 1.0 if flexible else 0.0
     return pp
+
+
+def state_length(params: PlantParams) -> int:
+    """Return the length of the plant's state (layout: :mod:`gantry_sim.kernels`)."""
+    return kernels.STATE_LEN + 3 * params.command_delay
 
 
 Rhs = Callable[..., State]
@@ -144,8 +239,7 @@ def make_rhs(params: PlantParams) -> Rhs:
     ``F`` is the total input force per axis in N (``Kf u`` plus any external force). It
     calls :func:`gantry_sim.kernels.rhs`, the one implementation of the equations.
     """
-    # Ts is not a constant of the right-hand side: any value will do here.
-    constants = tuple(plant_kernel_params(params, 0.0)[:kernels.RHS_LEN].tolist())
+    constants = tuple(rhs_constants(params))
     kernel = kernels.rhs
 
     def rhs(y1: float, y2: float, yy: float, v1: float, v2: float, vy: float,
@@ -159,21 +253,6 @@ def make_rhs(params: PlantParams) -> Rhs:
 def derivatives(x: State, force: Triple, params: PlantParams) -> State:
     """Return ``x'`` for state x and input forces (N)."""
     return make_rhs(params)(*x, *force)
-
-
-def non_repeating_force(params: PlantParams, timing: Timing, trial: int) -> np.ndarray | None:
-    """
-    Return the seeded non-repeating force, shape (N, 3) in N, or None when it is off.
-
-    It depends only on ``(random_seed, trial)``, so every layout draws the same numbers,
-    and it differs from trial to trial, so learning cannot cancel it.
-    """
-    if params.random_force_std == 0.0:
-        return None
-    if trial < 1:
-        raise ConfigError(f'trial = {trial}: trials are numbered from 1')
-    rng = np.random.default_rng([params.random_seed, trial])
-    return rng.normal(0.0, params.random_force_std, size=(timing.samples_per_trial, 3))
 
 
 def envelope_message(code: int, sample: int, currents: Sequence[float] | None,
@@ -213,25 +292,42 @@ class GantryPlant:
         self.rhs = make_rhs(params)
         # The kernels' pp (read only); the offline trial kernel takes it from here.
         self.kernel_params = plant_kernel_params(params, timing.sample_time)
-        self._x = np.zeros(6)
+        self._x = np.zeros(state_length(params))
         self._last_pos = np.zeros(3)
         self._pos = np.zeros(3)
         self._vel = np.zeros(3)
         self.applied_force: Triple = (0.0, 0.0, 0.0)
         self.sample = 0
-        # The non-repeating force of the current trial, (N, 3) in N, or None.
+        # The non-repeating force and the encoder noise of the current trial, (N, 3), or None.
         self.extra_force: np.ndarray | None = None
+        self.encoder_noise: np.ndarray | None = None
+        self._no_noise = np.zeros(3)
         kernels.warm_up(self.kernel_params)
 
     @property
     def state(self) -> State:
-        """Return the state ``(y1, y2, yy, v1, v2, vy)`` (m, m/s)."""
-        return tuple(self._x.tolist())
+        """Return the rigid state ``(y1, y2, yy, v1, v2, vy)`` (m, m/s; with a mode, motor side)."""
+        return tuple(self._x[:6].tolist())
 
     @state.setter
     def state(self, value: Sequence[float]) -> None:
-        """Set the state (six floats)."""
+        """Set the rigid state (six floats); the rest of the full state is left as it is."""
+        self._x[:6] = value
+
+    @property
+    def full_state(self) -> np.ndarray:
+        """Return a copy of the whole state: modes, currents, delay line too (kernels)."""
+        return self._x.copy()
+
+    @full_state.setter
+    def full_state(self, value: np.ndarray) -> None:
+        """Set the whole state (:func:`state_length` floats)."""
         self._x[:] = value
+
+    def _noise(self) -> np.ndarray:
+        """Return the encoder noise of the current sample (zeros when off)."""
+        noise = self.encoder_noise
+        return self._no_noise if noise is None else noise[self.sample]
 
     def reset(self, trial: int) -> None:
         """Return to the initial state (all zeros) for trial number ``trial`` (from 1)."""
@@ -239,24 +335,27 @@ class GantryPlant:
         self.applied_force = (0.0, 0.0, 0.0)
         self.sample = 0
         self.extra_force = non_repeating_force(self.params, self.timing, trial)
+        self.encoder_noise = encoder_noise_draws(self.params, self.timing, trial)
         self._last_pos[:] = 0.0
 
     def measure(self) -> Measurement:
         """
         Return the sensor reading of the current sample.
 
-        With an encoder quantum q the positions are rounded to q, and the velocity is
-        the backward difference of the quantised positions, as a drive would estimate.
+        The positions are the measured parts' (with a mode), plus the sample's encoder
+        noise, rounded to the encoder quantum q; with noise or q the velocity is the
+        backward difference of the measured positions, as a drive would estimate.
         """
-        kernels.measure(self.kernel_params, self._x, self._last_pos, self._pos, self._vel)
+        kernels.measure(self.kernel_params, self._x, self._last_pos, self._noise(),
+                        self._pos, self._vel)
         return Measurement(tuple(self._pos.tolist()), tuple(self._vel.tolist()))
 
     def envelope_violation(self, current: Sequence[float] | None = None) -> str | None:
         """
         Return why the state or the commands leave the safety envelope, or None.
 
-        Checked before each step (commands) and after it (positions); a violation trips
-        the trial to the safe state: zero force.
+        Checked before each step (the commands as received, before any delay) and after it
+        (the motor-side positions); a violation trips the trial to the safe state: zero force.
         """
         if current is None:
             code = kernels.envelope_code(self.kernel_params, self._x, 0.0, 0.0, 0.0, False)
@@ -268,15 +367,20 @@ class GantryPlant:
         return envelope_message(code, self.sample, current, self.state, self.params)
 
     def step(self, current: Sequence[float]) -> None:
-        """Apply the currents u(k) (A) over one period and advance to sample k + 1."""
+        """
+        Take the currents u(k) (A), apply them over one period, advance to sample k + 1.
+
+        With a command delay d the plant applies u(k - d) (zero for k < d): on the wall
+        clock, u(k) is the command it took at the deadline (the newest, or the one held).
+        """
         u1, u2, uy = float(current[0]), float(current[1]), float(current[2])
         extra = self.extra_force
         if extra is None:
             force = kernels.plant_step(self.kernel_params, self._x, self._last_pos,
-                                       u1, u2, uy, 0.0, 0.0, 0.0, False)
+                                       self._noise(), u1, u2, uy, 0.0, 0.0, 0.0, False)
         else:
             e1, e2, ey = extra[self.sample].tolist()
             force = kernels.plant_step(self.kernel_params, self._x, self._last_pos,
-                                       u1, u2, uy, e1, e2, ey, True)
+                                       self._noise(), u1, u2, uy, e1, e2, ey, True)
         self.applied_force = force
         self.sample += 1

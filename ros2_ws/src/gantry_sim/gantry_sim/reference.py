@@ -3,7 +3,7 @@ The point-to-point reference: a quintic (minimum-jerk) S-curve.
 
 ``r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)`` with ``tau = min(t / T_move, 1)``;
 the velocity is its analytic derivative. All three carriages track the same r. The
-arithmetic is :func:`gantry_sim.kernels.reference_sample`, compiled.
+arithmetic is :func:`quintic_sample`, compiled (the offline trial kernel calls it too).
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gantry_common.jit import jit
 from gantry_common.spec import param, validate_fields
 from gantry_common.timing import Timing
-from gantry_sim import kernels
 
 
 @dataclass(frozen=True)
@@ -29,9 +29,23 @@ class ReferenceParams:
         validate_fields(self, 'reference')
 
 
+@jit
+def quintic_sample(t: float, distance: float, move_time: float) -> tuple[float, float]:
+    """Return ``(r, r_dot)`` of the quintic S-curve at time t (m, m/s)."""
+    tau = t / move_time
+    if tau >= 1.0:
+        return distance, 0.0
+    if tau <= 0.0:
+        return 0.0, 0.0
+    tau2 = tau * tau
+    r = distance * tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
+    r_dot = distance / move_time * 30.0 * tau2 * (1.0 - 2.0 * tau + tau2)
+    return r, r_dot
+
+
 def reference_sample(t: float, params: ReferenceParams) -> tuple[float, float]:
     """Return ``(r, r_dot)`` at time t (m, m/s)."""
-    return kernels.reference_sample(float(t), params.distance, params.move_time)
+    return quintic_sample(float(t), params.distance, params.move_time)
 
 
 def reference_profile(params: ReferenceParams, timing: Timing) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,22 @@
       travel_limit: 0.2             # m; a carriage beyond it trips the trial (zero force)
       current_limit: 10.0           # A; a command beyond it trips the trial (zero force)
       encoder_resolution: 0.0       # m; > 0 quantises the measured positions
+      # Limits of a real stage, all off here. Typical values of a linear-motor precision stage:
+      command_delay: 0              # samples; 2-3 with the loop closed in the controller over
+                                    # EtherCAT, 1 when closed in the drive (CODESYS SoftMotion,
+                                    # "Actual values, set values and dead time")
+      amplifier_bandwidth: 0.0      # Hz; 0 = ideal current source. Typical 2000: Kollmorgen AKD
+                                    # User Guide 8.7.1, default min(2000 Hz, f_PWM / 4); a fast
+                                    # current loop about 5000 (TI SPRACO3)
+      encoder_noise: 0.0            # m RMS; typical 1.6e-9 with encoder_resolution 2.5e-9:
+                                    # Renishaw VIONiC, measured by Dehaeze
+                                    # (research.tdehaeze.xyz/test-bench-vionic)
+      mode_frequency: [0.0, 0.0, 0.0]       # Hz of X1, X2, Y; 0 = rigid. First modes typically
+                                            # 100-1000 Hz (not sourced); needs 2 pi f Ts /
+                                            # substeps <= 1 (1591 Hz at 10 substeps)
+      mode_damping: [0.0, 0.0, 0.0]         # zeta; typically 0.01-0.05 (not sourced)
+      mode_mass_fraction: [0.0, 0.0, 0.0]   # mu in (0, 1) when the mode is on: the measured
+                                            # part's share of the axis mass
     controller:                     # the law, and the GIST law's gains: the paper's (Section IV)
       law: gist                     # gist, st, gst, pid, pid_ilc, or a plugin's law
       lam: 5.0                      # lambda, 1/s

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 from gantry_common.spec import ConfigError, from_mapping, to_mapping
 from gantry_common.timing import LOCKSTEP_CLOCK, ClockOptions, Timing
-from gantry_sim.plant import PlantParams
+from gantry_sim.plant import PlantParams, check_modes
 from gantry_sim.reference import ReferenceParams
 from gist_controller.laws import DEFAULT_LAW, LAW_PARAMETER, Law, law_named, law_of_block
 from ilc_core.learning import PAPER_LEARNING, LearningOptions
@@ -46,7 +46,8 @@ class Scenario:
     clock: ClockOptions = LOCKSTEP_CLOCK
 
     def __post_init__(self) -> None:
-        """Check that the law exists and that its gain block is given, of its type."""
+        """Check the plant's modes against Ts, the law, and that its gain block is given."""
+        check_modes(self.plant, self.timing.sample_time)
         law = law_named(self.law)
         gains = self.gain_blocks.get(law.block)
         if gains is None:

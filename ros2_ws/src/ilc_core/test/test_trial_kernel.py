@@ -29,6 +29,11 @@ from ilc_core.experiment import scenario_update
 from ilc_core.memory import LearningMemory
 from ilc_core.metrics import METRIC_KEYS
 
+ALL_LIMITS = {'command_delay': 2, 'amplifier_bandwidth': 2000.0, 'encoder_noise': 1.6e-9,
+              'encoder_resolution': 2.5e-9, 'random_force_std': 0.5, 'random_seed': 5,
+              'mode_frequency': (400.0, 350.0, 300.0), 'mode_damping': (0.02, 0.03, 0.05),
+              'mode_mass_fraction': (0.3, 0.2, 0.4)}
+"""Every plant limit on at once, with the non-repeating force and a quantum beside them."""
 FIELDS = ('time', 'reference', 'reference_rate', 'position', 'velocity', 'diagnostics')
 VARIANTS = {
     # name: (plant changes, learning changes, laws, trials)
@@ -42,8 +47,9 @@ VARIANTS = {
     'pid': ({}, {}, 'pid', 2),
     'pid_ilc + encoder': ({'encoder_resolution': 1e-6}, {}, 'pid_ilc', 3),
     'gist, pid, gist': ({}, {}, 'mixed', 2),
+    'all limits': (ALL_LIMITS, {}, 'gist', 3),
 }
-PER_SAMPLE_UNDER_JIT0 = ('default', 'pid')
+PER_SAMPLE_UNDER_JIT0 = ('default', 'pid', 'all limits')
 """Variants whose per-sample loop also runs as plain Python (slower: a few only)."""
 
 
@@ -170,14 +176,17 @@ def test_variants_cover_what_they_claim(compiled):
                               compiled['encoder 1e-6|one call|0.position'])
     assert not np.array_equal(compiled['random force|one call|0.position'],
                               compiled['default|one call|0.position'])
+    assert not np.array_equal(compiled['all limits|one call|0.position'],
+                              compiled['random force|one call|0.position'])
 
 
 def test_run_trial_cache_key_follows_the_kernels_it_calls():
     """run_trial closes over the digest of the kernel files it compiles in (numba's key)."""
     from gantry_sim import kernels as sim_kernels
+    from gantry_sim import reference
     from gist_controller import kernels as law_kernels
     cells = [cell.cell_contents for cell in trial_kernel.run_trial.py_func.__closure__]
-    assert cells == [jit.source_digest(sim_kernels, law_kernels)]
+    assert cells == [jit.source_digest(sim_kernels, reference, law_kernels)]
 
 
 if __name__ == '__main__':
