@@ -26,7 +26,8 @@ the quantiser) and a structural mode per axis (``mode_frequency``, ``mode_dampin
 every force above, and the measured part mu M that the encoder reads, joined by
 ``k = w^2 mu (1 - mu) M`` and ``c = 2 zeta w mu (1 - mu) M``, so that w is the mode's
 natural frequency. On Y the motor side keeps the cos T of the equation above (with its
-mass (1 - mu) me); the link acts along the guide, without cos T (|T| < 1e-3 rad here).
+mass (1 - mu) me); the link acts along the guide, without cos T (a choice: T is the
+small skew angle, so cos T differs from 1 only in second order).
 The RK4 substeps resolve a mode above Nyquist (500 Hz at 1 kHz); w h <= 1 is required.
 The state then carries the modes' deflections, the actual currents and the delay line
 (layout: :mod:`gantry_sim.kernels`); :attr:`GantryPlant.state` stays the six rigid (with
@@ -61,7 +62,7 @@ MAX_DELAY = 100
 """The longest command delay, samples."""
 MODE_STEP_LIMIT = 1.0
 """The largest w h of a mode per RK4 substep h: RK4 is stable to |w h| < 2.8 on the
-imaginary axis, and at w h = 1 its phase error is about 1e-3 rad a step."""
+imaginary axis; its phase error, (w h)^5 / 120 a substep, is 8e-3 rad there at most."""
 
 
 @dataclass(frozen=True)
@@ -306,7 +307,7 @@ class GantryPlant:
 
     @property
     def state(self) -> State:
-        """Return the rigid state ``(y1, y2, yy, v1, v2, vy)`` (m, m/s; with a mode, motor side)."""
+        """Return the rigid states ``(y1, y2, yy, v1, v2, vy)`` (with a mode, motor side)."""
         return tuple(self._x[:6].tolist())
 
     @state.setter

@@ -6,7 +6,7 @@ only translates messages and services into its calls, and publishes what it says
 offline backend steps the plant through the same :func:`safe_step`. It mirrors
 :class:`gist_controller.runtime.AxisRuntime` on the controllers' side. It keeps the
 trial's record (what it measured and published, and the commands it applied, per
-sample), sent once when the trial is done.
+sample: as taken, before any ``command_delay``), sent once when the trial is done.
 """
 
 from __future__ import annotations

@@ -5,8 +5,9 @@ The plant's trial protocol on the wall clock, free of ROS.
 command never steps the plant. The plant node's pacer calls :meth:`~WallPlantSession.tick`
 at each step time, and the session integrates the sample with the commands that came in
 time, holding the last current of each axis whose command did not
-(:class:`~gantry_sim.wall_clock.WallGate`). Reset, start, the refusals and the attempt
-rules are those of lock-step.
+(:class:`~gantry_sim.wall_clock.WallGate`); a plant's ``command_delay`` then acts on the
+currents so applied. Reset, start, the refusals and the attempt rules are those of
+lock-step.
 
 Two limits end an attempt, both with zero force and the reason:
 

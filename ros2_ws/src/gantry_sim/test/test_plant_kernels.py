@@ -2,9 +2,10 @@
 The plant's kernels compiled and as plain Python (GANTRY_JIT=0) give the same bits.
 
 :func:`sample_all` drives the per-sample API (right-hand side, RK4 period, sensor with and
-without encoder, envelope, reference) over random and edge-case inputs; it runs here
-(compiled) and in a subprocess with ``GANTRY_JIT=0``, and every array must match bit for
-bit. The quantiser is also checked against Python's ``round(y / q) * q``.
+without encoder, a trajectory with every plant limit on, envelope, reference) over random
+and edge-case inputs; it runs here (compiled) and in a subprocess with ``GANTRY_JIT=0``,
+and every array must match bit for bit. The quantiser is also checked against Python's
+``round(y / q) * q``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ from gantry_sim.reference import reference_sample
 
 SCENARIO = load_scenario()
 TIMING = Timing(sample_time=SCENARIO.timing.sample_time, samples_per_trial=300)
+ALL_LIMITS = {'command_delay': 2, 'amplifier_bandwidth': 2000.0, 'encoder_noise': 1.6e-9,
+              'encoder_resolution': 2.5e-9, 'random_force_std': 0.5,
+              'mode_frequency': (400.0, 350.0, 300.0), 'mode_damping': (0.02, 0.03, 0.05),
+              'mode_mass_fraction': (0.3, 0.2, 0.4)}
 QUANTA = (1e-6, 1e-3, 0.5, 2.0 ** -20, 0.1, 3e-7)
 ENVELOPE_CASES = [
     ((0.0,) * 6, (0.0, 0.0, 0.0)), ((0.0,) * 6, (10.0, -10.0, 10.0)),
@@ -77,6 +82,16 @@ def sample_all() -> dict[str, np.ndarray]:
             rows.append(meas.position + meas.velocity + plant.applied_force)
             plant.step((0.2, 0.25, -0.3))
         out[f'trajectory q={quantum}'] = np.array(rows)
+    params = dataclasses.replace(SCENARIO.plant, **ALL_LIMITS)
+    plant = GantryPlant(params, TIMING)
+    plant.reset(2)
+    rows = []
+    currents = np.random.default_rng(5).uniform(-1.0, 1.0, size=(TIMING.samples_per_trial, 3))
+    for current in currents.tolist():
+        meas = plant.measure()
+        plant.step(current)
+        rows.append([*meas.position, *meas.velocity, *plant.applied_force, *plant.full_state])
+    out['trajectory, every limit on'] = np.array(rows)
     times = [k * TIMING.sample_time for k in range(-5, 1600, 7)] + [0.5, 1.0, 1e-300]
     out['reference'] = np.array([reference_sample(t, SCENARIO.reference) for t in times])
     plant = GantryPlant(SCENARIO.plant, TIMING)

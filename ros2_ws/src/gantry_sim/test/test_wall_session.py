@@ -21,18 +21,18 @@ def started(session):
     return session
 
 
-def scenario(samples: int):
-    return load_scenario(overrides=[f'samples_per_trial:={samples}'])
+def scenario(samples: int, overrides=()):
+    return load_scenario(overrides=[f'samples_per_trial:={samples}', *overrides])
 
 
-def wall_session(samples: int, watchdog: float = 0.5, fraction: float = 1.0):
-    sc = scenario(samples)
+def wall_session(samples: int, watchdog: float = 0.5, fraction: float = 1.0, overrides=()):
+    sc = scenario(samples, overrides)
     return started(WallPlantSession(GantryPlant(sc.plant, sc.timing), sc.timing, watchdog,
                                     'w', fraction))
 
 
-def lockstep_session(samples: int):
-    sc = scenario(samples)
+def lockstep_session(samples: int, overrides=()):
+    sc = scenario(samples, overrides)
     return started(PlantSession(GantryPlant(sc.plant, sc.timing), sc.timing, 0.5, 'l'))
 
 
@@ -93,6 +93,25 @@ def test_a_missed_command_is_held_and_counted():
     assert figures.overruns == (0, 2, 1)
     assert figures.longest_miss_run == 2
     assert wall.held() == {'x1': (), 'x2': (4, 5), 'y': (9,)}
+
+
+def test_a_command_delay_acts_on_the_currents_the_wall_clock_applied():
+    """Delay d on the wall clock: the undelayed plant fed the applied (held) u(k - d)."""
+    samples, delay = 12, 2
+    missing = {('x1', 3), ('y', 7), ('y', 8)}
+    wall = wall_session(samples, overrides=[f'plant.command_delay:={delay}'])
+    run_wall(wall, samples, missing)
+    applied = [list(command(k)) for k in range(samples)]
+    for axis, k in sorted(missing, key=lambda m: m[1]):
+        j = api.AXES.index(axis)
+        applied[k][j] = applied[k - 1][j]
+    lock = lockstep_session(samples)
+    run_lockstep(lock, [[0.0] * 3] * delay + applied[:-delay])
+    assert wall.state == api.STATE_DONE
+    assert np.array(wall.plant.state).tobytes() == np.array(lock.plant.state).tobytes()
+    measured = wall.record().block('pos_x1', 9)  # positions, velocities, forces
+    assert measured.tobytes() == lock.record().block('pos_x1', 9).tobytes()
+    assert wall.record().block('u_x1', 3).tolist() == applied  # as taken, before the delay
 
 
 def test_the_watchdog_aborts_after_its_timeout_in_consecutive_misses():

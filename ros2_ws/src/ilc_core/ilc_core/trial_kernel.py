@@ -44,8 +44,9 @@ def _build(dependencies: str) -> Callable:
     @jit
     def run_trial(pp: np.ndarray, kinds: np.ndarray, gains: np.ndarray, distance: float,
                   move_time: float, memory: np.ndarray, extra: np.ndarray, has_extra: bool,
-                  noise: np.ndarray, has_noise: bool, time: np.ndarray, r_out: np.ndarray, r_dot_out: np.ndarray,
-                  pos_out: np.ndarray, vel_out: np.ndarray, diag: np.ndarray,
+                  noise: np.ndarray, has_noise: bool, time: np.ndarray,
+                  r_out: np.ndarray, r_dot_out: np.ndarray, pos_out: np.ndarray,
+                  vel_out: np.ndarray, diag: np.ndarray,
                   final_state: np.ndarray) -> tuple[int, int, int]:
         """
         Run one trial of N = memory.shape[0] samples from rest; fill the record arrays.
@@ -55,9 +56,9 @@ def _build(dependencies: str) -> Callable:
         has_extra; ``noise`` (N, 3) the encoder noise, read only when has_noise. Outputs,
         for k = 0..K: ``time``, ``r_out``, ``r_dot_out`` (N,); ``pos_out``, ``vel_out``
         (N, 3), the measurement of sample k; ``diag`` (N, 3, 7); ``final_state``, the
-        plant's whole state at the end (its length is the state's). Returns ``(code, sample, K)``: the
-        envelope code (ENV_OK for a complete trial), the plant's sample count at the check
-        that tripped (N when complete) and the last sample recorded.
+        plant's whole state at the end (its length is the state's). Returns ``(code,
+        sample, K)``: the envelope code (ENV_OK for a complete trial), the plant's sample
+        count at the check that tripped (N when complete) and the last sample recorded.
         """
         dependencies  # referenced so that the digest is in the cache key (module docstring)
         n = memory.shape[0]
