@@ -8,18 +8,23 @@ per-sample loop, the offline trial kernel) uses the same numbers.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from gantry_common.spec import ConfigError
 from gantry_common.timing import Timing
 
-if TYPE_CHECKING:
-    from gantry_sim.plant import PlantParams
+
+class SeededParams(Protocol):
+    """What the draws read of :class:`gantry_sim.plant.PlantParams`."""
+
+    random_seed: int
+    random_force_std: float
+    encoder_noise: float
 
 
-def non_repeating_force(params: PlantParams, timing: Timing, trial: int) -> np.ndarray | None:
+def non_repeating_force(params: SeededParams, timing: Timing, trial: int) -> np.ndarray | None:
     """
     Return the seeded non-repeating force, shape (N, 3) in N, or None when it is off.
 
@@ -34,7 +39,7 @@ def non_repeating_force(params: PlantParams, timing: Timing, trial: int) -> np.n
     return rng.normal(0.0, params.random_force_std, size=(timing.samples_per_trial, 3))
 
 
-def encoder_noise_draws(params: PlantParams, timing: Timing,
+def encoder_noise_draws(params: SeededParams, timing: Timing,
                         trial: int) -> np.ndarray | None:
     """
     Return the encoder noise of every sample, shape (N, 3) in m, or None when it is off.
