@@ -89,5 +89,5 @@ def test_without_the_plugin_the_law_is_unknown(tmp_path):
     done = experiment(dict(os.environ), tmp_path / 'run', '--backend', 'offline',
                       overrides=LAW[:1])
     assert done.returncode == 2
-    assert "controller.law = 'pd_learn': unknown law; known: gist, st, gst, pid, pid_ilc" \
+    assert "controller.law = 'pd_learn': unknown law; known: gist, st, gst, pid, pid_ilc, noilc" \
         in done.stderr

@@ -68,7 +68,7 @@ def test_pid_design_places_a_triple_pole():
 def test_the_pid_design_model_is_the_nominal_plant():
     """The default file designs the PID on the nominal plant's per-axis models, exactly."""
     p = SCENARIO.plant
-    for block in ('pid', 'pid_ilc'):
+    for block in ('pid', 'pid_ilc', 'noilc'):
         design = SCENARIO.gain_blocks[block]
         assert design.model_mass == (p.mass_x1, p.mass_x2, p.m_e)
         assert design.model_damping == (p.gamma_1, p.gamma_2, p.gamma_e)

@@ -50,7 +50,7 @@
       mode_mass_fraction: [0.0, 0.0, 0.0]   # mu in (0, 1) when the mode is on: the measured
                                             # part's share of the axis mass
     controller:                     # the law, and the GIST law's gains: the paper's (Section IV)
-      law: gist                     # gist, st, gst, pid, pid_ilc, or a plugin's law
+      law: gist                     # gist, st, gst, pid, pid_ilc, noilc, or a plugin's law
       lam: 5.0                      # lambda, 1/s
       k1: 0.1
       k2: 0.1
@@ -91,6 +91,20 @@
       learning_gain: 1.0            # lp = kp, ld = kd of the PID (5 diverges in 10 trials)
       lead: 1                       # samples: u(k) first shows in y(k + 1)
       q_cutoff: 40.0                # Hz of the zero-phase Q-filter
+    noilc:                          # that PID plus norm-optimal ILC (law: noilc)
+      bandwidth: 30.0               # the PID and its design model, as pid above
+      derivative_filter: 10.0
+      u_max: 10.0
+      lam: 5.0
+      model_mass: [9.669500000000001, 9.5275, 11.512]
+      model_damping: [172.7, 172.7, 172.7]
+      model_k_f: 100.0
+      # J = ||e/1um||^2 + sync_weight ||(e1 - e2)/1um||^2 + input_weight ||u/1A||^2
+      #     + change_weight ||(u_{j+1} - u_j)/1A||^2, on the lifted design model
+      input_weight: 0.0             # r: 0 = learn to zero error on the model
+      change_weight: 1.0            # s: slows learning where the model gain is small
+      sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
+      model_delay: 0                # samples of command delay the design model states
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

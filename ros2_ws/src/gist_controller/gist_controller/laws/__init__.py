@@ -1,5 +1,5 @@
 """
-The control laws a controller runs, found by name: five built in, more from plugins.
+The control laws a controller runs, found by name: six built in, more from plugins.
 
 A law is a :class:`Law` (:mod:`gist_controller.laws.base`): the dataclass of its gains
 (one block of the scenario, validated by its field specs like every other value), a pure
@@ -19,6 +19,7 @@ name         gain block         what
 ``gst``      ``gst.*``          generalized super-twisting (the GIST kernel with q = 0)
 ``pid``      ``pid.*``          PID by pole placement on a stated design model
 ``pid_ilc``  ``pid_ilc.*``      that PID plus the PD-type ILC with a zero-phase Q-filter
+``noilc``    ``noilc.*``        that PID plus lifted norm-optimal ILC on its design model
 ===========  =================  ============================================================
 
 **Plugins.** A distribution adds a law with an entry point in the group
@@ -34,7 +35,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from gantry_common.spec import ConfigError
-from gist_controller.laws import gist, gst, pid, pid_ilc, st
+from gist_controller.laws import gist, gst, noilc, pid, pid_ilc, st
 from gist_controller.laws.base import (DIAGNOSTIC_FIELDS, AxisLaw, AxisOutput,
                                        CompiledAxisLaw, KernelAxisController, Law,
                                        TrialSignals)
@@ -51,7 +52,7 @@ LAW_PARAMETER = 'controller.law'
 """The scenario parameter that names the law every controller runs."""
 
 BUILT_IN_LAWS: dict[str, Law] = {module.LAW.name: module.LAW
-                                 for module in (gist, st, gst, pid, pid_ilc)}
+                                 for module in (gist, st, gst, pid, pid_ilc, noilc)}
 """The laws every install has."""
 
 

@@ -1,0 +1,196 @@
+"""
+The PID of :mod:`gist_controller.laws.pid` plus lifted norm-optimal ILC on its design model.
+
+Between trials j and j + 1 the feedforward current u (the memory, added to the PID's
+command by the compiled kernel) minimises, per axis group and with ``e = y - r``::
+
+    J(u_{j+1}) = ||e_{j+1} / 1 um||_Q^2 + r ||u_{j+1} / 1 A||^2
+                 + s ||(u_{j+1} - u_j) / 1 A||^2,     e_{j+1} = e_j + G (u_{j+1} - u_j)
+
+whose minimiser is ``u_{j+1} = (G'QG + R + S)^-1 [(G'QG + S) u_j - G'Q e_j]``, computed in
+the equal increment form ``u_{j+1} = u_j - M^-1 (R u_j + G'Q e_j)``, ``M = G'QG + R + S``
+(``R = r I``, ``S = s I``, ``Q = I``). ``sync_weight`` q_s > 0 stacks X1 and X2 into one
+2n system with ``Q_eff = I + C_s' q_s C_s``, ``C_s = [I, -I]`` (cross-coupled ILC: it also
+weighs the synchronisation error e1 - e2 in um); Y is always on its own.
+
+**The lifted model G** is the nominal linear loop, not the plant: per axis
+``m x'' + gamma x' = Kf (u_pid + u_ff)`` with the block's ``model_mass``,
+``model_damping``, ``model_k_f``, discretised exactly with a zero-order hold, the command
+delayed by ``model_delay`` samples, closed by the PID exactly as the kernel computes it:
+:func:`impulse_response` steps the compiled PID kernel with r = 0 and a 1 A impulse in
+the memory (the loop is linear below saturation).
+
+**The lead.** y(k) is measured before u(k) acts, so the first ``lead = 1 + model_delay``
+Markov parameters are zero and the lifted system pairs u(k) with y(k + lead):
+``G`` is the (N - lead) square lower-triangular Toeplitz matrix of h(lead), h(lead + 1),
+..., invertible since h(lead) = Kf Ts^2 / (2 m) (about) is not zero. The last ``lead``
+samples of u act on no measured sample: they hold u(N - lead - 1).
+
+**Numerics.** Errors are scaled to um and currents are in A, so G'QG is of order 10..10^5
+(well conditioned for any r, s >= 0). M is Cholesky-factorised once per (gains, N, Ts)
+(:func:`plans`, cached); a trial's update is one matrix-vector product and one
+``cho_solve`` per group. N = 1500 (3000 stacked) is fine dense; for much longer trials
+the O(N) route is the Riccati sweep of the same cost (not built).
+
+**Determinism.** The manager on the graph and the offline loop call the same
+:func:`update`. OpenBLAS rounds a Cholesky factorisation, a matrix-vector product and a
+triangular solve differently on different thread counts (measured: other bits under
+``OPENBLAS_NUM_THREADS=1`` than 2), so the factorisation and the update run under
+:func:`gantry_common.blas_threads.one_blas_thread`; the tests check the bits across thread
+counts. Its gain block is ``noilc.*``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, expm, toeplitz
+
+from gantry_common.blas_threads import one_blas_thread
+from gantry_common.spec import ConfigError, param, validate_fields
+from gist_controller import kernels
+from gist_controller.laws import pid
+from gist_controller.laws.base import Law, TrialSignals
+
+MICROMETRE = 1e-6
+"""The error unit of the cost, m: the error weight is 1 on ||e / 1 um||^2."""
+WEIGHT_LIMIT = 1e9
+"""The largest weight accepted (beyond it the cost is all penalty)."""
+X_AXES, Y_AXES = (0, 1), (2,)
+
+
+def weight_field(what: str) -> float:
+    """Return the field of one nonnegative weight of the cost J."""
+    return param(what, '', low=0.0, high=WEIGHT_LIMIT, read_only=False)
+
+
+@dataclass(frozen=True)
+class NormOptimalDesign(pid.PidDesign):
+    """The ``noilc`` gain block: that PID plus norm-optimal ILC (see the module docstring)."""
+
+    input_weight: float = weight_field('NO-ILC weight r on ||u/1A||^2 (error: 1 on ||e/1um||^2)')
+    change_weight: float = weight_field('NO-ILC weight s on ||(u_{j+1} - u_j)/1A||^2')
+    sync_weight: float = weight_field('NO-ILC weight q_s on ||(e1 - e2)/1um||^2; 0 = X1, X2 '
+                                      'independent')
+    model_delay: int = param('NO-ILC design model: delay of the command', 'samples', low=0,
+                             high=1000, read_only=False)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate_fields(self, 'noilc')
+
+
+def discretised_axis(mass: float, damping: float, k_f: float,
+                     sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return (Ad, Bd) of ``m x'' + gamma x' = Kf u``, state (x, x'), zero-order hold."""
+    augmented = np.zeros((3, 3))
+    augmented[0, 1] = 1.0
+    augmented[1, 1] = -damping / mass
+    augmented[1, 2] = k_f / mass
+    transition = expm(augmented * sample_time)
+    return transition[:2, :2], transition[:2, 2]
+
+
+def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_samples: int,
+                     delay: int = 0) -> np.ndarray:
+    """
+    Return y(k), k = 0..n-1 (m), of the nominal loop after a 1 A memory impulse at k = 0.
+
+    The compiled PID kernel of ``axis`` with r = 0 against the discretised design model,
+    its command applied ``delay`` samples late.
+    """
+    kind, params = pid.kernel(design, axis, sample_time)
+    reset, step = kernels.KERNEL_FUNCTIONS[kind]
+    state = np.zeros(kernels.LAW_STATE_LEN)
+    reset(state)
+    transition, drive = discretised_axis(design.model_mass[axis], design.model_damping[axis],
+                                         design.model_k_f, sample_time)
+    (a11, a12), (a21, a22) = transition.tolist()
+    b1, b2 = drive.tolist()
+    queue = [0.0] * delay  # commands not yet applied, oldest first
+    x, v = 0.0, 0.0
+    out = np.empty(n_samples)
+    for k in range(n_samples):
+        out[k] = x
+        queue.append(step(params, state, x, v, 0.0, 0.0, 1.0 if k == 0 else 0.0)[-1])
+        applied = queue.pop(0)
+        x, v = a11 * x + a12 * v + b1 * applied, a21 * x + a22 * v + b2 * applied
+    return out
+
+
+def lifted_model(design: NormOptimalDesign, axis: int, sample_time: float,
+                 n_samples: int) -> np.ndarray:
+    """Return G (n x n, m/A), n = N - lead: u(0..n-1) to y(lead..N-1) of the nominal loop."""
+    lead = 1 + design.model_delay
+    markov = impulse_response(design, axis, sample_time, n_samples, design.model_delay)
+    column = markov[lead:]
+    return toeplitz(column, np.zeros_like(column))
+
+
+@dataclass(frozen=True)
+class GroupPlan:
+    """One lifted system (Y, X1, X2, or X1 and X2 stacked): what a trial's update needs."""
+
+    axes: tuple[int, ...]
+    gain_q: np.ndarray       # G'Q_eff in um/A, (m, m), m = n len(axes)
+    factor: tuple            # cho_factor of M = G'Q_eff G + (r + s) I
+    input_weight: float
+
+
+def group_plan(design: NormOptimalDesign, axes: tuple[int, ...], sample_time: float,
+               n_samples: int) -> GroupPlan:
+    """Return the factorised plan of one group of axes (X1 and X2: stacked)."""
+    blocks = [lifted_model(design, a, sample_time, n_samples) / MICROMETRE for a in axes]
+    n = blocks[0].shape[0]
+    q_s = design.sync_weight if len(axes) == 2 else 0.0
+    weight = np.array([[1.0 + q_s, -q_s], [-q_s, 1.0 + q_s]])[:len(axes), :len(axes)]
+    gain_q = np.block([[weight[i, j] * blocks[i].T for j in range(len(axes))]
+                       for i in range(len(axes))])
+    model = np.block([[blocks[i] if i == j else np.zeros((n, n)) for j in range(len(axes))]
+                      for i in range(len(axes))])
+    normal = gain_q @ model
+    normal[np.diag_indices_from(normal)] += design.input_weight + design.change_weight
+    return GroupPlan(axes, gain_q, cho_factor(normal, lower=True), design.input_weight)
+
+
+@functools.lru_cache(maxsize=2)
+def plans(design: NormOptimalDesign, n_samples: int,
+          sample_time: float) -> tuple[GroupPlan, ...]:
+    """Return the factorised groups of a design (cached: one factorisation per key)."""
+    if 1 + design.model_delay >= n_samples:
+        raise ConfigError(f'noilc.model_delay = {design.model_delay}: must be below '
+                          f'samples_per_trial - 1 = {n_samples - 1}')
+    groups = [X_AXES] if design.sync_weight > 0.0 else [(0,), (1,)]
+    with one_blas_thread():
+        return tuple(group_plan(design, axes, sample_time, n_samples)
+                     for axes in groups + [Y_AXES])
+
+
+def group_update(plan: GroupPlan, memory: np.ndarray, error: np.ndarray,
+                 lead: int) -> np.ndarray:
+    """Return u_{j+1} (N, len(axes)) of one group from u_j (A) and e_j (m), both (N, ...)."""
+    n = memory.shape[0] - lead
+    u = memory[:n, plan.axes].T.reshape(-1)
+    e = error[lead:, plan.axes].T.reshape(-1) / MICROMETRE
+    step = cho_solve(plan.factor, -(plan.gain_q @ e + plan.input_weight * u))
+    learned = (u + step).reshape(len(plan.axes), n).T
+    return np.concatenate([learned, np.repeat(learned[-1:], lead, axis=0)])
+
+
+def update(design: NormOptimalDesign, signals: TrialSignals) -> np.ndarray:
+    """Return u_{j+1} (N, 3) from trial j's error and memory (see the module docstring)."""
+    n_samples = signals.memory.shape[0]
+    lead = 1 + design.model_delay
+    out = np.empty_like(signals.memory, dtype=float)
+    group_plans = plans(design, n_samples, float(signals.sample_time))
+    with one_blas_thread():
+        for plan in group_plans:
+            out[:, plan.axes] = group_update(plan, signals.memory, signals.error, lead)
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f'noilc: non-finite memory after trial {signals.trial}')
+    return out
+
+
+LAW = Law('noilc', NormOptimalDesign, update=update, kernel=pid.kernel)
