@@ -29,6 +29,8 @@ from gantry_experiments.studies.sweep import run_sweep
 ROOT = Path(__file__).resolve().parents[1]
 RECORD = ROOT / 'tests' / 'records' / 'readme_tables.json'
 COMPARE_TRIALS, SWEEP_TRIALS, MATRIX_TRIALS = 20, 10, 20
+TABLE_METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'gist_ilc', 'gist_ilc_q')
+"""The methods the recorded tables hold (noilc has no tuned gains or record yet)."""
 NAMES = {'pid': 'PID', 'st': 'super-twisting, no learning',
          'gst': 'generalized super-twisting, no learning', 'pid_ilc': 'PID + PD-ILC',
          'gist_ilc': 'GIST-ILC (paper)', 'gist_ilc_q': 'GIST-ILC + memory shaping'}
@@ -50,7 +52,7 @@ def compute(runner: parallel.Runner | None = None) -> dict[str, Any]:
     runner = runner or parallel.Runner()
     base = load_scenario()
     compare = [methods.summary_row(r) for r in methods.run_all(base, COMPARE_TRIALS,
-                                                               runner=runner)]
+                                                               TABLE_METHODS, runner)]
     shaping = {}
     for method in ('gist_ilc', 'gist_ilc_q'):
         rows = methods.run_method(method, base, COMPARE_TRIALS)['rows']
@@ -62,7 +64,7 @@ def compute(runner: parallel.Runner | None = None) -> dict[str, Any]:
     sweep, _ = run_sweep(base, SWEEP_TRIALS, runner)
     sweep_rows = [{'scenario': r['scenario'], **methods.summary_row(r)} for r in sweep]
     tuned = gains.tuned_gains(gains.packaged_tuned_folder(), base)
-    cells = matrix.run_matrix(base, list(methods.METHODS), tuned, MATRIX_TRIALS, runner)
+    cells = matrix.run_matrix(base, list(TABLE_METHODS), tuned, MATRIX_TRIALS, runner)
     return {'format': 'readme-tables/1', 'compare': compare, 'shaping': shaping,
             'sweep': sweep_rows, 'matrix': [_slim(c) for c in cells],
             'tuned': sorted(tuned)}

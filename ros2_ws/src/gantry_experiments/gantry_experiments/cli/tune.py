@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='gantry-tune', description='Tune a law\'s gains with Optuna (offline backend).')
     parser.add_argument('--law', required=True, help='the law to tune (gist, st, gst, pid, '
-                        'pid_ilc, or a plugin)')
+                        'pid_ilc, noilc, or a plugin)')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new, empty, or this study\'s to continue it)')
     parser.add_argument('--budget', type=int, default=100,

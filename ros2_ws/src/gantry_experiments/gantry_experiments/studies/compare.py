@@ -16,6 +16,7 @@ its own name. The methods run as Dask tasks (:mod:`gantry_experiments.studies.pa
 ``pid_ilc``    PD-type ILC with a zero-phase Q-filter on top of the PID
 ``gist_ilc``   the paper's GIST-ILC (with the scenario's ``learning`` options)
 ``gist_ilc_q`` GIST-ILC with the memory shaping of :data:`SHAPED_LEARNING`
+``noilc``      lifted norm-optimal ILC on top of the PID (:mod:`gist_controller.laws.noilc`)
 =============  ==============================================================
 
 **PID tuning.** Triple pole at ``-w`` on each axis' nominal model ``M s^2 + Gamma s``

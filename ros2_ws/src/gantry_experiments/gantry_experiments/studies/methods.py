@@ -36,7 +36,7 @@ SHAPED_LEARNING = LearningOptions(memory_filter_cutoff=10.0, gain_decay=0.7, sta
 METHOD_LAWS: dict[str, tuple[str, LearningOptions | None]] = {
     'pid': ('pid', None), 'st': ('st', None), 'gst': ('gst', None),
     'pid_ilc': ('pid_ilc', None), 'gist_ilc': ('gist', None),
-    'gist_ilc_q': ('gist', SHAPED_LEARNING),
+    'gist_ilc_q': ('gist', SHAPED_LEARNING), 'noilc': ('noilc', None),
 }
 """Method -> (the law it runs, the learning options it imposes; None = the scenario's)."""
 METHODS = tuple(METHOD_LAWS)

@@ -15,6 +15,7 @@ LABELS = {
     'pid_ilc': 'PID + PD-ILC (zero-phase Q)',
     'gist_ilc': 'GIST-ILC (paper)',
     'gist_ilc_q': 'GIST-ILC + memory Q-filter and gain decay',
+    'noilc': 'PID + norm-optimal ILC (lifted design model)',
 }
 
 
