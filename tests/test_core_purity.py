@@ -19,7 +19,7 @@ CORES = [
     'gist_controller.laws', 'gist_controller.laws.base', 'gist_controller.laws.gist',
     'gist_controller.laws.st', 'gist_controller.laws.gst', 'gist_controller.laws.pid',
     'gist_controller.laws.pid_ilc', 'gist_controller.laws.noilc', 'gist_controller.memory',
-    'gist_controller.runtime',
+    'gist_controller.runtime', 'gantry_common.blas_threads',
     'gantry_common.integrity', 'gantry_common.status', 'gantry_common.filters',
     'gantry_common.records', 'gantry_sim.session', 'ilc_core.trial_records',
     'ilc_core.metrics', 'ilc_core.trial', 'ilc_core.learning', 'ilc_core.experiment',

@@ -31,7 +31,8 @@ def summary(folder: Path) -> dict:
 
 
 @pytest.mark.parametrize('law, layout', [('st', 'one_process'), ('gst', 'one_process'),
-                                         ('pid', 'one_process'), ('pid_ilc', 'processes')])
+                                         ('pid', 'one_process'), ('pid_ilc', 'processes'),
+                                         ('noilc', 'processes')])
 def test_built_in_law_on_the_graph_equals_offline(law, layout, tmp_path, domain_id):
     """Summary metrics and every memory file are identical offline and on the graph."""
     overrides = SHORT + [f'controller.law:={law}']
@@ -51,5 +52,7 @@ def test_built_in_law_on_the_graph_equals_offline(law, layout, tmp_path, domain_
     rmse = [it['rmse'] for it in off['iterations']]
     if law == 'pid_ilc':  # the learning law learned: the error fell
         assert rmse[-1] < 0.9 * rmse[0]
+    elif law == 'noilc':  # the manager's lifted update (its BLAS pinned) learned as offline
+        assert rmse[-1] < 0.2 * rmse[0]
     else:  # no learning: every trial repeats the first
         assert rmse == [rmse[0]] * TRIALS

@@ -114,7 +114,12 @@ def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_sam
     out = np.empty(n_samples)
     for k in range(n_samples):
         out[k] = x
-        queue.append(step(params, state, x, v, 0.0, 0.0, 1.0 if k == 0 else 0.0)[-1])
+        impulse = 1.0 if k == 0 else 0.0
+        u_fb, command = step(params, state, x, v, 0.0, 0.0, impulse)[4::2]
+        if abs(u_fb + impulse) >= design.u_max:  # saturated: no longer the linear loop
+            raise ConfigError(f'noilc.model_delay = {delay}: the PID on the design model of '
+                              f'axis {axis} saturates on a 1 A impulse (the loop is unstable)')
+        queue.append(command)
         applied = queue.pop(0)
         x, v = a11 * x + a12 * v + b1 * applied, a21 * x + a22 * v + b2 * applied
     return out
