@@ -104,7 +104,7 @@
       input_weight: 0.0             # r: 0 = learn to zero error on the model
       change_weight: 1.0            # s: slows learning where the model gain is small
       sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
-      model_delay: 0                # samples of command delay the design model states
+      model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

@@ -18,7 +18,8 @@ weighs the synchronisation error e1 - e2 in um); Y is always on its own.
 ``model_damping``, ``model_k_f``, discretised exactly with a zero-order hold, the command
 delayed by ``model_delay`` samples, closed by the PID exactly as the kernel computes it:
 :func:`impulse_response` steps the compiled PID kernel with r = 0 and a 1 A impulse in
-the memory (the loop is linear below saturation).
+the memory (the loop is linear below saturation; a design loop that saturates on it, as
+the default 30 Hz PID does with a delay of 2 samples or more, is unstable and refused).
 
 **The lead.** y(k) is measured before u(k) acts, so the first ``lead = 1 + model_delay``
 Markov parameters are zero and the lifted system pairs u(k) with y(k + lead):
@@ -26,11 +27,14 @@ Markov parameters are zero and the lifted system pairs u(k) with y(k + lead):
 ..., invertible since h(lead) = Kf Ts^2 / (2 m) (about) is not zero. The last ``lead``
 samples of u act on no measured sample: they hold u(N - lead - 1).
 
-**Numerics.** Errors are scaled to um and currents are in A, so G'QG is of order 10..10^5
-(well conditioned for any r, s >= 0). M is Cholesky-factorised once per (gains, N, Ts)
-(:func:`plans`, cached); a trial's update is one matrix-vector product and one
-``cho_solve`` per group. N = 1500 (3000 stacked) is fine dense; for much longer trials
-the O(N) route is the Riccati sweep of the same cost (not built).
+**Numerics.** Errors are scaled to um and currents are in A: at the defaults the singular
+values of G run from about 0.01 um/A (the loop's zero at z = 1 from the integrator and
+the sampling zero near z = -1) to 110 um/A, so cond(M) is about 1 + 1.2e4 / (r + s): 1e4
+at s = 1, 1e8 for the pure inverse r = s = 0, both well inside float64. M is
+Cholesky-factorised once per (gains, N, Ts) (:func:`plans`, cached); a trial's update
+is one matrix-vector product and one ``cho_solve`` per group. N = 1500 (3000 stacked)
+is fine dense; for much longer trials the O(N) route is the Riccati sweep of the same
+cost (not built).
 
 **Determinism.** The manager on the graph and the offline loop call the same
 :func:`update`. OpenBLAS rounds a Cholesky factorisation, a matrix-vector product and a
