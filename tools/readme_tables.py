@@ -22,24 +22,37 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gantry_experiments.studies import gains, matrix, methods, parallel, scenarios, scores
+from gantry_experiments.studies import (boundary, gains, matrix, methods, parallel, scenarios,
+                                        scores)
 from ilc_core.scenario_file import load_scenario
 from gantry_experiments.studies.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORD = ROOT / 'tests' / 'records' / 'readme_tables.json'
 COMPARE_TRIALS, SWEEP_TRIALS, MATRIX_TRIALS = 20, 10, 20
-TABLE_METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'gist_ilc', 'gist_ilc_q')
-"""The methods the recorded tables hold (noilc has no tuned gains or record yet)."""
 NAMES = {'pid': 'PID', 'st': 'super-twisting, no learning',
          'gst': 'generalized super-twisting, no learning', 'pid_ilc': 'PID + PD-ILC',
-         'gist_ilc': 'GIST-ILC (paper)', 'gist_ilc_q': 'GIST-ILC + memory shaping'}
+         'gist_ilc': 'GIST-ILC (paper)', 'gist_ilc_q': 'GIST-ILC + memory shaping',
+         'noilc': 'PID + norm-optimal ILC'}
 SCENARIO_NAMES = {
     'nominal': 'nominal', 'mass_x0.7': 'masses ×0.7', 'mass_x1.3': 'masses ×1.3',
     'damping_x0.7': 'dampings ×0.7', 'damping_x1.3': 'dampings ×1.3',
     'k_v_x0.5': 'flexure Kv ×0.5', 'k_v_x2': 'flexure Kv ×2', 'friction_x0.5': 'friction ×0.5',
     'friction_x2': 'friction ×2', 'random_force_1N': 'non-repeating force, σ = 1 N',
-    'encoder_1um': 'encoder 1 µm', 'flexure_literal': 'literal flexure sign'}
+    'encoder_1um': 'encoder 1 µm', 'flexure_literal': 'literal flexure sign',
+    'delay_1': 'delay 1 sample', 'delay_2': 'delay 2 samples',
+    'current_loop_1kHz': 'current loop 1 kHz', 'current_loop_2kHz': 'current loop 2 kHz',
+    'encoder_noise_10nm': 'encoder noise 10 nm', 'mode_300Hz': 'mode 300 Hz',
+    'mode_50Hz': 'mode 50 Hz', 'delay_1_loop_2kHz': 'delay 1 + loop 2 kHz',
+    'realistic': 'realistic (delay 1, loop 2 kHz, noise, mode 300 Hz)',
+    'realistic_mode_50Hz': 'realistic, mode 50 Hz',
+    'realistic_delay_2': 'realistic, delay 2, loop 1 kHz'}
+BOUNDARY_METHODS = ('pid', 'pid_ilc', 'noilc', 'gist_ilc')
+"""The tuned methods of the boundary table: the PID, the two model-based ILCs, GIST-ILC."""
+VERDICT_METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'noilc', 'gist_ilc')
+"""The tuned methods of the verdict tables (every law, with its own tuned gain file)."""
+GOAL_FACTOR, GOAL_TV_U = 2.0, 10.0
+"""Tuned GIST-ILC against tuned PID on the worst realistic scenario: MaxAE, tv_u factors."""
 GOALS = {'nominal_um': 1.0, 'mismatch_um': 3.0, 'tv_u_drift': 0.10}
 
 
@@ -52,7 +65,7 @@ def compute(runner: parallel.Runner | None = None) -> dict[str, Any]:
     runner = runner or parallel.Runner()
     base = load_scenario()
     compare = [methods.summary_row(r) for r in methods.run_all(base, COMPARE_TRIALS,
-                                                               TABLE_METHODS, runner)]
+                                                               runner=runner)]
     shaping = {}
     for method in ('gist_ilc', 'gist_ilc_q'):
         rows = methods.run_method(method, base, COMPARE_TRIALS)['rows']
@@ -64,9 +77,10 @@ def compute(runner: parallel.Runner | None = None) -> dict[str, Any]:
     sweep, _ = run_sweep(base, SWEEP_TRIALS, runner)
     sweep_rows = [{'scenario': r['scenario'], **methods.summary_row(r)} for r in sweep]
     tuned = gains.tuned_gains(gains.packaged_tuned_folder(), base)
-    cells = matrix.run_matrix(base, list(TABLE_METHODS), tuned, MATRIX_TRIALS, runner)
-    return {'format': 'readme-tables/1', 'compare': compare, 'shaping': shaping,
-            'sweep': sweep_rows, 'matrix': [_slim(c) for c in cells],
+    cells = matrix.run_matrix(base, list(methods.METHODS), tuned, MATRIX_TRIALS, runner)
+    edge = boundary.run_boundary(base, BOUNDARY_METHODS, tuned, MATRIX_TRIALS, runner)
+    return {'format': 'readme-tables/2', 'compare': compare, 'shaping': shaping,
+            'sweep': sweep_rows, 'matrix': [_slim(c) for c in cells], 'boundary': edge,
             'tuned': sorted(tuned)}
 
 
@@ -126,13 +140,18 @@ def render(record: dict[str, Any]) -> dict[str, str]:
                      f'{s["final_tv_u"]:.0f} |')
     out['sweep'] = '\n'.join(lines)
     labels, grid = matrix.pivot(record['matrix'], 'worst_maxae')
-    lines = ['| Method / gains | ' + ' | '.join(SCENARIO_NAMES[s] for s in
-                                                scenarios.MATRIX_SCENARIOS) + ' |',
-             '| --- |' + ' --- |' * len(scenarios.MATRIX_SCENARIOS)]
-    for label, row in zip(labels, grid):
-        lines.append(f'| {label} | ' + ' | '.join(_um(v) for v in row) + ' |')
-    out['matrix'] = '\n'.join(lines)
+    for name, names in (('matrix', scenarios.MODEL_SCENARIOS),
+                        ('matrix_realistic', scenarios.REALISTIC_SCENARIOS)):
+        columns = [scenarios.MATRIX_SCENARIOS.index(s) for s in names]
+        lines = ['| Method / gains | ' + ' | '.join(SCENARIO_NAMES[s] for s in names) + ' |',
+                 '| --- |' + ' --- |' * len(names)]
+        for label, row in zip(labels, grid):
+            lines.append(f'| {label} | ' + ' | '.join(_um(row[j]) for j in columns) + ' |')
+        out[name] = '\n'.join(lines)
     out['goals'] = render_goals(goals(record))
+    out['verdict'] = render_verdict(verdict(record))
+    out['realistic_goal'] = render_realistic_goal(realistic_goal(record))
+    out['boundary'] = render_boundary(record['boundary'])
     return out
 
 
@@ -181,6 +200,92 @@ def render_goals(g: dict[str, Any]) -> str:
           f'{_um(g[key]["pid"])} µm | {yes[g["met"][key]]} |'
           for key, what in (('pid_paper', 'PID designed on the nominal model (30 Hz)'),
                             ('pid_tuned', 'PID tuned like it (gantry-tune, same budget)')))])
+
+
+def verdict(record: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """
+    Return, per tuned method, its worst realistic scenario and what it costs in tv_u.
+
+    ``worst``: the highest worst MaxAE over the realistic scenarios, and where;
+    ``tv_u``: per axis, the highest final tv_u over them; ``ideal``: the highest worst MaxAE
+    over the ideal-plant scenarios, for contrast.
+    """
+    out = {}
+    for method in VERDICT_METHODS:
+        cells = _cells(record, method, matrix.TUNED)
+        if not cells:
+            continue
+        real = {s: cells[s]['worst_maxae'] for s in scenarios.REALISTIC_SCENARIOS}
+        where = max(real, key=real.get)
+        out[method] = {
+            'worst': real[where], 'scenario': where,
+            'ideal': max(cells[s]['worst_maxae'] for s in scenarios.MODEL_SCENARIOS),
+            'tv_u': {a: max(cells[s][f'final_tv_u_{a}'] for s in scenarios.REALISTIC_SCENARIOS)
+                     for a in ('x1', 'x2', 'y')}}
+    return out
+
+
+def render_verdict(v: dict[str, dict[str, Any]]) -> str:
+    """Return the verdict table: each tuned method's worst case, ideal and realistic."""
+    lines = ['| Tuned method | Worst MaxAE, ideal plants (µm) | Worst MaxAE, realistic (µm) | '
+             'Where | Final tv_u per axis X1 / X2 / Y, highest over realistic (A) |',
+             '| --- | --- | --- | --- | --- |']
+    for method, row in v.items():
+        tv = ' / '.join(_amps(row['tv_u'][a]) for a in ('x1', 'x2', 'y'))
+        lines.append(f'| {NAMES[method]} | {_um(row["ideal"])} | {_um(row["worst"])} | '
+                     f'{SCENARIO_NAMES[row["scenario"]]} | {tv} |')
+    return '\n'.join(lines)
+
+
+def realistic_goal(record: dict[str, Any]) -> dict[str, Any]:
+    """
+    Return the goal on the worst realistic scenario: tuned GIST-ILC against tuned PID.
+
+    The worst scenario is the tuned PID's (its highest worst MaxAE among the realistic
+    ones); there GIST-ILC must be ``GOAL_FACTOR`` times lower in worst MaxAE with a tv_u of
+    at most ``GOAL_TV_U`` times the PID's on every axis.
+    """
+    gist, pid = _cells(record, 'gist_ilc', matrix.TUNED), _cells(record, 'pid', matrix.TUNED)
+    if not gist or not pid:
+        return {}
+    there = max(scenarios.REALISTIC_SCENARIOS, key=lambda s: pid[s]['worst_maxae'])
+    ratio = pid[there]['worst_maxae'] / gist[there]['worst_maxae']
+    tv = {a: gist[there][f'final_tv_u_{a}'] / pid[there][f'final_tv_u_{a}']
+          for a in ('x1', 'x2', 'y')}
+    return {'scenario': there, 'pid': pid[there]['worst_maxae'],
+            'gist': gist[there]['worst_maxae'], 'ratio': ratio, 'tv_u_ratio': tv,
+            'met': {'maxae': ratio >= GOAL_FACTOR,
+                    'tv_u': max(tv.values()) <= GOAL_TV_U}}
+
+
+def render_realistic_goal(g: dict[str, Any]) -> str:
+    """Return the table of the realistic goal."""
+    if not g:
+        return ''
+    yes = {True: 'met', False: '**not met**'}
+    tv = ' / '.join(f'{g["tv_u_ratio"][a]:.3g}×' for a in ('x1', 'x2', 'y'))
+    return '\n'.join([
+        '| Goal: tuned GIST-ILC against tuned PID on the PID\'s worst realistic scenario '
+        f'({SCENARIO_NAMES[g["scenario"]]}) | Measured | |', '| --- | --- | --- |',
+        f'| worst MaxAE over iterations 4–{MATRIX_TRIALS} at least {GOAL_FACTOR:g}× lower | '
+        f'{_um(g["gist"])} µm vs {_um(g["pid"])} µm: {g["ratio"]:.3g}× | '
+        f'{yes[g["met"]["maxae"]]} |',
+        f'| final tv_u at most {GOAL_TV_U:g}× the PID\'s, per axis X1 / X2 / Y | {tv} | '
+        f'{yes[g["met"]["tv_u"]]} |'])
+
+
+def render_boundary(cells: list[dict[str, Any]]) -> str:
+    """Return the boundary table: worst MaxAE (µm) of each tuned method at each step."""
+    by = {(c['method'], c['limit'], c['value']): c['worst_maxae'] for c in cells}
+    shown = [m for m in BOUNDARY_METHODS if any(c['method'] == m for c in cells)]
+    lines = ['| Plant limit (nominal plant otherwise) | '
+             + ' | '.join(NAMES[m] for m in shown) + ' |', '| --- |' + ' --- |' * len(shown)]
+    for limit, value, _ in boundary.steps():
+        label = (f'delay {value:g} samples' if limit == 'command_delay'
+                 else f'mode {value:g} Hz')
+        lines.append(f'| {label} | ' + ' | '.join(_um(by.get((m, limit, value)))
+                                                for m in shown) + ' |')
+    return '\n'.join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:

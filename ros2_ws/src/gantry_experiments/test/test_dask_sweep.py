@@ -125,6 +125,39 @@ def test_drawn_parameters_stay_in_their_ranges():
     assert s.plant.random_seed == base.plant.random_seed
 
 
+def test_drawn_limits_keep_the_factors_and_stay_in_their_ranges():
+    """A realistic draw is draw_plants' plant plus limits in their ranges, each spanned."""
+    draws = scenarios.draw_limits(2000, 3)
+    assert [{k: d[k] for k in scenarios.DRAWN} for d in draws] == scenarios.draw_plants(2000, 3)
+    values = {name: np.array([d[name] for d in draws]) for name in scenarios.LIMITS_DRAWN}
+    delays, counts = np.unique(values['command_delay'], return_counts=True)
+    assert delays.tolist() == list(scenarios.DELAYS)
+    assert counts.min() > 0.9 * 2000 / len(delays)  # equally likely
+    for name, (low, high) in (('amplifier_bandwidth', scenarios.BANDWIDTH_RANGE),
+                              ('mode_frequency', scenarios.MODE_RANGE),
+                              ('mode_damping', scenarios.MODE_DAMPING_RANGE),
+                              ('mode_mass_fraction', scenarios.MODE_FRACTION_RANGE),
+                              ('encoder_noise', (0.0, scenarios.NOISE_MAX))):
+        span = high - low
+        assert low <= values[name].min() < low + 0.01 * span, name
+        assert high - 0.01 * span < values[name].max() <= high, name
+    logs = np.log(values['mode_frequency'])
+    assert abs(np.median(logs) - np.log(np.sqrt(np.prod(scenarios.MODE_RANGE)))) < 0.1
+    assert scenarios.draw_limits(5, 3) == draws[:5]
+    base = load_scenario()
+    d = draws[0]
+    s = scenarios.monte_carlo_scenario(base, d)
+    assert s.plant.command_delay == int(d['command_delay'])
+    assert s.plant.amplifier_bandwidth == d['amplifier_bandwidth']
+    assert s.plant.encoder_noise == d['encoder_noise']
+    assert s.plant.mode_frequency == (d['mode_frequency'],) * 3
+    assert s.plant.mode_damping == (d['mode_damping'],) * 3
+    assert s.plant.mode_mass_fraction == (d['mode_mass_fraction'],) * 3
+    assert s.plant.k_v == base.plant.k_v * d['k_v']
+    plain = scenarios.monte_carlo_scenario(base, scenarios.draw_plants(1, 3)[0])
+    assert plain.plant.command_delay == 0 and plain.plant.mode_frequency == (0.0,) * 3
+
+
 def _csv(path: Path) -> list[dict[str, str]]:
     """Return the rows of a CSV file."""
     return list(csv.DictReader(io.StringIO(path.read_text())))

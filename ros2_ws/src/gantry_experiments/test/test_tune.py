@@ -73,6 +73,23 @@ def test_evaluation_scenarios_are_held_out():
         assert len(held_out) == len(scenarios.MISMATCH_SCENARIOS) + 5 - (encoder > 0)
 
 
+def test_training_on_the_limits_draws_them_and_holds_out_the_realistic_scenarios():
+    """--training-limits: the draws carry limits, the matrix's realistic cases are held out."""
+    base = load_scenario(None, TINY)
+    s = Settings('pid', tune_objective.DEFAULT_SPACES['pid'], 4, 3, 1, 0.0, 5, 2,
+                 training_limits=True)
+    training = tune_objective.training_scenarios(base, s)
+    held_out = tune_objective.evaluation_scenarios(base, s)
+    drawn = [training[f'train_{i}'].plant for i in range(3)]
+    assert any(p.command_delay > 0 for p in drawn)
+    assert all(p.amplifier_bandwidth > 0 and p.mode_frequency[0] > 0 for p in drawn)
+    assert set(scenarios.REALISTIC_SCENARIOS) <= set(held_out)
+    assert len(held_out) == (len(scenarios.MISMATCH_SCENARIOS)
+                             + len(scenarios.REALISTIC_SCENARIOS) + 5)
+    assert not any(e == t for e in held_out.values() for t in training.values())
+    assert all(held_out[f'eval_{i}'].plant.amplifier_bandwidth > 0 for i in range(5))
+
+
 def test_space_and_settings_are_checked(tmp_path):
     """Bad ranges, a plugin law without a space and shared seeds are refused, by name."""
     with pytest.raises(ConfigError, match='NAME:LOW:HIGH'):

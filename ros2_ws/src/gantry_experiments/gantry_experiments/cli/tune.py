@@ -9,7 +9,8 @@ Example::
 **Objective.** For a candidate gain set, every *training* scenario (the nominal plant,
 with ``--training-encoder`` also the nominal plant with that encoder, and
 ``--training-draws`` plants drawn like gantry-sweep's Monte Carlo from
-``--training-seed``) runs ``--trials`` trials offline; its score is the worst MaxAE over
+``--training-seed``, with ``--training-limits`` also a random command delay, current loop,
+encoder noise and structural mode) runs ``--trials`` trials offline; its score is the worst MaxAE over
 iterations 4..N (:func:`gantry_experiments.studies.scores.worst_maxae`). The objective is the worst
 score over the training scenarios. **Constraints** (optional): ``--max-tv-u`` (A, on every
 iteration's tv_u), ``--max-peak`` (A, on the peak |u|) and ``--max-tv-drift`` (tv_u of the
@@ -74,6 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--training-encoder', type=float, default=0.0, metavar='M',
                         help='also train on the nominal plant with this encoder resolution '
                         '(m; 0 = none)')
+    parser.add_argument('--training-limits', action='store_true',
+                        help='draw the plant limits too (command delay, current loop, encoder '
+                        'noise, structural mode) in the training and evaluation draws, and '
+                        'hold out the realistic scenarios of the matrix')
     parser.add_argument('--evaluation-draws', type=int, default=8)
     parser.add_argument('--evaluation-seed', type=int, default=202)
     parser.add_argument('--space', action='append', default=[], metavar='NAME:LOW:HIGH[:log]',
@@ -115,7 +120,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
         raise ConfigError('--training-encoder must be >= 0 (m)')
     return Settings(law, space, args.trials, args.training_draws, args.training_seed,
                     args.training_encoder, args.evaluation_draws, args.evaluation_seed,
-                    args.max_tv_u, args.max_peak, args.max_tv_drift)
+                    args.max_tv_u, args.max_peak, args.max_tv_drift, args.training_limits)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -9,7 +9,8 @@ those gains (``tuned``), against the
 scenarios of :data:`~gantry_experiments.studies.scenarios.MATRIX_SCENARIOS`: the controller
 keeps its gains and only the plant changes. Each cell holds the final RMSE and MaxAE, the
 worst MaxAE over iterations :data:`~gantry_experiments.studies.scores.FIRST_SCORED`..N, the
-iterations to converge, the final tv_u and the peak current.
+iterations to converge, the final tv_u of each axis (and their sum, labelled so) and the peak
+current.
 """
 
 from __future__ import annotations
@@ -20,12 +21,13 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import GainSet
 from gantry_experiments.studies.methods import METHOD_LAWS, run_method, summary_row
 from gantry_experiments.studies.outputs import write_table
-from gantry_experiments.studies.scenarios import MATRIX_SCENARIOS, sweep_scenarios
+from gantry_experiments.studies.scenarios import MATRIX_SCENARIOS, named_scenarios
 from gantry_experiments.studies.scores import FIRST_SCORED, tv_u_drift, worst_maxae
 from ilc_core.scenario import Scenario
 
@@ -41,14 +43,15 @@ def cell(result: Mapping[str, Any]) -> dict[str, Any]:
             'final_maxae': s['final_maxae'],
             'worst_maxae': worst_maxae(rows) if complete else math.inf,
             'iterations_to_converge': s['iterations_to_converge'],
-            'final_tv_u': s['final_tv_u'], 'tv_u_drift': tv_u_drift(rows),
-            'max_peak_current': s['max_peak_current']}
+            'final_tv_u_sum': s['final_tv_u'],
+            **{f'final_tv_u_{a}': rows[-1][f'tv_u_{a}'] if rows else math.nan for a in AXES},
+            'tv_u_drift': tv_u_drift(rows), 'max_peak_current': s['max_peak_current']}
 
 
 def matrix_jobs(base: Scenario, methods: Sequence[str], tuned: Mapping[str, GainSet],
                 trials: int) -> list[tuple[Any, ...]]:
     """Return the (method, gains label, scenario name, scenario, trials) of every cell."""
-    scenarios = sweep_scenarios(base)
+    scenarios = named_scenarios(base)
     jobs = []
     for method in methods:
         law = METHOD_LAWS.get(method, (method, None))[0]
@@ -79,12 +82,14 @@ def run_matrix(base: Scenario, methods: Sequence[str], tuned: Mapping[str, Any],
 
 
 CELL_COLUMNS = ('final_rmse', 'final_maxae', 'worst_maxae', 'iterations_to_converge',
-                'final_tv_u', 'tv_u_drift', 'max_peak_current', 'status')
+                *(f'final_tv_u_{a}' for a in AXES), 'final_tv_u_sum', 'tv_u_drift',
+                'max_peak_current', 'status')
 MATRIX_NOTE = (
     f'One row per method, gain set and scenario; the controller keeps its gains and only the '
     f'plant changes. worst_maxae = the highest MaxAE over iterations {FIRST_SCORED}..N (m); '
     f'tv_u_drift = max over iterations >= {FIRST_SCORED} of tv_u / tv_u({FIRST_SCORED}) - 1; '
-    'final_tv_u = sum over k and the 3 axes of |u(k) - u(k-1)| (A); max_peak_current = the '
+    'final_tv_u_<axis> = sum over k of |u(k) - u(k-1)| of that axis in the last iteration (A), '
+    'final_tv_u_sum = their sum over the 3 axes; max_peak_current = the '
     'largest |u| of the run (A). Gains: paper = the scenario file\'s blocks, tuned = '
     'gantry-tune\'s gain files.')
 

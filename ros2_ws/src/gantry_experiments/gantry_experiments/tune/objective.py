@@ -15,8 +15,9 @@ from gantry_common.spec import ConfigError, to_mapping
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import LEARNING_PREFIX, GainSet
 from gantry_experiments.studies.methods import run_method
-from gantry_experiments.studies.scenarios import (MISMATCH_SCENARIOS, draw_plants,
-                                                  monte_carlo_scenario, sweep_scenarios,
+from gantry_experiments.studies.scenarios import (MISMATCH_SCENARIOS, REALISTIC_SCENARIOS,
+                                                  draw_limits, draw_plants,
+                                                  monte_carlo_scenario, named_scenarios,
                                                   with_plant)
 from gantry_experiments.studies.scores import tv_u_drift, worst_maxae
 from ilc_core.scenario import Scenario
@@ -63,6 +64,7 @@ class Settings:
     max_tv_u: float | None = None
     max_peak: float | None = None
     max_tv_drift: float | None = None
+    training_limits: bool = False
 
 
 def parse_space(texts: Sequence[str]) -> tuple[tuple[str, float, float, bool], ...]:
@@ -83,14 +85,18 @@ def parse_space(texts: Sequence[str]) -> tuple[tuple[str, float, float, bool], .
     return tuple(out)
 
 
+def draws(count: int, seed: int, settings: Settings) -> list[dict[str, float]]:
+    """Return the random plants of a study: with the plant limits when it trains on them."""
+    return (draw_limits if settings.training_limits else draw_plants)(count, seed)
+
+
 def training_scenarios(base: Scenario, settings: Settings) -> dict[str, Scenario]:
     """Return the nominal scenario (with the training encoder, if any) and the draws."""
     found = {'nominal': base}
     if settings.training_encoder > 0.0:
         found['nominal_encoder'] = with_plant(
             base, {'encoder_resolution': settings.training_encoder})
-    for i, draw in enumerate(draw_plants(settings.training_draws,
-                                         settings.training_seed)):
+    for i, draw in enumerate(draws(settings.training_draws, settings.training_seed, settings)):
         found[f'train_{i}'] = monte_carlo_scenario(base, draw)
     return found
 
@@ -99,14 +105,16 @@ def evaluation_scenarios(base: Scenario, settings: Settings) -> dict[str, Scenar
     """
     Return the held-out scenarios: the matrix's mismatch cases plus the evaluation draws.
 
-    A matrix case that is also a training scenario (the 1 um encoder, when it is the
-    training encoder) is left out: it is not held out.
+    With ``training_limits`` the matrix's realistic scenarios are held out too. A matrix case
+    that is also a training scenario (the 1 um encoder, when it is the training encoder) is
+    left out: it is not held out.
     """
-    fixed = sweep_scenarios(base)
+    fixed = named_scenarios(base)
     training = list(training_scenarios(base, settings).values())
-    found = {name: fixed[name] for name in MISMATCH_SCENARIOS if fixed[name] not in training}
-    for i, draw in enumerate(draw_plants(settings.evaluation_draws,
-                                         settings.evaluation_seed)):
+    names = MISMATCH_SCENARIOS + (REALISTIC_SCENARIOS if settings.training_limits else ())
+    found = {name: fixed[name] for name in names if fixed[name] not in training}
+    for i, draw in enumerate(draws(settings.evaluation_draws, settings.evaluation_seed,
+                                   settings)):
         found[f'eval_{i}'] = monte_carlo_scenario(base, draw)
     return found
 
