@@ -80,9 +80,10 @@ def test_training_on_the_limits_draws_them_and_holds_out_the_realistic_scenarios
                  training_limits=True)
     training = tune_objective.training_scenarios(base, s)
     held_out = tune_objective.evaluation_scenarios(base, s)
-    drawn = [training[f'train_{i}'].plant for i in range(3)]
-    assert any(p.command_delay > 0 for p in drawn)
-    assert all(p.amplifier_bandwidth > 0 and p.mode_frequency[0] > 0 for p in drawn)
+    for i, draw in enumerate(scenarios.draw_limits(3, 1)):
+        plant = training[f'train_{i}'].plant
+        assert plant == scenarios.monte_carlo_scenario(base, draw).plant
+        assert plant.amplifier_bandwidth > 0 and plant.mode_frequency[0] > 0
     assert set(scenarios.REALISTIC_SCENARIOS) <= set(held_out)
     assert len(held_out) == (len(scenarios.MISMATCH_SCENARIOS)
                              + len(scenarios.REALISTIC_SCENARIOS) + 5)
