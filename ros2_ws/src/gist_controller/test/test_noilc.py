@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.linalg import toeplitz
 from scipy.signal import cont2discrete
 
 from gantry_common.blas_threads import one_blas_thread
@@ -97,6 +98,18 @@ def random_trial(n: int, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Return an error (m, about 1 um) and a memory (A, about 0.1 A), (n, 3)."""
     rng = np.random.default_rng(seed)
     return rng.normal(0.0, 1e-6, (n, 3)), rng.normal(0.0, 0.1, (n, 3))
+
+
+@pytest.mark.parametrize('n', [1, 2, 7, 300])
+def test_toeplitz_gram_is_the_dense_product(n):
+    """A'B by diagonal sums equals the dense product of the two Toeplitz matrices."""
+    rng = np.random.default_rng(n)
+    a, b = rng.normal(size=n), rng.normal(size=n)
+    dense = toeplitz(a, np.zeros(n)).T @ toeplitz(b, np.zeros(n))
+    gram = noilc.toeplitz_gram(a, b)
+    assert np.allclose(gram, dense, rtol=0.0, atol=1e-12 * np.abs(dense).max())
+    assert not np.allclose(gram, toeplitz(a, np.zeros(n)) @ toeplitz(b, np.zeros(n)).T) or n == 1
+
 
 
 @pytest.mark.parametrize('sync', [0.0, 0.7])

@@ -39,8 +39,7 @@ DEFAULT_SPACES: dict[str, tuple[tuple[str, float, float, bool], ...]] = {
     'pid_ilc': (('bandwidth', 5.0, 80.0, True), ('derivative_filter', 2.0, 30.0, True),
                 ('learning_gain', 0.05, 2.0, True), ('q_cutoff', 5.0, 200.0, True)),
     'noilc': (('bandwidth', 5.0, 80.0, True), ('derivative_filter', 2.0, 30.0, True),
-              ('input_weight', 1e-6, 1e2, True), ('change_weight', 1e-3, 1e4, True),
-              ('sync_weight', 1e-3, 1e3, True)),
+              ('input_weight', 1e-6, 1e2, True), ('change_weight', 1e-3, 1e4, True)),
 }
 """
 The search space of each built-in law: (gain, low, high, log scale). GIST's includes the

@@ -148,18 +148,36 @@ class GroupPlan:
     input_weight: float
 
 
+def toeplitz_gram(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """
+    Return ``A'B`` of the lower-triangular Toeplitz A, B with first columns ``first``, ``second``.
+
+    ``(A'B)_ij = sum_{k >= max(i, j)} a_{k-i} b_{k-j}`` depends, along each diagonal
+    d = j - i, only on how many terms remain, so each diagonal is one cumulative sum:
+    O(n^2) where the dense product is O(n^3) (seconds per design at n = 3000, which a
+    tuning study pays for every candidate).
+    """
+    n = first.shape[0]
+    gram = np.empty((n, n))
+    flat = gram.reshape(-1)  # a view: diagonal d is flat[d::n + 1], subdiagonal flat[d n::n + 1]
+    for d in range(n):
+        flat[d::n + 1][:n - d] = np.cumsum(first[d:] * second[:n - d])[::-1]
+        if d:
+            flat[d * n::n + 1] = np.cumsum(first[:n - d] * second[d:])[::-1]
+    return gram
+
+
 def group_plan(design: NormOptimalDesign, axes: tuple[int, ...], sample_time: float,
                n_samples: int) -> GroupPlan:
     """Return the factorised plan of one group of axes (X1 and X2: stacked)."""
     blocks = [lifted_model(design, a, sample_time, n_samples) / MICROMETRE for a in axes]
-    n = blocks[0].shape[0]
     q_s = design.sync_weight if len(axes) == 2 else 0.0
     weight = np.array([[1.0 + q_s, -q_s], [-q_s, 1.0 + q_s]])[:len(axes), :len(axes)]
     gain_q = np.block([[weight[i, j] * blocks[i].T for j in range(len(axes))]
                        for i in range(len(axes))])
-    model = np.block([[blocks[i] if i == j else np.zeros((n, n)) for j in range(len(axes))]
-                      for i in range(len(axes))])
-    normal = gain_q @ model
+    columns = [block[:, 0] for block in blocks]
+    normal = np.block([[weight[i, j] * toeplitz_gram(columns[i], columns[j])
+                        for j in range(len(axes))] for i in range(len(axes))])
     normal[np.diag_indices_from(normal)] += design.input_weight + design.change_weight
     return GroupPlan(axes, gain_q, cho_factor(normal, lower=True), design.input_weight)
 
