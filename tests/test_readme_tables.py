@@ -117,3 +117,28 @@ def test_the_goals_are_reported_as_measured(computed):
         assert goals['met'][key] == (goals[key]['gist'] < goals[key]['pid'])
     text = readme_tables.render_goals(goals)
     assert text.count('**not met**') == sum(not v for v in goals['met'].values())
+
+
+def test_the_realistic_goal_is_reported_as_measured(computed):
+    """Met exactly where tuned GIST-ILC is 2x better than tuned PID with tv_u within 10x."""
+    goal = readme_tables.realistic_goal(computed)
+    pid = {c['scenario']: c for c in computed['matrix']
+           if c['method'] == 'pid' and c['gains'] == matrix.TUNED}
+    worst = max(readme_tables.scenarios.REALISTIC_SCENARIOS,
+                key=lambda s: pid[s]['worst_maxae'])
+    assert goal['scenario'] == worst
+    assert goal['met']['maxae'] == (goal['pid'] >= 2.0 * goal['gist'])
+    assert goal['met']['tv_u'] == all(r <= 10.0 for r in goal['tv_u_ratio'].values())
+    text = readme_tables.render_realistic_goal(goal)
+    assert text.count('**not met**') == sum(not v for v in goal['met'].values())
+
+
+def test_the_verdict_table_holds_each_tuned_methods_worst_realistic_case(computed):
+    """Each verdict row is the highest worst MaxAE over the realistic scenarios, and where."""
+    for (method, label), row in readme_tables.verdict(computed).items():
+        cells = {c['scenario']: c for c in computed['matrix']
+                 if c['method'] == method and c['gains'] == label}
+        real = {s: cells[s]['worst_maxae'] for s in readme_tables.scenarios.REALISTIC_SCENARIOS}
+        assert row['worst'] == max(real.values()) == real[row['scenario']]
+        for axis in ('x1', 'x2', 'y'):
+            assert row['tv_u'][axis] == max(cells[s][f'final_tv_u_{axis}'] for s in real)

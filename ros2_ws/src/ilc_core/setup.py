@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', [p for p in glob('config/*') if os.path.isfile(p)]),
         ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
+        ('share/' + package_name + '/config/tuned_ideal', glob('config/tuned_ideal/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -46,7 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
                         'with the paper\'s gains and with the tuned gains of --tuned')
     parser.add_argument('--tuned', type=Path, default=None, metavar='DIR',
                         help='--matrix: folder of tuned gain files <law>.yaml (gantry-tune); '
-                        'default: the packaged config/tuned')
+                        'default: the packaged config/tuned (tuned on realistic plants)')
+    parser.add_argument('--tuned-ideal', type=Path, default=None, metavar='DIR',
+                        help='--matrix: also run the gain files of DIR, labelled tuned_ideal '
+                        '(the packaged ones tuned on ideal plants are config/tuned_ideal)')
     parallel.add_arguments(parser)
     return parser
 
@@ -66,12 +69,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_new_folder(args.out, 'gantry-compare')
         tuned = (tuned_gains(args.tuned or packaged_tuned_folder(), scenario)
                  if args.matrix else {})
+        ideal = tuned_gains(args.tuned_ideal, scenario) if args.matrix else {}
     except ConfigError as exc:
         return refuse('gantry-compare', exc)
     try:
         with parallel.connect(plan) as runner:
             if args.matrix:
-                cells = matrix.run_matrix(scenario, methods, tuned, args.trials, runner)
+                cells = matrix.run_matrix(scenario, methods, tuned, args.trials, runner, ideal)
             else:
                 results = compare.run_all(scenario, args.trials, methods, runner)
     except KeyboardInterrupt:

@@ -69,8 +69,13 @@ def read_gain_file(path: Path, base: Scenario) -> tuple[str, GainSet]:
 
 
 def packaged_tuned_folder() -> Path:
-    """Return the installed folder of the tuned gain files (config/tuned)."""
+    """Return the installed folder of the gain files tuned on realistic plants."""
     return default_scenario_path().parent / 'tuned'
+
+
+def packaged_ideal_folder() -> Path:
+    """Return the installed folder of the gain files tuned on ideal plants (tuned_ideal)."""
+    return default_scenario_path().parent / 'tuned_ideal'
 
 
 def tuned_gains(folder: Path | None, base: Scenario) -> dict[str, GainSet]:

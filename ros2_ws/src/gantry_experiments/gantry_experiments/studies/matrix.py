@@ -31,7 +31,8 @@ from gantry_experiments.studies.scenarios import MATRIX_SCENARIOS, named_scenari
 from gantry_experiments.studies.scores import FIRST_SCORED, tv_u_drift, worst_maxae
 from ilc_core.scenario import Scenario
 
-PAPER, TUNED = 'paper', 'tuned'
+PAPER, IDEAL, TUNED = 'paper', 'tuned_ideal', 'tuned'
+"""Gain labels: the scenario file's, tuned on ideal plants, tuned on realistic plants."""
 
 
 def cell(result: Mapping[str, Any]) -> dict[str, Any]:
@@ -49,19 +50,26 @@ def cell(result: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def matrix_jobs(base: Scenario, methods: Sequence[str], tuned: Mapping[str, GainSet],
-                trials: int) -> list[tuple[Any, ...]]:
-    """Return the (method, gains label, scenario name, scenario, trials) of every cell."""
+                trials: int, ideal: Mapping[str, GainSet] | None = None
+                ) -> list[tuple[Any, ...]]:
+    """
+    Return the (method, gains label, scenario name, scenario, trials) of every cell.
+
+    Each method runs with the paper's gains, with ``ideal`` (gain files tuned on ideal
+    plants, if given) and with ``tuned``, where a gain set of its law is there.
+    """
     scenarios = named_scenarios(base)
+    sets = {PAPER: None, IDEAL: ideal or {}, TUNED: tuned}
     jobs = []
     for method in methods:
         law = METHOD_LAWS.get(method, (method, None))[0]
-        for label in (PAPER, TUNED):
-            if label == TUNED and law not in tuned:
+        for label, found in sets.items():
+            if found is not None and law not in found:
                 continue
             for name in MATRIX_SCENARIOS:
                 scenario = scenarios[name]
-                if label == TUNED:
-                    scenario = tuned[law].apply(scenario, law)
+                if found is not None:
+                    scenario = found[law].apply(scenario, law)
                 jobs.append((method, label, name, scenario, trials))
     return jobs
 
@@ -75,10 +83,11 @@ def run_cell(method: str, label: str, name: str, scenario: Scenario,
 
 
 def run_matrix(base: Scenario, methods: Sequence[str], tuned: Mapping[str, Any], trials: int,
-               runner: parallel.Runner | None = None) -> list[dict[str, Any]]:
+               runner: parallel.Runner | None = None,
+               ideal: Mapping[str, GainSet] | None = None) -> list[dict[str, Any]]:
     """Run every cell on ``runner`` (default: serially); cells in job order."""
     runner = runner or parallel.Runner()
-    return runner.map(run_cell, matrix_jobs(base, methods, tuned, trials), 'cells')
+    return runner.map(run_cell, matrix_jobs(base, methods, tuned, trials, ideal), 'cells')
 
 
 CELL_COLUMNS = ('final_rmse', 'final_maxae', 'worst_maxae', 'iterations_to_converge',

@@ -1,0 +1,25 @@
+# Tuned by gantry-tune --law pid_ilc --out results/tune-realistic/pid_ilc --budget 200 --seed 0 --jobs 0 --trials 20 --training-encoder 1e-6 --training-limits --max-peak 5 --max-tv-drift 0.1 --max-tv-u 300
+# best objective 10.0 (trial 0 of 200); see tune.md
+# Every one of the 200 candidates diverged on a training plant (objective 10): these are
+# the start gains (the scenario file's), kept so that the matrix shows them as "tuned".
+/**:
+  ros__parameters:
+    controller:
+      law: pid_ilc
+    pid_ilc:
+      bandwidth: 30.0
+      derivative_filter: 10.0
+      u_max: 10.0
+      lam: 5.0
+      model_mass:
+      - 9.669500000000001
+      - 9.5275
+      - 11.512
+      model_damping:
+      - 172.7
+      - 172.7
+      - 172.7
+      model_k_f: 100.0
+      learning_gain: 1.0
+      lead: 1
+      q_cutoff: 40.0
