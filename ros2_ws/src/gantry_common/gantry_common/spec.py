@@ -10,6 +10,7 @@ range is written once.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, TypeVar
@@ -128,7 +129,10 @@ def from_mapping(cls: type[T], values: Mapping[str, Any], prefix: str) -> T:
     dotted = (lambda n: f'{prefix}.{n}') if prefix else (lambda n: n)
     unknown = sorted(set(values) - set(names))
     if unknown:
-        raise ConfigError(f'unknown parameter(s): {", ".join(dotted(n) for n in unknown)}')
+        close = [dotted(c) for n in unknown for c in difflib.get_close_matches(n, names, 1)]
+        hint = f' (did you mean {" or ".join(close)}?)' if close else ''
+        raise ConfigError(f'unknown parameter(s): {", ".join(dotted(n) for n in unknown)}'
+                          + hint)
     missing = [n for n in names if n not in values]
     if missing:
         raise ConfigError(f'missing parameter(s): {", ".join(dotted(n) for n in missing)}')
