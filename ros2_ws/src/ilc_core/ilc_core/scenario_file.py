@@ -18,6 +18,7 @@ import yaml
 
 from gantry_common.spec import ConfigError
 from gist_controller.laws import LAW_PARAMETER, law_of_block
+from ilc_core.parameters import closest_names, known_names, unknown_message
 from ilc_core.scenario import Scenario
 
 SHARED_BLOCK = '/**'
@@ -106,21 +107,36 @@ def read_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse ``name:=value`` or ``name=value``; the value is read as YAML like ``ros2 -p``."""
-    for sep in (':=', '='):
-        if sep in text:
-            name, raw = text.split(sep, 1)
-            break
-    else:
-        raise ConfigError(f'override {text!r}: expected name:=value')
+    """
+    Parse ``name:=value``; the value is read as YAML like ``ros2 -p``, and may hold ``=``.
+
+    ``name=value`` is refused with the right syntax: rcl takes only ``:=``, and a single
+    ``=`` would reach the nodes as a different parameter.
+    """
+    name, sep, raw = text.partition(':=')
+    if not sep or '=' in name:
+        if '=' in text:
+            bare, _, value = text.partition('=')
+            example = _example_name(bare.strip().rstrip(':'))
+            raise ConfigError(f'--set {text}: use NAME:=VALUE, e.g. --set {example}:={value}')
+        raise ConfigError(f'--set {text}: expected NAME:=VALUE')
     name = name.strip()
     if not name:
-        raise ConfigError(f'override {text!r}: empty parameter name')
+        raise ConfigError(f'--set {text}: empty parameter name')
     try:
         value = load_yaml(raw)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
+        raise ConfigError(f'--set {text}: value is not valid YAML: {exc}') from exc
     return name, value
+
+
+def _example_name(name: str) -> str:
+    """Return ``name`` if known, else the closest known name (``k1`` -> ``controller.k1``)."""
+    names = known_names()
+    if name in names:
+        return name
+    close = closest_names(name, names)
+    return close[0] if close else name
 
 
 def _law_parameter(name: str, values: Iterable[str]) -> bool:
@@ -132,23 +148,82 @@ def _law_parameter(name: str, values: Iterable[str]) -> bool:
             and law_of_block(head) is not None)
 
 
-def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
-    """Load the ``/**`` block of a parameter file, apply ``name:=value`` overrides."""
-    path = Path(path) if path is not None else default_scenario_path()
+def _shared_values(path: Path) -> dict[str, Any]:
+    """Return the ``/**`` block of a parameter file (ConfigError naming the file)."""
     blocks = read_parameter_file(path)
     if SHARED_BLOCK not in blocks:
         raise ConfigError(f'{path}: no {SHARED_BLOCK} block with the shared scenario')
-    values = dict(blocks[SHARED_BLOCK])
-    in_file = frozenset(values)
+    return dict(blocks[SHARED_BLOCK])
+
+
+def _overrides(values: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, tuple]:
+    """Return {name: (value, '--set TEXT')} of the overrides; unknown names are refused."""
+    known = [*values, *(n for n in known_names() if n not in values)]
+    out: dict[str, tuple] = {}
     for text in overrides:
         name, value = parse_override(text)
-        if name not in in_file and not _law_parameter(name, in_file):
-            raise ConfigError(f'override {name}: unknown parameter')
-        values[name] = value
+        if name not in values and not _law_parameter(name, values):
+            raise ConfigError(unknown_message(name, f'--set {text}', known))
+        out[name] = (value, f'--set {text}')
+    return out
+
+
+def _blame(message: str, path: Path, file_values: Mapping[str, Any],
+           given: Mapping[str, tuple]) -> str:
+    """
+    Return who made a scenario fail: the override the message names, else file or overrides.
+
+    Every scenario message starts with the dotted name it is about (``name = value: ...``,
+    ``name: ...``, ``name[i] ...``). A message about no overridden name is the file's when
+    the file alone fails too, else that of the overrides together.
+    """
+    for name, (_, source) in reversed(list(given.items())):
+        if re.match(re.escape(name) + r'(?:[ :\[]|$)', message):
+            return source
+    if not given:
+        return str(path)
+    try:
+        Scenario.from_parameters(file_values)
+    except ConfigError:
+        return str(path)
+    return ' '.join(source for _, source in given.values())
+
+
+def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
+    """
+    Load the ``/**`` block of a parameter file, apply ``name:=value`` overrides.
+
+    An error names what the user gave that is wrong: the ``--set NAME:=VALUE`` it is about,
+    or the file.
+    """
+    path = Path(path) if path is not None else default_scenario_path()
+    file_values = _shared_values(path)
+    given = _overrides(file_values, overrides)
+    values = {**file_values, **{name: value for name, (value, _) in given.items()}}
     try:
         return Scenario.from_parameters(values)
     except ConfigError as exc:
-        raise ConfigError(f'{path}: {exc}') from None
+        raise ConfigError(f'{_blame(str(exc), path, file_values, given)}: {exc}') from None
+
+
+def user_settings(path: Path | None, overrides: Iterable[str]) -> dict[str, str]:
+    """
+    Return {name: where the user set it} for every value beyond the packaged scenario.
+
+    That is each override (``--set NAME:=VALUE``), and each value of a ``--config`` file that
+    differs from the packaged file's (the packaged file holds every law's block, so a copy
+    of it sets nothing). Call after :func:`load_scenario` accepted the same input.
+    """
+    out: dict[str, str] = {}
+    packaged = _shared_values(default_scenario_path())
+    if path is not None:
+        for name, value in _shared_values(Path(path)).items():
+            if name not in packaged or packaged[name] != value:
+                out[name] = str(path)
+    for text in overrides:
+        name, _ = parse_override(text)
+        out[name] = f'--set {text}'
+    return out
 
 
 def check_new_folder(out: Path, prog: str) -> None:

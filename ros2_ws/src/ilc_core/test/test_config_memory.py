@@ -52,9 +52,9 @@ def test_default_path_is_the_scenario_file():
 
 def test_overrides_apply():
     """
-    name:=value and name=value overrides replace scenario values (read as YAML).
+    name:=value overrides replace scenario values (read as YAML; name=value is refused).
     """
-    scenario = load_scenario(overrides=['controller.q:=1.0', 'plant.k_v=4000',
+    scenario = load_scenario(overrides=['controller.q:=1.0', 'plant.k_v:=4000',
                                         'samples_per_trial:=200',
                                         'plant.flexure_sign:=literal'])
     assert scenario.law_gains.q == 1.0
