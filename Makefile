@@ -10,7 +10,8 @@ VPY := $(VENV)/bin/python
 WS := ros2_ws
 PACKAGES := gantry_interfaces gantry_common gantry_sim gist_controller ilc_core ilc_manager \
   gantry_experiments
-TOOLS := gantry-experiment gantry-bag gantry-report gantry-compare gantry-sweep gantry-tune
+TOOLS := gantry-experiment gantry-bag gantry-report gantry-compare gantry-sweep gantry-tune \
+  gantry-params
 TRIALS ?= 8
 DEMO_OUT ?= results/demo-$(shell date +%Y%m%d-%H%M%S)
 PYTEST_ARGS ?=

@@ -25,7 +25,8 @@ CORES = [
     'ilc_core.metrics', 'ilc_core.trial', 'ilc_core.learning', 'ilc_core.experiment',
     'ilc_core.scenario', 'ilc_core.scenario_file', 'ilc_core.offline', 'ilc_core.results',
     'ilc_core.memory', 'gantry_common.jit', 'gantry_sim.kernels', 'gist_controller.kernels',
-    'ilc_core.trial_kernel', 'gantry_common.wall_figures',
+    'ilc_core.trial_kernel', 'gantry_common.wall_figures', 'ilc_core.parameters',
+    'gantry_experiments.params',
 ]
 
 BLOCKER = '''

@@ -32,6 +32,7 @@ setup(
             'gantry-compare = gantry_experiments.cli.compare:main',
             'gantry-sweep = gantry_experiments.cli.sweep:main',
             'gantry-tune = gantry_experiments.cli.tune:main',
+            'gantry-params = gantry_experiments.cli.params:main',
             'live = gantry_experiments.cli.live:main',
         ],
     },

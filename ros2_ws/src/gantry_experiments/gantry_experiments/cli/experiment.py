@@ -7,6 +7,7 @@ Example::
     gantry-experiment --backend offline --trials 8 --out results/run1
     gantry-experiment --set controller.q:=1.0 --set plant.k_v:=4000.0 --out results/q1
     gantry-experiment --live --out results/run2          # and watch it in Foxglove
+    gantry-experiment --list-params --law pid            # what --set can change
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Sequence
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
 from gantry_common.timing import CLOCK_MODES, WALL
+from gantry_experiments import params
 from gantry_experiments.cli import done, interrupted, refuse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from ilc_core.scenario_file import default_scenario_path, load_scenario
@@ -53,8 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--bag-storage', choices=BAG_STORAGES, default='mcap',
                         help='graph only: rosbag2 storage of the per-trial bags')
     parser.add_argument('--trials', type=int, default=8, help='number of trials (default 8)')
-    parser.add_argument('--out', type=Path, required=True,
-                        help='results folder; must be new or empty')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='results folder; must be new or empty (required unless '
+                        '--list-params)')
     parser.add_argument('--config', type=Path, default=None,
                         help='scenario YAML (default: the packaged experiment.yaml)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
@@ -91,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "repeatable); wall: it steps every Ts on the monotonic clock "
                         "(graph only). Default: the scenario's timing.mode (lockstep)")
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    parser.add_argument('--list-params', action='store_true',
+                        help='list every scenario parameter (name, default, unit, range, '
+                        'the laws that read it) and exit; the same as gantry-params')
+    params.add_arguments(parser, '--list-params')
     return parser
 
 
@@ -100,7 +107,15 @@ CLOCK_PARAMETER = 'timing.mode'
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.list_params:
+        return list_params(args)
+    if args.out is None:
+        parser.error('the following arguments are required: --out')
+    if args.law is not None or args.list_format != 'text':
+        return refuse('gantry-experiment', '--law and --format go with --list-params; the '
+                      'law that runs is --set controller.law:=NAME')
     if args.trials < 1:
         return refuse('gantry-experiment', '--trials must be at least 1')
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
@@ -113,6 +128,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-experiment', '--live needs the graph backend')
     with terminate_as_interrupt():
         return run(args)
+
+
+def list_params(args: argparse.Namespace) -> int:
+    """Print the parameter listing (``--list-params``); return the exit status."""
+    try:
+        text = params.listing(args)
+    except ConfigError as exc:
+        return refuse('gantry-experiment', exc)
+    sys.stdout.write(text)
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,50 @@
+"""
+``gantry-params``: list every scenario parameter (name, default, unit, range, readers).
+
+Example::
+
+    gantry-params                       # every parameter, a block at a time
+    gantry-params --law pid             # only what law pid reads
+    gantry-params --format markdown     # the manual's parameter reference page
+
+The same listing as ``gantry-experiment --list-params``
+(:mod:`gantry_experiments.params`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from gantry_common.spec import ConfigError
+from gantry_experiments import params
+from gantry_experiments.cli import refuse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog='gantry-params', description='List every scenario parameter: name (as --set '
+        'takes it), default, unit, range, the laws that read it, and what it is.')
+    params.add_arguments(parser)
+    parser.add_argument('--config', type=Path, default=None,
+                        help='take the defaults from this scenario YAML (default: the '
+                        'packaged experiment.yaml)')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        text = params.listing(args)
+    except ConfigError as exc:
+        return refuse('gantry-params', exc)
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
