@@ -23,7 +23,9 @@ from gantry_common.timing import CLOCK_MODES, WALL
 from gantry_experiments import params
 from gantry_experiments.cli import done, interrupted, refuse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
-from ilc_core.scenario_file import default_scenario_path, load_scenario
+from gist_controller.laws import LAW_PARAMETER
+from ilc_core.parameters import check_read
+from ilc_core.scenario_file import default_scenario_path, load_scenario, user_settings
 from ilc_manager.bag_writer import BAG_STORAGES
 from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, MAX_RESPAWNS,
                                                   GraphError, LiveOptions, RunReport,
@@ -146,6 +148,9 @@ def run(args: argparse.Namespace) -> int:
         args.overrides = [*args.overrides, f'{CLOCK_PARAMETER}:={args.clock}']
     try:
         scenario = load_scenario(args.config, args.overrides)
+        # One law runs: a gain block the user set for another law would change nothing.
+        check_read(user_settings(args.config, args.overrides), scenario.law,
+                   f'{LAW_PARAMETER} is {scenario.law}', f'--set {LAW_PARAMETER}:={{law}}')
         if scenario.clock.wall and args.backend == 'offline':
             raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
                               'graph; the offline backend runs lock-step only (use '

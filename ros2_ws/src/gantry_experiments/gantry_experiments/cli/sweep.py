@@ -23,7 +23,9 @@ from typing import Sequence
 from gantry_common.spec import ConfigError
 from gantry_experiments.cli import interrupted, refuse
 from gantry_experiments.studies import parallel, sweep
-from ilc_core.scenario_file import check_new_folder, load_scenario
+from gantry_experiments.studies.methods import METHOD_LAWS, known_methods
+from ilc_core.parameters import check_read
+from ilc_core.scenario_file import check_new_folder, load_scenario, user_settings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,6 +49,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_method_reads(args: argparse.Namespace) -> None:
+    """Refuse a gain block the user set that the one law of --method does not read."""
+    if args.method not in known_methods():
+        return  # the run names the unknown method
+    law = METHOD_LAWS.get(args.method, (args.method, None))[0]
+    method_of = {name: method for method, (name, _) in reversed(METHOD_LAWS.items())}
+    check_read(user_settings(args.config, args.overrides), law,
+               f'--method {args.method} runs law {law}',
+               lambda other: f'--method {method_of.get(other, other)}')
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     started = time.perf_counter()
@@ -63,6 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-sweep', problem)
     try:
         base = load_scenario(args.config, args.overrides)
+        check_method_reads(args)
         check_new_folder(args.out, 'gantry-sweep')
     except ConfigError as exc:
         return refuse('gantry-sweep', exc)

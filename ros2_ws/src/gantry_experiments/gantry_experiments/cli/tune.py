@@ -53,7 +53,8 @@ from gantry_experiments.tune import study as tune_study
 from gantry_experiments.tune.objective import DEFAULT_SPACES, Settings, parse_space
 from gist_controller.laws import law_named
 from ilc_core.learning import LearningOptions
-from ilc_core.scenario_file import check_new_folder, load_scenario
+from ilc_core.parameters import check_read
+from ilc_core.scenario_file import check_new_folder, load_scenario, user_settings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -132,6 +133,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(parallel.plan_error(plan))
         settings = settings_from(args)
         base = load_scenario(args.config, args.overrides)
+        # --law is the one law that runs: another law's block would change nothing.
+        check_read(user_settings(args.config, args.overrides), settings.law,
+                   f'--law is {settings.law}', '--law {law}')
         gain_set(base, settings.law, {})  # the base has the law's block
         if not tune_study.is_own_study(args.out, settings):
             check_new_folder(args.out, 'gantry-tune')
