@@ -51,16 +51,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def method_problem(methods: Sequence[str]) -> str:
+    """Return what is wrong with ``--methods`` (an unknown one, by name), or ''."""
+    known = known_methods()
+    unknown = [m for m in methods if m not in known]
+    if unknown:
+        return (f'unknown method{"s" if len(unknown) > 1 else ""} {", ".join(unknown)}; '
+                f'known: {", ".join(known)}')
+    return '' if methods else f'--methods is empty; known: {", ".join(known)}'
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = build_parser().parse_args(argv)
     methods = [m.strip() for m in args.methods.split(',') if m.strip()]
-    bad = [m for m in methods if m not in known_methods()]
     plan = parallel.plan_from(args)
-    if args.trials < 1 or parallel.plan_error(plan) or bad or not methods:
-        print(f'gantry-compare: need --trials >= 1, --jobs >= 0, --batch-size >= 1 and '
-              f'methods from {", ".join(known_methods())}', file=sys.stderr)
-        return 2
+    problem = ('need --trials >= 1' if args.trials < 1
+               else method_problem(methods) or parallel.plan_error(plan))
+    if problem:
+        return refuse('gantry-compare', problem)
     try:
         scenario = load_scenario(args.config, args.overrides)
         check_new_folder(args.out, 'gantry-compare')
