@@ -49,7 +49,7 @@ from gantry_common.spec import ConfigError
 from gantry_experiments.cli import refuse
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import LEARNING_PREFIX, gain_set
-from gantry_experiments.tune import study as tune_study
+from gantry_experiments.tune import notes, study as tune_study
 from gantry_experiments.tune.objective import DEFAULT_SPACES, Settings, parse_space
 from gist_controller.laws import law_named
 from ilc_core.learning import LearningOptions
@@ -126,6 +126,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
+    notes.install('gantry-tune')  # Optuna's warnings, as our one-line notes
     args = build_parser().parse_args(argv)
     plan = parallel.plan_from(args)
     try:
