@@ -1,0 +1,163 @@
+"""
+Messages that point at the user's own mistake: each one as the tools print it.
+
+An override names itself (not the packaged file), an unknown name gets the closest names,
+a single ``=`` gets the syntax, a block of another law is refused where one law runs,
+gantry-compare names the unknown method, and no third-party warning reaches the console.
+"""
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from gantry_common.spec import ConfigError
+from gantry_experiments.cli import compare, experiment, sweep, tune
+from gantry_experiments.tune import notes
+from ilc_core.scenario_file import (SHARED_BLOCK, default_scenario_path, load_scenario,
+                                    parse_override)
+
+TINY = ['--set', 'samples_per_trial:=50']
+
+
+def refusal(main, argv, capsys):
+    """Return what ``main(argv)`` printed on stderr, checking it refused (status 2)."""
+    assert main(argv) == 2
+    return capsys.readouterr().err.strip()
+
+
+def offline(tmp_path, *more):
+    """Return gantry-experiment arguments for a tiny offline run into a new folder."""
+    return ['--backend', 'offline', '--trials', '1', '--quiet', '--out',
+            str(tmp_path / 'run'), *TINY, *more]
+
+
+def copy_of_scenario(tmp_path, edit=None):
+    """Write the packaged scenario (with ``edit(params)`` applied) as a user's --config."""
+    tree = yaml.safe_load(default_scenario_path().read_text())
+    if edit is not None:
+        edit(tree[SHARED_BLOCK]['ros__parameters'])
+    path = tmp_path / 'mine.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    return path
+
+
+def test_a_failing_override_names_itself_not_the_packaged_file(tmp_path, capsys):
+    """--set sample_time:=-0.001 is the user's text; the packaged file is not blamed."""
+    err = refusal(experiment.main, offline(tmp_path, '--set', 'sample_time:=-0.001'), capsys)
+    assert err.startswith('gantry-experiment: --set sample_time:=-0.001: sample_time = '
+                          '-0.001: must be > 0.0')
+    assert 'experiment.yaml' not in err
+    err = refusal(experiment.main, offline(
+        tmp_path, '--set', 'plant.coulomb_friction:=[1.0, -1.0, 2.0]'), capsys)
+    assert '--set plant.coulomb_friction:=[1.0, -1.0, 2.0]: plant.coulomb_friction[1]' in err
+
+
+def test_a_bad_value_in_the_users_file_names_that_file(tmp_path, capsys):
+    """A bad value in a --config file names the file (the overrides did nothing wrong)."""
+    path = copy_of_scenario(tmp_path, lambda p: p['plant'].update(k_v=-1.0))
+    err = refusal(experiment.main, offline(tmp_path, '--config', str(path)), capsys)
+    assert err.startswith(f'gantry-experiment: {path}: plant.k_v = -1.0: must be')
+
+
+def test_an_unknown_name_gets_the_closest_names(tmp_path, capsys):
+    """controller.k11 -> did you mean controller.k1?, and where to list every name."""
+    err = refusal(experiment.main, offline(tmp_path, '--set', 'controller.k11:=0.2'), capsys)
+    assert err == ('gantry-experiment: unknown parameter controller.k11 (--set '
+                   'controller.k11:=0.2); did you mean controller.k1? (gantry-params lists '
+                   'every parameter)')
+    with pytest.raises(ConfigError, match='did you mean plant.k_v'):
+        load_scenario(None, ['plant.kv:=1.0'])
+    with pytest.raises(ConfigError, match=r'did you mean controller.k1 or st.k1 or gst.k1\?'):
+        load_scenario(None, ['k1:=0.2'])
+
+
+def test_a_single_equals_sign_is_refused_with_the_syntax(tmp_path, capsys):
+    """k1=0.2 is refused with NAME:=VALUE and the name it most likely means."""
+    err = refusal(experiment.main, offline(tmp_path, '--set', 'k1=0.2'), capsys)
+    assert err == ('gantry-experiment: --set k1=0.2: use NAME:=VALUE, e.g. --set '
+                   'controller.k1:=0.2')
+    with pytest.raises(ConfigError, match='e.g. --set plant.k_v:=4000.0'):
+        parse_override('plant.k_v=4000.0')
+
+
+def test_a_value_may_hold_an_equals_sign_after_the_separator():
+    """Only the first := separates: the value keeps its = (and its :=)."""
+    assert parse_override('timing.mode:=a=b') == ('timing.mode', 'a=b')
+    assert parse_override('timing.mode:=a:=b') == ('timing.mode', 'a:=b')
+
+
+def test_a_block_of_another_law_is_refused_where_one_law_runs(tmp_path, capsys):
+    """st.k1 under gist changes nothing: gantry-experiment names the law that reads it."""
+    err = refusal(experiment.main, offline(tmp_path, '--set', 'st.k1:=0.3'), capsys)
+    assert err == ('gantry-experiment: --set st.k1:=0.3: st.k1 is read by law st, but '
+                   'controller.law is gist; add --set controller.law:=st or drop it')
+    err = refusal(experiment.main, offline(tmp_path, '--set', 'controller.law:=st',
+                                           '--set', 'learning.gain_decay:=0.5'), capsys)
+    assert ('learning.gain_decay is read by the laws gist, pid_ilc, noilc, but controller.law '
+            'is st; add --set controller.law:=gist (or another of them) or drop it') in err
+    mine = copy_of_scenario(tmp_path, lambda p: p['pid'].update(bandwidth=40.0))
+    err = refusal(experiment.main, offline(tmp_path, '--config', str(mine)), capsys)
+    assert err.startswith(f'gantry-experiment: {mine}: pid.bandwidth is read by law pid')
+
+
+def test_the_law_s_own_block_and_a_copy_of_the_packaged_file_load(tmp_path, capsys):
+    """The packaged file holds every law's block: a copy of it, and st under st, still run."""
+    mine = copy_of_scenario(tmp_path)
+    assert experiment.main(offline(tmp_path, '--config', str(mine), '--set',
+                                   'controller.law:=st', '--set', 'st.k1:=0.3')) == 0
+    assert 'results:' in capsys.readouterr().out
+
+
+def test_gantry_tune_and_sweep_check_the_law_they_run(tmp_path, capsys):
+    """gantry-tune: against --law; gantry-sweep: against the law of --method."""
+    err = refusal(tune.main, ['--law', 'pid', '--out', str(tmp_path / 't'), '--set',
+                              'controller.k1:=0.2'], capsys)
+    assert err == ('gantry-tune: --set controller.k1:=0.2: controller.k1 is read by law '
+                   'gist, but --law is pid; add --law gist or drop it')
+    err = refusal(sweep.main, ['--out', str(tmp_path / 's'), '--set', 'pid.bandwidth:=40'],
+                  capsys)
+    assert err == ('gantry-sweep: --set pid.bandwidth:=40: pid.bandwidth is read by law pid, '
+                   'but --method gist_ilc runs law gist; add --method pid or drop it')
+    err = refusal(sweep.main, ['--out', str(tmp_path / 's'), '--method', 'pid',
+                               '--set', 'controller.q:=1'], capsys)
+    assert err.endswith('add --method gist_ilc or drop it')
+
+
+def test_gantry_compare_takes_every_laws_block(tmp_path, capsys):
+    """gantry-compare runs several laws from one scenario: st.k1 there is not refused."""
+    assert compare.main(['--out', str(tmp_path / 'c'), '--methods', 'st', '--trials', '1',
+                         '--jobs', '0', '--quiet', '--no-figures', *TINY,
+                         '--set', 'st.k1:=0.3']) == 0
+
+
+def test_gantry_compare_names_the_unknown_method(tmp_path, capsys):
+    """--methods pid,foo names foo and the known methods."""
+    err = refusal(compare.main, ['--out', str(tmp_path / 'c'), '--methods', 'pid,foo'], capsys)
+    assert err.startswith('gantry-compare: unknown method foo; known: pid, st, gst, ')
+    err = refusal(compare.main, ['--out', str(tmp_path / 'c'), '--trials', '0'], capsys)
+    assert err == 'gantry-compare: need --trials >= 1'
+
+
+def test_gantry_tune_turns_optunas_warnings_into_notes(tmp_path):
+    """A study of one candidate: Optuna's importance UserWarning is one note of ours."""
+    done = subprocess.run(
+        [sys.executable, '-m', 'gantry_experiments.cli.tune', '--law', 'pid', '--out',
+         str(tmp_path / 'tune'), '--budget', '1', '--trials', '2', '--training-draws', '1',
+         '--evaluation-draws', '1', '--jobs', '0', '--set', 'samples_per_trial:=300'],
+        capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert 'Warning' not in done.stderr + done.stdout, done.stderr
+    assert done.stderr.strip() == f'gantry-tune: note: {notes.IMPORTANCE_NOTE}'
+
+
+def test_only_the_known_warnings_are_rerouted():
+    """ExperimentalWarning is dropped, the importance ones are notes, others pass as they are."""
+    assert notes.note_for('plot_optimization_history is experimental (supported from v2.2.0).'
+                          ' The interface can change in the future.') == ''
+    assert notes.note_for('Some regimes for parameter `bandwidth` have less than 2 trials. '
+                          'The importance of the parameter may be inaccurate.') == (
+        'importance.png: the importance of bandwidth is rough (fewer than 2 candidates in a '
+        'regime)')
+    assert notes.note_for('something else') is None
