@@ -63,7 +63,11 @@ def parameter_rows(law: str | None = None, config: Path | None = None) -> list[P
     defaults = read_parameter_file(path).get(SHARED_BLOCK)
     if defaults is None:
         raise ConfigError(f'{path}: no {SHARED_BLOCK} block with the shared scenario')
-    chosen = None if law is None else law_named(law).name
+    chosen = None
+    if law is not None:
+        if law not in law_names():
+            raise ConfigError(f'--law {law}: unknown law; known: {", ".join(law_names())}')
+        chosen = law_named(law).name
     rows = []
     for block in parameter_blocks():
         for p in block.parameters:
