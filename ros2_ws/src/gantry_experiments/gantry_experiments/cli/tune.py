@@ -49,11 +49,12 @@ from gantry_common.spec import ConfigError
 from gantry_experiments.cli import refuse
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import LEARNING_PREFIX, gain_set
-from gantry_experiments.tune import study as tune_study
+from gantry_experiments.tune import notes, study as tune_study
 from gantry_experiments.tune.objective import DEFAULT_SPACES, Settings, parse_space
 from gist_controller.laws import law_named
 from ilc_core.learning import LearningOptions
-from ilc_core.scenario_file import check_new_folder, load_scenario
+from ilc_core.parameters import check_read
+from ilc_core.scenario_file import check_new_folder, load_scenario, user_settings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,6 +126,7 @@ def settings_from(args: argparse.Namespace) -> Settings:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
+    notes.install('gantry-tune')  # Optuna's warnings, as our one-line notes
     args = build_parser().parse_args(argv)
     plan = parallel.plan_from(args)
     try:
@@ -132,6 +134,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(parallel.plan_error(plan))
         settings = settings_from(args)
         base = load_scenario(args.config, args.overrides)
+        # --law is the one law that runs: another law's block would change nothing.
+        check_read(user_settings(args.config, args.overrides), settings.law,
+                   f'--law is {settings.law}', '--law {law}')
         gain_set(base, settings.law, {})  # the base has the law's block
         if not tune_study.is_own_study(args.out, settings):
             check_new_folder(args.out, 'gantry-tune')
