@@ -97,14 +97,14 @@ def test_the_orderings_the_readme_states(computed):
                for s in computed['sweep'] if s['scenario'] != 'flexure_literal')
 
 
-def test_every_tuned_method_beats_its_paper_gains(computed):
-    """On the nominal plant, tuned gains give a lower worst MaxAE (4-20) than the defaults."""
+def test_every_method_tuned_on_ideal_plants_beats_its_paper_gains(computed):
+    """On the nominal plant, ideal-plant gains give a lower worst MaxAE (4-20) than the paper's."""
     cells = {(c['method'], c['gains'], c['scenario']): c for c in computed['matrix']}
-    tuned_methods = {m for m, g, _ in cells if g == matrix.TUNED}
+    tuned_methods = {m for m, g, _ in cells if g == matrix.IDEAL}
     assert {'gist_ilc', 'pid', 'pid_ilc', 'st', 'gst'} <= tuned_methods
     for method in tuned_methods:
         paper = cells[method, matrix.PAPER, 'nominal']['worst_maxae']
-        tuned = cells[method, matrix.TUNED, 'nominal']['worst_maxae']
+        tuned = cells[method, matrix.IDEAL, 'nominal']['worst_maxae']
         assert tuned < paper, method
 
 

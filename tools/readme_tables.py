@@ -77,11 +77,14 @@ def compute(runner: parallel.Runner | None = None) -> dict[str, Any]:
     sweep, _ = run_sweep(base, SWEEP_TRIALS, runner)
     sweep_rows = [{'scenario': r['scenario'], **methods.summary_row(r)} for r in sweep]
     tuned = gains.tuned_gains(gains.packaged_tuned_folder(), base)
-    cells = matrix.run_matrix(base, list(methods.METHODS), tuned, MATRIX_TRIALS, runner)
-    edge = boundary.run_boundary(base, BOUNDARY_METHODS, tuned, MATRIX_TRIALS, runner)
+    ideal = gains.tuned_gains(gains.packaged_ideal_folder(), base)
+    cells = matrix.run_matrix(base, list(methods.METHODS), tuned, MATRIX_TRIALS, runner, ideal)
+    edge = boundary.run_boundary(base, BOUNDARY_METHODS,
+                                 {matrix.IDEAL: ideal, matrix.TUNED: tuned}, MATRIX_TRIALS,
+                                 runner)
     return {'format': 'readme-tables/2', 'compare': compare, 'shaping': shaping,
             'sweep': sweep_rows, 'matrix': [_slim(c) for c in cells], 'boundary': edge,
-            'tuned': sorted(tuned)}
+            'tuned': sorted(tuned), 'tuned_ideal': sorted(ideal)}
 
 
 def _sci(value: float | None) -> str:
@@ -162,18 +165,18 @@ def _cells(record: dict[str, Any], method: str, gains: str) -> dict[str, dict[st
 
 def goals(record: dict[str, Any]) -> dict[str, Any]:
     """Return the issue's goals for tuned GIST-ILC: the measured values and whether met."""
-    gist = _cells(record, 'gist_ilc', matrix.TUNED)
-    if not gist or not _cells(record, 'pid', matrix.TUNED):
+    gist = _cells(record, 'gist_ilc', matrix.IDEAL)
+    if not gist or not _cells(record, 'pid', matrix.IDEAL):
         return {}
     mismatch = {s: gist[s]['worst_maxae'] for s in scenarios.MISMATCH_SCENARIOS}
     worst = max(mismatch, key=mismatch.get)
-    drift = max(c['tv_u_drift'] for c in gist.values())
+    drift = max(gist[s]['tv_u_drift'] for s in scenarios.MODEL_SCENARIOS)
     out = {'nominal': gist['nominal']['worst_maxae'], 'mismatch': mismatch[worst],
            'mismatch_scenario': worst, 'tv_u_drift': drift,
            'met': {'nominal': gist['nominal']['worst_maxae'] <= GOALS['nominal_um'] * 1e-6,
                    'mismatch': mismatch[worst] <= GOALS['mismatch_um'] * 1e-6,
                    'tv_u_drift': drift <= GOALS['tv_u_drift']}}
-    for key, label in (('pid_tuned', matrix.TUNED), ('pid_paper', matrix.PAPER)):
+    for key, label in (('pid_tuned', matrix.IDEAL), ('pid_paper', matrix.PAPER)):
         pid = _cells(record, 'pid', label)
         there = max(scenarios.MISMATCH_SCENARIOS, key=lambda s: pid[s]['worst_maxae'])
         out[key] = {'scenario': there, 'pid': pid[there]['worst_maxae'],
@@ -202,22 +205,22 @@ def render_goals(g: dict[str, Any]) -> str:
                             ('pid_tuned', 'PID tuned like it (gantry-tune, same budget)')))])
 
 
-def verdict(record: dict[str, Any]) -> dict[str, dict[str, Any]]:
+def verdict(record: dict[str, Any]) -> dict[tuple[str, str], dict[str, Any]]:
     """
-    Return, per tuned method, its worst realistic scenario and what it costs in tv_u.
+    Return, per (method, tuned gains label), its worst realistic case and its tv_u cost.
 
     ``worst``: the highest worst MaxAE over the realistic scenarios, and where;
     ``tv_u``: per axis, the highest final tv_u over them; ``ideal``: the highest worst MaxAE
     over the ideal-plant scenarios, for contrast.
     """
     out = {}
-    for method in VERDICT_METHODS:
-        cells = _cells(record, method, matrix.TUNED)
+    for method, label in ((m, g) for g in (matrix.IDEAL, matrix.TUNED) for m in VERDICT_METHODS):
+        cells = _cells(record, method, label)
         if not cells:
             continue
         real = {s: cells[s]['worst_maxae'] for s in scenarios.REALISTIC_SCENARIOS}
         where = max(real, key=real.get)
-        out[method] = {
+        out[method, label] = {
             'worst': real[where], 'scenario': where,
             'ideal': max(cells[s]['worst_maxae'] for s in scenarios.MODEL_SCENARIOS),
             'tv_u': {a: max(cells[s][f'final_tv_u_{a}'] for s in scenarios.REALISTIC_SCENARIOS)
@@ -225,15 +228,20 @@ def verdict(record: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def render_verdict(v: dict[str, dict[str, Any]]) -> str:
+TUNED_NAMES = {**NAMES, 'gist_ilc': 'GIST-ILC'}
+"""Method names where the gains are tuned (``gist_ilc`` is then not the paper's gains)."""
+GAIN_NAMES = {matrix.IDEAL: 'tuned on ideal plants', matrix.TUNED: 'tuned on realistic plants'}
+
+
+def render_verdict(v: dict[tuple[str, str], dict[str, Any]]) -> str:
     """Return the verdict table: each tuned method's worst case, ideal and realistic."""
-    lines = ['| Tuned method | Worst MaxAE, ideal plants (µm) | Worst MaxAE, realistic (µm) | '
-             'Where | Final tv_u per axis X1 / X2 / Y, highest over realistic (A) |',
-             '| --- | --- | --- | --- | --- |']
-    for method, row in v.items():
+    lines = ['| Method | Gains | Worst MaxAE, ideal plants (µm) | Worst MaxAE, realistic (µm) '
+             '| Where | Final tv_u per axis X1 / X2 / Y, highest over realistic (A) |',
+             '| --- | --- | --- | --- | --- | --- |']
+    for (method, label), row in v.items():
         tv = ' / '.join(_amps(row['tv_u'][a]) for a in ('x1', 'x2', 'y'))
-        lines.append(f'| {NAMES[method]} | {_um(row["ideal"])} | {_um(row["worst"])} | '
-                     f'{SCENARIO_NAMES[row["scenario"]]} | {tv} |')
+        lines.append(f'| {TUNED_NAMES[method]} | {GAIN_NAMES[label]} | {_um(row["ideal"])} | '
+                     f'{_um(row["worst"])} | {SCENARIO_NAMES[row["scenario"]]} | {tv} |')
     return '\n'.join(lines)
 
 
@@ -276,15 +284,17 @@ def render_realistic_goal(g: dict[str, Any]) -> str:
 
 def render_boundary(cells: list[dict[str, Any]]) -> str:
     """Return the boundary table: worst MaxAE (µm) of each tuned method at each step."""
-    by = {(c['method'], c['limit'], c['value']): c['worst_maxae'] for c in cells}
-    shown = [m for m in BOUNDARY_METHODS if any(c['method'] == m for c in cells)]
+    by = {(c['method'], c['gains'], c['limit'], c['value']): c['worst_maxae'] for c in cells}
+    shown = [(m, g) for g in (matrix.IDEAL, matrix.TUNED) for m in BOUNDARY_METHODS
+             if any(c['method'] == m and c['gains'] == g for c in cells)]
     lines = ['| Plant limit (nominal plant otherwise) | '
-             + ' | '.join(NAMES[m] for m in shown) + ' |', '| --- |' + ' --- |' * len(shown)]
+             + ' | '.join(f'{TUNED_NAMES[m]}, {GAIN_NAMES[g]}' for m, g in shown) + ' |',
+             '| --- |' + ' --- |' * len(shown)]
     for limit, value, _ in boundary.steps():
         label = (f'delay {value:g} samples' if limit == 'command_delay'
                  else f'mode {value:g} Hz')
-        lines.append(f'| {label} | ' + ' | '.join(_um(by.get((m, limit, value)))
-                                                for m in shown) + ' |')
+        lines.append(f'| {label} | ' + ' | '.join(_um(by.get((m, g, limit, value)))
+                                                for m, g in shown) + ' |')
     return '\n'.join(lines)
 
 
