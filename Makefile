@@ -2,6 +2,7 @@
 #   make demo   set up (venv, locked install, colcon build), then run the experiment
 #   make test   set up, then run the whole test suite
 # Both are idempotent: each step re-runs only when its inputs changed.
+# Other targets: bench, docs (the manual, into site/), lock, clean.
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -20,7 +21,7 @@ SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -nam
 # venv): the checkout's and the venv's absolute paths and the Python version.
 BUILD_ENV := $(WS)/build-env.txt
 
-.PHONY: demo test setup build clean lock bench FORCE
+.PHONY: demo test setup build clean lock bench docs FORCE
 
 demo: build
 	@out=$(DEMO_OUT); \
@@ -36,6 +37,25 @@ build: $(VENV)/.built
 
 bench: build
 	$(VPY) bench/speed.py
+
+# The manual: docs/ built by MkDocs (mkdocs-material) into site/, with no warning allowed. The
+# parameter reference page is generated from the parameter specs by gantry-params.
+PARAMS_PAGE := docs/reference/parameters.md
+docs: build
+	@$(VPY) -c 'import mkdocs, material' 2>/dev/null || { \
+	  lock=requirements/lock-py$$($(VPY) -c 'import sys; print("%d%d" % sys.version_info[:2])').txt; \
+	  echo "installing mkdocs and mkdocs-material ($$lock) into $(VENV)"; \
+	  $(VPY) -m pip install --quiet --disable-pip-version-check -c $$lock mkdocs mkdocs-material \
+	    || { echo "error: installing mkdocs failed; check the access to the package index." >&2; \
+	         exit 1; }; }
+	@test -x $(VENV)/bin/gantry-params || { \
+	  echo "error: $(VENV)/bin/gantry-params was not found, so $(PARAMS_PAGE) (the parameter" \
+	       "reference) cannot be generated. It is installed by 'make build' with the" \
+	       "gantry_experiments package that provides it." >&2; exit 1; }
+	@$(VENV)/bin/gantry-params --format markdown > $(PARAMS_PAGE).new || { rm -f $(PARAMS_PAGE).new; \
+	  echo "error: 'gantry-params --format markdown' failed" >&2; exit 1; }
+	@mv $(PARAMS_PAGE).new $(PARAMS_PAGE)
+	$(VENV)/bin/mkdocs build --strict --site-dir site
 
 # The venv, made with a supported interpreter.
 $(VENV)/bin/python:
@@ -100,5 +120,5 @@ lock:
 	tools/lock.sh
 
 clean:
-	rm -rf $(WS)/build $(WS)/install $(WS)/log $(WS)/colcon-build.log $(BUILD_ENV) \
+	rm -rf site $(WS)/build $(WS)/install $(WS)/log $(WS)/colcon-build.log $(BUILD_ENV) \
 	  $(VENV)/.built
