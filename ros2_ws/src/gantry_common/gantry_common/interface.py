@@ -2,7 +2,7 @@
 Names of the graph's topics, services and joints: the interface every node shares.
 
 ROS-free, so the cores, the tools and the tests use the same names as the nodes.
-See the README's API section for types, QoS and units.
+See docs/graph.md (the manual's API section) for types, QoS and units.
 """
 
 from __future__ import annotations

@@ -219,7 +219,7 @@ def test_sweep_runs_in_parallel_and_writes_its_table(tmp_path):
     assert sweep_cli.main(['--out', str(out), '--trials', '2', '--jobs', '2',
                            '--set', TINY[0], '--quiet']) == 0
     rows = _read_csv(out / 'sweep.csv')
-    # The numbers themselves are checked in tests/test_readme_tables.py (the README's table).
+    # The numbers themselves are checked in tests/test_readme_tables.py (the manual's sweep table, docs/tuning.md).
     assert [r['scenario'] for r in rows] == list(scenarios.PERTURBATIONS)
     swept = scenarios.sweep_scenarios(load_scenario())
     base = swept['nominal']

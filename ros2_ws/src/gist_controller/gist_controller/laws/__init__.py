@@ -24,7 +24,7 @@ name         gain block         what
 
 **Plugins.** A distribution adds a law with an entry point in the group
 :data:`ENTRY_POINT_GROUP` whose name is the law's name and whose object is a :class:`Law`
-(see the README, "Write your own law"). A plugin cannot take a built-in name, and is
+(see docs/writing-a-law.md). A plugin cannot take a built-in name, and is
 loaded only when a scenario names it or holds its gain block.
 """
 
