@@ -1,5 +1,5 @@
 """
-The README's comparison, shaping, sweep and matrix tables are what the code computes.
+The manual's comparison, shaping, sweep and matrix tables are what the code computes.
 
 ``tools/readme_tables.py`` computes every number of those tables (offline, about a minute
 here). This module runs it once and checks three things:
@@ -8,9 +8,10 @@ here). This module runs it once and checks three things:
   (the runs are deterministic: on the machine that wrote the record they agree bit for bit;
   the tolerance only allows for another libm). The record was written by
   ``.venv/bin/python tools/readme_tables.py --write-record``; refresh it the same way after a
-  change that is meant to move the numbers, and update the README from its output;
-- README.md holds every table exactly as rendered from these numbers;
-- the orderings the README states in words hold.
+  change that is meant to move the numbers, and update the manual from its output;
+- the page of the manual that ``readme_tables.PAGES`` names for each table holds it exactly as
+  rendered from these numbers;
+- the orderings the manual states in words hold.
 """
 
 from __future__ import annotations
@@ -67,18 +68,27 @@ def test_numbers_equal_the_record(computed, record):
     assert_close(computed, record, 'record')
 
 
-def test_the_readme_shows_these_tables(computed):
-    """README.md holds each rendered table verbatim."""
-    readme = (ROOT / 'README.md').read_text()
-    for name, text in readme_tables.render(computed).items():
-        assert text and text in readme, f'README.md does not show the {name} table as computed'
+def test_the_manual_shows_these_tables(computed):
+    """Each rendered table is shown verbatim on the page that readme_tables.PAGES names."""
+    rendered = readme_tables.render(computed)
+    assert set(rendered) <= set(readme_tables.PAGES), 'a table has no page in PAGES'
+    for name, text in rendered.items():
+        page = readme_tables.PAGES[name]
+        assert text and text in (ROOT / page).read_text(), \
+            f'{page} does not show the {name} table as computed'
+
+
+def test_every_table_page_exists():
+    """PAGES names pages of the manual that exist."""
+    for name, page in readme_tables.PAGES.items():
+        assert (ROOT / page).is_file() and page.startswith('docs/'), name
 
 
 def _summary(computed: dict, method: str) -> dict:
     return next(s for s in computed['compare'] if s['method'] == method)
 
 
-def test_the_orderings_the_readme_states(computed):
+def test_the_orderings_the_manual_states(computed):
     """PID beats the un-tuned sliding modes; learning converges; the paper's law drifts."""
     pid, st, gst = (_summary(computed, m) for m in ('pid', 'st', 'gst'))
     assert pid['final_rmse'] * 1000 < min(st['final_rmse'], gst['final_rmse'])

@@ -1,15 +1,16 @@
 """
-The README's comparison, shaping, sweep and matrix tables, computed from the code.
+The manual's comparison, shaping, sweep and matrix tables, computed from the code.
 
     .venv/bin/python tools/readme_tables.py                 # print the tables
     .venv/bin/python tools/readme_tables.py --write-record  # and refresh the record
 
-Every number of those README tables comes from :func:`compute` (the same runs as
+Every number of those tables comes from :func:`compute` (the same runs as
 ``gantry-compare --trials 20``, the shaping study, ``gantry-sweep --trials 10`` and
 ``gantry-compare --matrix --trials 20`` with the packaged tuned gains), and :func:`render`
-formats it. ``tests/test_readme_tables.py`` runs :func:`compute` again, checks the numbers
-against the record ``tests/records/readme_tables.json`` and checks that README.md holds
-every rendered table, so neither the code nor the README can drift from the other.
+formats it. ``PAGES`` names the page of the manual that shows each table.
+``tests/test_readme_tables.py`` runs :func:`compute` again, checks the numbers against the
+record ``tests/records/readme_tables.json`` and checks that each page holds its rendered
+tables, so neither the code nor the manual can drift from the other.
 """
 
 from __future__ import annotations
@@ -54,6 +55,11 @@ VERDICT_METHODS = ('pid', 'st', 'gst', 'pid_ilc', 'noilc', 'gist_ilc')
 GOAL_FACTOR, GOAL_TV_U = 2.0, 10.0
 """Tuned GIST-ILC against tuned PID on the worst realistic scenario: MaxAE, tv_u factors."""
 GOALS = {'nominal_um': 1.0, 'mismatch_um': 3.0, 'tv_u_drift': 0.10}
+PAGES = {'compare': 'docs/tuning.md', 'shaping': 'docs/tuning.md', 'sweep': 'docs/tuning.md',
+         'matrix': 'docs/tuning.md', 'matrix_realistic': 'docs/tuning.md',
+         'goals': 'docs/tuning.md', 'verdict': 'docs/tuning.md',
+         'realistic_goal': 'docs/tuning.md', 'boundary': 'docs/tuning.md'}
+"""The page of the manual (relative to the repository) that shows each table of :func:`render`."""
 
 
 def _slim(cell: dict[str, Any]) -> dict[str, Any]:
@@ -107,7 +113,7 @@ def _converges(value: int | None, best: float | None = None) -> str:
 
 
 def render(record: dict[str, Any]) -> dict[str, str]:
-    """Return each README table as Markdown."""
+    """Return each table of the manual as Markdown, by name (the keys of ``PAGES``)."""
     out = {}
     lines = ['| Method | Converges at | Final RMSE (m) | Final MaxAE (m) | Final tv_u (A) | '
              'Peak current (A) |', '| --- | --- | --- | --- | --- | --- |']
