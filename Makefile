@@ -55,7 +55,9 @@ docs: build
 	@$(VENV)/bin/gantry-params --format markdown > $(PARAMS_PAGE).new || { rm -f $(PARAMS_PAGE).new; \
 	  echo "error: 'gantry-params --format markdown' failed" >&2; exit 1; }
 	@mv $(PARAMS_PAGE).new $(PARAMS_PAGE)
-	$(VENV)/bin/mkdocs build --strict --site-dir site
+	@# NO_MKDOCS_2_WARNING: mkdocs-material's start-up notice about MkDocs 2.0, which does not
+	@# apply to the pinned MkDocs 1.6 (the build's own warnings stay on, and fail it: --strict).
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 # The venv, made with a supported interpreter.
 $(VENV)/bin/python:
