@@ -52,6 +52,7 @@ docs: build
 	  echo "error: $(VENV)/bin/gantry-params was not found, so $(PARAMS_PAGE) (the parameter" \
 	       "reference) cannot be generated. It is installed by 'make build' with the" \
 	       "gantry_experiments package that provides it." >&2; exit 1; }
+	@mkdir -p $(dir $(PARAMS_PAGE))
 	@$(VENV)/bin/gantry-params --format markdown > $(PARAMS_PAGE).new || { rm -f $(PARAMS_PAGE).new; \
 	  echo "error: 'gantry-params --format markdown' failed" >&2; exit 1; }
 	@mv $(PARAMS_PAGE).new $(PARAMS_PAGE)

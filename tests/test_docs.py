@@ -385,6 +385,7 @@ def test_mkdocs_builds_without_a_warning(tmp_path):
     shutil.copy(ROOT / 'mkdocs.yml', tmp_path / 'mkdocs.yml')
     shutil.copytree(DOCS, tmp_path / 'docs')
     page = tmp_path / 'docs' / 'reference' / 'parameters.md'
+    page.parent.mkdir(parents=True, exist_ok=True)
     tool = Path(sys.executable).parent / 'gantry-params'
     if tool.exists():
         page.write_text(subprocess.run([str(tool), '--format', 'markdown'], check=True,
