@@ -1,16 +1,62 @@
 """
-File helpers every layer may use: an atomic text write, and how a failed write is told.
+File helpers every layer may use: an atomic text write, file modes, how a failed write is told.
 
 A results folder, a memory file or a report is written so that a reader sees the old file
 or the whole new one, never a part (:func:`atomic_write_text`); a failed write is named on
-the console as ``<what the OS said>: <path>`` (:func:`describe_os_error`).
+the console as ``<what the OS said>: <path>`` (:func:`describe_os_error`). Everything a tool
+writes gets the user's permissions only, whatever the umask: folders :data:`DIR_MODE`, files
+:data:`FILE_MODE` (:func:`private_outputs`, :func:`make_private`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
+from typing import Iterator
+
+DIR_MODE = 0o750
+"""Mode of every folder a tool writes."""
+FILE_MODE = 0o600
+"""Mode of every file a tool writes (figures, logs, bags and studies included)."""
+PRIVATE_UMASK = 0o077
+"""The umask while a tool writes: nothing is readable by others even before the end."""
+
+
+def make_private(root: Path | str) -> None:
+    """Give ``root`` and all under it DIR_MODE (folders) and FILE_MODE (files); skip links."""
+    root = Path(root)
+    if root.is_symlink() or not root.exists():
+        return
+    if not root.is_dir():
+        os.chmod(root, FILE_MODE)
+        return
+    os.chmod(root, DIR_MODE)
+    for folder, dirs, files in os.walk(root):
+        for name, mode in [(d, DIR_MODE) for d in dirs] + [(f, FILE_MODE) for f in files]:
+            path = os.path.join(folder, name)
+            if not os.path.islink(path):
+                os.chmod(path, mode)
+
+
+@contextlib.contextmanager
+def private_outputs(*roots: Path | str | None) -> Iterator[None]:
+    """
+    Write under PRIVATE_UMASK; on every way out, :func:`make_private` each root.
+
+    Libraries that create files themselves (matplotlib, SQLite, rosbag2, the node logs) then
+    follow the same rule as the results folder's own writes.
+    """
+    previous = os.umask(PRIVATE_UMASK)
+    try:
+        yield
+    finally:
+        os.umask(previous)
+        for root in roots:
+            if root is not None:
+                with contextlib.suppress(OSError):  # a folder removed meanwhile
+                    make_private(root)
 
 
 def describe_os_error(exc: BaseException, path: Path | str | None = None) -> str:

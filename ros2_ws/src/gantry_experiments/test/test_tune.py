@@ -12,6 +12,7 @@ from gantry_common.spec import ConfigError
 from gantry_experiments.cli import compare, report, tune
 from gantry_experiments.studies import gains, scenarios, scores
 from gantry_experiments.tune import objective as tune_objective
+from gantry_experiments.tune import study as tune_study
 from ilc_core.scenario_file import load_scenario
 from gantry_experiments.tune.objective import Settings
 
@@ -208,7 +209,7 @@ def test_the_cma_es_sampler_runs_the_same_objective(tmp_path):
     assert tune.main(['--law', 'gst', '--out', str(out), '--budget', '3', '--sampler', 'cmaes',
                       *SMALL]) == 0
     report = json.loads((out / 'tune.json').read_text())
-    assert report['sampler'] == 'cmaes' and report['finished_trials'] == 3
+    assert report['sampler'] == 'cmaes' and report['finished_candidates'] == 3
     assert report['start'] == {'lam': 5.0, 'k1': 0.1, 'k2': 0.1, 'kc': 0.1}
 
 
@@ -233,4 +234,83 @@ def test_two_processes_share_one_study(tmp_path):
         complete = db.execute("select count(*) from trials where state = 'COMPLETE'").fetchone()
     assert 8 <= complete[0] <= 9  # each stops at the budget; one may finish its last trial
     reports = [json.loads((tmp_path / f'w{i}' / 'tune.json').read_text()) for i in range(2)]
-    assert all(r['study_name'] == 'shared' and r['finished_trials'] >= 8 for r in reports)
+    assert all(r['study_name'] == 'shared' and r['finished_candidates'] >= 8 for r in reports)
+    assert not list(tmp_path.rglob('*.lock'))
+
+
+def lock_files(folder):
+    """Return the lock files (and SQLite journals) left under ``folder``."""
+    return [p for p in folder.rglob('*') if p.name.endswith(('.lock', '-journal', '-wal'))]
+
+
+def test_a_worse_result_than_the_start_writes_no_gain_file_without_force(tmp_path, capsys):
+    """Tuned worse than the start on the held-out worst case: a warning, status 3, no gains."""
+    # A space that excludes the good start (30 Hz): every candidate is a poor 5-6 Hz PID.
+    poor = ['--law', 'pid', '--budget', '1', '--space', 'bandwidth:5:6', *SMALL]
+    out = tmp_path / 'worse'
+    assert tune.main([*poor, '--out', str(out)]) == tune_study.WORSE_THAN_START == 3
+    warning = capsys.readouterr().err
+    report = json.loads((out / 'tune.json').read_text())
+    worst = report['held_out_worst_maxae']
+    assert worst['tuned'] > worst['start'] and report['worse_than_start']
+    assert f'{worst["tuned"]:.3e} m tuned vs {worst["start"]:.3e} m start' in warning
+    assert 'WORSE' in warning and 'NOT written' in warning and len(warning.splitlines()) == 1
+    assert not (out / 'gains.yaml').exists() and not (out / 'tuned.yaml').exists()
+    assert 'were not written' in (out / 'tune.md').read_text()
+    # --force writes them (same study: it continues, with nothing left to run).
+    assert tune.main([*poor, '--out', str(out), '--force']) == 0
+    assert 'written anyway (--force)' in capsys.readouterr().err
+    assert (out / 'gains.yaml').is_file() and (out / 'tuned.yaml').is_file()
+    # Without --force again: the pair just written is removed, not left to pass for a result.
+    assert tune.main([*poor, '--out', str(out)]) == 3
+    assert not (out / 'gains.yaml').exists()
+
+
+def test_the_start_alone_is_not_worse_than_itself(tmp_path):
+    """--budget 1 holds only the start: tuned == start, so the gain files are written."""
+    out = tmp_path / 'start'
+    assert tune.main(['--law', 'pid', '--budget', '1', '--out', str(out), *SMALL]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['best']['params'] == report['start'] and not report['worse_than_start']
+    assert report['best']['candidate'] == 1 and report['finished_candidates'] == 1
+    assert (out / 'gains.yaml').is_file()
+
+
+def test_no_lock_file_is_left_on_success_failure_or_ctrl_c(tmp_path, monkeypatch):
+    """The study's creation lock is the folder itself: nothing is left, however it ends."""
+    args = ['--law', 'pid', '--budget', '1', *SMALL]
+    ok = tmp_path / 'ok'
+    assert tune.main([*args, '--out', str(ok)]) == 0
+    assert (ok / 'study.db').is_file() and not lock_files(ok)
+    (ok / 'study.db.lock').write_text('')  # as an older version left it: removed on continuing
+    assert tune.main([*args, '--out', str(ok)]) == 0
+    assert not lock_files(ok)
+
+    def fail(*_):
+        raise RuntimeError('a failing run')
+
+    monkeypatch.setattr(tune_study, 'evaluate', fail)
+    with pytest.raises(RuntimeError, match='a failing run'):
+        tune.main([*args, '--out', str(tmp_path / 'failed')])
+    assert (tmp_path / 'failed' / 'study.db').is_file() and not lock_files(tmp_path / 'failed')
+
+    def ctrl_c(*_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tune_study, 'evaluate', ctrl_c)
+    assert tune.main([*args, '--out', str(tmp_path / 'stopped')]) == 130
+    assert not lock_files(tmp_path / 'stopped')
+
+
+def test_the_outputs_say_candidate_for_an_optuna_trial(tmp_path, capsys):
+    """Progress, summary, tune.md and gains.yaml call a candidate a candidate."""
+    out = tmp_path / 'words'
+    quiet_free = [a for a in SMALL if a != '--quiet']
+    assert tune.main(['--law', 'pid', '--budget', '2', '--out', str(out), *quiet_free]) == 0
+    printed = capsys.readouterr().out
+    assert 'candidate 1/2: objective ' in printed and ', elapsed ' in printed
+    assert 'after 2 candidates' in printed and 'trial' not in printed.lower()
+    text = (out / 'tune.md').read_text()
+    assert '2 finished candidates (Optuna trials) of 4 experiment trials' in text
+    assert 'tv_u_sum = tv_u summed over the 3 axes' in text
+    assert '(candidate ' in (out / 'gains.yaml').read_text()

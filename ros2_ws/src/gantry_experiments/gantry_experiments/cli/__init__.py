@@ -2,12 +2,50 @@
 The command-line entry points: each parses its arguments and calls the library.
 
 :func:`done`, :func:`refuse` and :func:`interrupted` print a command's closing line and give
-its exit status, so every tool ends the same way.
+its exit status, so every tool ends the same way. :func:`new_parser` gives every tool the
+same ``--version`` and a description free of the docstring's reST markup.
 """
 
 from __future__ import annotations
 
+import argparse
+import re
 import sys
+from importlib import metadata
+
+PACKAGE = 'gantry_experiments'
+
+
+def package_version() -> str:
+    """Return the installed version of the tools' package (that of its package.xml)."""
+    try:
+        return metadata.version(PACKAGE)
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return 'unknown'
+
+
+def plain_text(text: str) -> str:
+    """Return reST text as the console shows it: ``code`` and :role:`target` unmarked."""
+    text = re.sub(r':[a-z]+:`~?([^`]+)`', r'\1', text)
+    return re.sub(r'``([^`]*)``', r'\1', text)
+
+
+def description_of(doc: str | None) -> str:
+    """Return the first paragraph of a tool's docstring without ``prog``: and markup."""
+    first = ' '.join((doc or '').strip().split('\n\n')[0].split())
+    first = re.sub(r'^``[^`]+``:\s*', '', first)
+    first = plain_text(first)
+    return first[:1].upper() + first[1:]
+
+
+def new_parser(prog: str, description: str, **kwargs: object) -> argparse.ArgumentParser:
+    """Return a tool's parser, with ``--version``."""
+    parser = argparse.ArgumentParser(prog=prog, description=plain_text(description),
+                                     **kwargs)  # type: ignore[arg-type]
+    parser.add_argument('--version', action='version',
+                        version=f'%(prog)s {package_version()}',
+                        help='print the version of the tools and exit')
+    return parser
 
 
 def done(line: str) -> int:

@@ -15,7 +15,9 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from gantry_common.files import make_private
 from gantry_experiments.bags.read import bag_info, export_csv, EXPORTERS
+from gantry_experiments.cli import new_parser
 from ilc_manager.bag_writer import BagError
 
 DESCRIPTION = (
@@ -56,8 +58,9 @@ def info_text(info: dict[str, Any]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(prog='gantry-bag', description=DESCRIPTION)
-    verbs = parser.add_subparsers(dest='verb', required=True, metavar='{info,export}')
+    parser = new_parser('gantry-bag', DESCRIPTION)
+    verbs = parser.add_subparsers(dest='verb', required=True, metavar='{info,export}',
+                                  help='info: a summary of the bag; export: one topic as CSV')
     info = verbs.add_parser('info', help='print topics, types, counts, duration, storage',
                             description='Print the topics (with types and message counts), '
                                         'time span and storage id of a bag. ' + DESCRIPTION)
@@ -87,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows = export_csv(args.bag, args.topic,
                               args.out if args.out is not None else sys.stdout)
             if args.out is not None:
+                make_private(args.out)
                 print(f'gantry-bag: wrote {rows} rows of {args.topic} to {args.out}',
                       file=sys.stderr)
     except BagError as exc:

@@ -19,19 +19,20 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
-from gantry_experiments.cli import interrupted, refuse
+from gantry_experiments.cli import interrupted, new_parser, refuse
 from gantry_experiments.studies import compare, matrix, parallel
-from gantry_experiments.studies.gains import packaged_tuned_folder, tuned_gains
+from gantry_experiments.studies.gains import GainSet, packaged_tuned_folder, tuned_gains
 from gantry_experiments.studies.methods import METHODS, known_methods
+from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import check_new_folder, load_scenario
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-compare',
-        description='Run the baselines and GIST-ILC offline on the same scenario.')
+    parser = new_parser('gantry-compare',
+                        'Run the baselines and GIST-ILC offline on the same scenario.')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
     parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
@@ -68,6 +69,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                  if args.matrix else {})
     except ConfigError as exc:
         return refuse('gantry-compare', exc)
+    with private_outputs(args.out):
+        return run(args, scenario, methods, tuned, plan)
+
+
+def run(args: argparse.Namespace, scenario: Scenario, methods: list[str],
+        tuned: dict[str, GainSet], plan: parallel.Plan) -> int:
+    """Run the comparison (or the matrix) and write its outputs; return the exit status."""
     try:
         with parallel.connect(plan) as runner:
             if args.matrix:

@@ -16,10 +16,11 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
 from gantry_common.timing import CLOCK_MODES, WALL
-from gantry_experiments.cli import done, interrupted, refuse
+from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from ilc_core.scenario_file import default_scenario_path, load_scenario
 from ilc_manager.bag_writer import BAG_STORAGES
@@ -36,8 +37,7 @@ BACKENDS = ('graph', 'offline')
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-experiment', description=__doc__.split('\n\n')[0].strip('`: \n'))
+    parser = new_parser('gantry-experiment', description_of(__doc__))
     parser.add_argument('--backend', choices=BACKENDS, default='graph',
                         help='graph (default): the five ROS 2 nodes; offline: the same cores '
                         'in one loop, no ROS')
@@ -111,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-experiment', '--max-respawns must be at least 0')
     if args.live and args.backend != 'graph':
         return refuse('gantry-experiment', '--live needs the graph backend')
-    with terminate_as_interrupt():
+    with terminate_as_interrupt(), private_outputs(args.out):
         return run(args)
 
 

@@ -18,15 +18,15 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
-from gantry_experiments.cli import done, interrupted, refuse
+from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
 from gantry_experiments.report import ReportError, write_report
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-report', description=__doc__.split('\n\n')[0].strip('`: \n'))
+    parser = new_parser('gantry-report', description_of(__doc__))
     parser.add_argument('folder', type=Path, help='results folder of gantry-experiment, or '
                         'the folder of gantry-compare --matrix')
     parser.add_argument('--from-bags', action='store_true',
@@ -39,16 +39,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status (2 for an unusable folder)."""
     args = build_parser().parse_args(argv)
     try:
-        if (args.folder / 'matrix.json').is_file():  # a gantry-compare --matrix folder
-            from gantry_experiments.studies.matrix import write_matrix_report  # no numpy at start
-            path = write_matrix_report(args.folder)
-        else:
-            path = write_report(args.folder, args.from_bags)
+        with private_outputs(args.folder):
+            path = render(args)
     except (ReportError, ConfigError) as exc:
         return refuse('gantry-report', exc)
     except KeyboardInterrupt:
         return interrupted('gantry-report')
     return done(f'report: {path}')
+
+
+def render(args: argparse.Namespace) -> Path:
+    """Write the report of ``args.folder``; return the path of report.md."""
+    if (args.folder / 'matrix.json').is_file():  # a gantry-compare --matrix folder
+        from gantry_experiments.studies.matrix import write_matrix_report  # no numpy at start
+        return write_matrix_report(args.folder)
+    return write_report(args.folder, args.from_bags)
 
 
 if __name__ == '__main__':

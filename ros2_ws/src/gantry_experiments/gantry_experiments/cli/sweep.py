@@ -20,16 +20,17 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
-from gantry_experiments.cli import interrupted, refuse
+from gantry_experiments.cli import interrupted, new_parser, refuse
 from gantry_experiments.studies import parallel, sweep
+from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import check_new_folder, load_scenario
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-sweep', description='Robustness sweep of GIST-ILC with fixed gains.')
+    parser = new_parser('gantry-sweep', 'Robustness sweep of GIST-ILC with fixed gains.')
     parser.add_argument('--out', type=Path, required=True, help='output folder (new or empty)')
     parser.add_argument('--trials', type=int, default=10, help='trials per scenario (10)')
     parser.add_argument('--method', default='gist_ilc',
@@ -66,6 +67,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_new_folder(args.out, 'gantry-sweep')
     except ConfigError as exc:
         return refuse('gantry-sweep', exc)
+    with private_outputs(args.out):
+        return run(args, base, plan, started)
+
+
+def run(args: argparse.Namespace, base: Scenario, plan: parallel.Plan, started: float) -> int:
+    """Run the sweep (or the Monte Carlo) and write its outputs; return the exit status."""
     seed = 0 if args.seed is None else args.seed
     try:
         # The cluster lives only while the runs do; tables and figures are written after.
@@ -88,10 +95,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         sweep.write_sweep(args.out, base, args.trials, args.method, args.jobs, results, wall,
                           where, started)
     return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
 
 
 if __name__ == '__main__':

@@ -6,34 +6,45 @@ Example::
     gantry-tune --law gist --out results/tune-gist --budget 200
     gantry-tune --law pid --out results/tune-pid --budget 200 --sampler cmaes
 
-**Objective.** For a candidate gain set, every *training* scenario (the nominal plant,
-with ``--training-encoder`` also the nominal plant with that encoder, and
-``--training-draws`` plants drawn like gantry-sweep's Monte Carlo from
-``--training-seed``, with ``--training-limits`` also a random command delay, current loop,
-encoder noise and structural mode) runs ``--trials`` trials offline; its score is the worst MaxAE over
-iterations 4..N (:func:`gantry_experiments.studies.scores.worst_maxae`). The objective is the worst
-score over the training scenarios. **Constraints** (optional): ``--max-tv-u`` (A, on every
-iteration's tv_u), ``--max-peak`` (A, on the peak |u|) and ``--max-tv-drift`` (tv_u of the
-iterations >= 4 at most this fraction above iteration 4's). A candidate that violates one
-scores :data:`PENALTY` plus the relative violation; one that diverges or trips the plant's
-envelope scores :data:`DIVERGED`. Both samplers (TPE, CMA-ES) see the same number.
+**Words.** A *candidate* is one gain set the study proposes (an Optuna trial); a *trial* is
+one iteration of the experiment (ILC trial), as everywhere else in the tools.
+
+**Objective.** For a candidate, every *training* scenario (the nominal plant, with
+``--training-encoder`` also the nominal plant with that encoder, and ``--training-draws``
+plants drawn like gantry-sweep's Monte Carlo from ``--training-seed``, with
+``--training-limits`` also a random command delay, current loop, encoder noise and structural
+mode) runs ``--trials`` trials offline; its score is the worst MaxAE over iterations 4..N
+(:func:`gantry_experiments.studies.scores.worst_maxae`). The objective is the worst score over
+the training scenarios. **Constraints** (optional): ``--max-tv-u`` (A, on every iteration's
+tv_u summed over the 3 axes), ``--max-peak`` (A, on the peak |u|) and ``--max-tv-drift``
+(that summed tv_u of the iterations >= 4 at most this fraction above iteration 4's). A
+candidate that violates one scores :data:`PENALTY` plus the relative violation; one that
+diverges or trips the plant's envelope scores :data:`DIVERGED`. Both samplers (TPE, CMA-ES)
+see the same number.
 
 **Search space.** Ranges of the law's float gains, :data:`DEFAULT_SPACES` for the built-in
 laws, or ``--space NAME:LOW:HIGH[:log]`` (repeatable; a plugin law needs it); a name
 ``learning.memory_filter_cutoff`` or ``learning.gain_decay`` tunes the memory shaping along
-with the gains. Every other value keeps the scenario's.
+with the gains. Every other value keeps the scenario's. The scenario's own gains (the
+*start*) are the first candidate.
 
 **Study.** It lives in ``--storage`` (default: ``sqlite:///OUT/study.db``) under
 ``--study-name`` (default ``tune-<law>``): running the same command again continues it up to
-``--budget`` finished trials, and several processes given the same storage and name share
-it. With one process and a seed, the study is reproducible.
+``--budget`` finished candidates, and several processes given the same storage and name share
+it. With one process and a seed, the study is reproducible. No lock file is left behind: the
+creation of a new SQLite study is serialised by a lock on the folder that holds it.
 
 **Output** (in ``--out``): ``gains.yaml`` (the law and its tuned block, a gain file for
 ``gantry-compare --matrix --tuned``), ``tuned.yaml`` (the whole scenario with those gains and
 ``controller.law``, for ``gantry-experiment --config``), ``tune.json``/``tune.md`` (the best
-trial, the training scores, and the held-out *evaluation*: the mismatch scenarios of the
+candidate, the training scores, and the held-out *evaluation*: the mismatch scenarios of the
 comparison matrix plus ``--evaluation-draws`` plants from ``--evaluation-seed``, each with the
 scenario's and the tuned gains), ``history.png`` and ``importance.png`` (Optuna's plots).
+
+**Worse than the start.** When the tuned gains' worst MaxAE over the held-out scenarios is
+above the start's, a warning with both numbers goes to stderr, ``gains.yaml`` and
+``tuned.yaml`` are not written (an older pair of this folder is removed) and the exit status
+is 3; ``--force`` writes them anyway (status 0). tune.json and tune.md are written either way.
 """
 
 from __future__ import annotations
@@ -45,8 +56,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
-from gantry_experiments.cli import refuse
+from gantry_experiments.cli import new_parser, refuse
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import LEARNING_PREFIX, gain_set
 from gantry_experiments.tune import study as tune_study
@@ -58,20 +70,23 @@ from ilc_core.scenario_file import check_new_folder, load_scenario
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-tune', description='Tune a law\'s gains with Optuna (offline backend).')
+    parser = new_parser('gantry-tune', 'Tune a law\'s gains with Optuna (offline backend).')
     parser.add_argument('--law', required=True, help='the law to tune (gist, st, gst, pid, '
                         'pid_ilc, noilc, or a plugin)')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new, empty, or this study\'s to continue it)')
-    parser.add_argument('--budget', type=int, default=100,
-                        help='finished Optuna trials the study should hold (100)')
-    parser.add_argument('--sampler', choices=('tpe', 'cmaes'), default='tpe')
+    parser.add_argument('--budget', type=int, default=100, metavar='N',
+                        help='finished candidates (Optuna trials) the study should hold (100)')
+    parser.add_argument('--sampler', choices=('tpe', 'cmaes'), default='tpe',
+                        help='Optuna sampler that proposes the candidates (tpe)')
     parser.add_argument('--seed', type=int, default=0, help='sampler seed (0)')
     parser.add_argument('--trials', type=int, default=10,
-                        help='experiment trials (iterations) per scenario (10)')
-    parser.add_argument('--training-draws', type=int, default=4)
-    parser.add_argument('--training-seed', type=int, default=101)
+                        help='experiment trials (ILC iterations) per scenario and candidate '
+                        '(10)')
+    parser.add_argument('--training-draws', type=int, default=4, metavar='N',
+                        help='random plants to train on besides the nominal one (4)')
+    parser.add_argument('--training-seed', type=int, default=101,
+                        help='seed of the training draws (101)')
     parser.add_argument('--training-encoder', type=float, default=0.0, metavar='M',
                         help='also train on the nominal plant with this encoder resolution '
                         '(m; 0 = none)')
@@ -79,20 +94,35 @@ def build_parser() -> argparse.ArgumentParser:
                         help='draw the plant limits too (command delay, current loop, encoder '
                         'noise, structural mode) in the training and evaluation draws, and '
                         'hold out the realistic scenarios of the matrix')
-    parser.add_argument('--evaluation-draws', type=int, default=8)
-    parser.add_argument('--evaluation-seed', type=int, default=202)
+    parser.add_argument('--evaluation-draws', type=int, default=8, metavar='N',
+                        help='held-out random plants of the evaluation, besides the matrix\'s '
+                        'mismatch scenarios (8)')
+    parser.add_argument('--evaluation-seed', type=int, default=202,
+                        help='seed of the evaluation draws; must differ from '
+                        '--training-seed (202)')
     parser.add_argument('--space', action='append', default=[], metavar='NAME:LOW:HIGH[:log]',
                         help='search range of one gain (default: the law\'s built-in space)')
-    parser.add_argument('--max-tv-u', type=float, default=None, metavar='A')
-    parser.add_argument('--max-peak', type=float, default=None, metavar='A')
-    parser.add_argument('--max-tv-drift', type=float, default=None, metavar='FRACTION')
+    parser.add_argument('--max-tv-u', type=float, default=None, metavar='A',
+                        help='constraint: tv_u summed over the 3 axes, of every iteration, '
+                        'at most A (none)')
+    parser.add_argument('--max-peak', type=float, default=None, metavar='A',
+                        help='constraint: peak |u| of any axis at most A (none)')
+    parser.add_argument('--max-tv-drift', type=float, default=None, metavar='FRACTION',
+                        help='constraint: the summed tv_u of the iterations >= 4 at most '
+                        'FRACTION above iteration 4\'s (none)')
     parser.add_argument('--storage', default=None,
                         help='Optuna storage URL (default sqlite:///OUT/study.db)')
-    parser.add_argument('--study-name', default=None, help='(default tune-<law>)')
+    parser.add_argument('--study-name', default=None,
+                        help='name of the study in the storage (default tune-<law>)')
     parser.add_argument('--config', type=Path, default=None, help='base scenario YAML')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one base scenario parameter')
-    parser.add_argument('--no-figures', action='store_true')
+    parser.add_argument('--no-figures', action='store_true',
+                        help='no history.png and importance.png')
+    parser.add_argument('--force', action='store_true',
+                        help='write gains.yaml and tuned.yaml even when the tuned gains are '
+                        'worse than the start on the held-out scenarios (otherwise they are '
+                        f'not written and the exit status is {tune_study.WORSE_THAN_START})')
     parallel.add_arguments(parser)
     return parser
 
@@ -139,11 +169,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-tune', exc)
     try:
         # One progress line per candidate, not a bar per batch of scenarios.
-        with parallel.connect(dataclasses.replace(plan, quiet=True)) as runner:
+        with private_outputs(args.out), \
+                parallel.connect(dataclasses.replace(plan, quiet=True)) as runner:
             return tune_study.run(args, settings, base, runner)
     except KeyboardInterrupt:
-        print('gantry-tune: interrupted; the study keeps every finished trial (run the '
-              'same command to continue)', file=sys.stderr)
+        print('gantry-tune: interrupted; the study keeps every finished candidate (run '
+              'the same command to continue)', file=sys.stderr)
         return 130
 
 

@@ -67,7 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--batch-size', type=int, default=None, metavar='B',
                         help=f'runs per Dask task (default: {TASKS_PER_WORKER} tasks per '
                         f'worker or more, at most {MAX_BATCH} runs each)')
-    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar or lines')
 
 
 def plan_from(args: argparse.Namespace) -> Plan:

@@ -12,11 +12,13 @@ import dataclasses
 import fcntl
 import json
 import math
+import os
 import shlex
 import sys
+import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import yaml
 
@@ -31,6 +33,11 @@ from gantry_experiments.tune.objective import (DIVERGED, Settings, evaluate,
 from ilc_core.scenario import LAW_BLOCK, LAW_KEY, Scenario
 
 SETTINGS_FILE = 'tune-settings.json'
+GAIN_FILES = ('gains.yaml', 'tuned.yaml')
+TV_U_SUM_NOTE = ('tv_u_sum = tv_u summed over the 3 axes (A): the sum over k of '
+                 '|u(k) - u(k-1)| of X1, X2 and Y.')
+WORSE_THAN_START = 3
+"""Exit status when the tuned gains are worse than the start on the held-out scenarios."""
 
 
 def settings_record(settings: Settings) -> dict[str, Any]:
@@ -56,27 +63,44 @@ def make_sampler(name: str, seed: int) -> Any:
     return optuna.samplers.TPESampler(seed=seed)
 
 
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold an exclusive advisory lock on ``folder`` itself, so no lock file is left over."""
+    handle = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)  # released when the descriptor is closed
+        yield
+    finally:
+        os.close(handle)
+
+
 def open_study(name: str, storage: str, sampler: Any) -> Any:
     """
     Create the study, or load it if it exists.
 
     Two processes that start on a new SQLite file at once would race to create its tables:
-    the creation is serialised by an advisory lock on ``<file>.lock`` beside it.
+    the creation is serialised by an advisory lock on the folder that holds the file (a
+    ``<file>.lock`` beside it, which older versions left behind, is removed).
     """
     import optuna
     prefix = 'sqlite:///'
-    lock = Path(storage[len(prefix):] + '.lock') if storage.startswith(prefix) else None
+    database = Path(storage[len(prefix):]) if storage.startswith(prefix) else None
     with contextlib.ExitStack() as stack:
-        if lock is not None:
-            handle = stack.enter_context(open(lock, 'a'))
-            fcntl.flock(handle, fcntl.LOCK_EX)  # released when the file is closed
+        if database is not None and database.parent.is_dir():
+            stack.enter_context(folder_lock(database.parent))
+            Path(f'{database}.lock').unlink(missing_ok=True)
         return optuna.create_study(study_name=name, storage=storage, sampler=sampler,
                                    direction='minimize', load_if_exists=True)
 
 
+def held_out_worst(scores: list[dict[str, Any]]) -> float:
+    """Return the worst MaxAE over the held-out scenarios (nan when there are none)."""
+    return max((s['worst_maxae'] for s in scores), default=math.nan)
+
+
 def run(args: argparse.Namespace, settings: Settings, base: Scenario,
         runner: parallel.Runner) -> int:
-    """Run (or continue) the study, then evaluate and write the outputs; return 0."""
+    """Run (or continue) the study, evaluate, write the outputs; return the exit status."""
     import optuna
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out = Path(args.out)
@@ -92,22 +116,25 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
                          if low <= start[name] <= high}, skip_if_exists=True)
     training = training_scenarios(base, settings)
 
-    def objective(trial: Any) -> float:
-        params = {name: trial.suggest_float(name, low, high, log=log)
+    def objective(candidate: Any) -> float:
+        params = {name: candidate.suggest_float(name, low, high, log=log)
                   for name, low, high, log in settings.space}
         try:
             gains = gain_set(base, settings.law, params)
         except ConfigError as exc:
-            trial.set_user_attr('refused', str(exc))
+            candidate.set_user_attr('refused', str(exc))
             return DIVERGED
         scores = evaluate(settings.law, gains, training, settings.trials, runner)
-        trial.set_user_attr('scores', scores)
+        candidate.set_user_attr('scores', scores)
         return objective_value(scores, settings)
 
-    def progress(study: Any, trial: Any) -> None:
-        if not args.quiet:
-            print(f'trial {trial.number + 1}/{args.budget}: {trial.value:.3e} '
-                  f'(best {study.best_value:.3e})', flush=True)
+    started = time.perf_counter()
+
+    def progress(study: Any, candidate: Any) -> None:
+        if not args.quiet and candidate.value is not None:
+            print(f'candidate {candidate.number + 1}/{args.budget}: objective '
+                  f'{candidate.value:.3e} m (best {study.best_value:.3e} m), elapsed '
+                  f'{time.perf_counter() - started:.1f} s', flush=True)
 
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     remaining = args.budget - len(finished)
@@ -119,26 +146,43 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     best = study.best_trial
     tuned = gain_set(base, settings.law, best.params)
     held_out = evaluation_scenarios(base, settings)
+    evaluation = {
+        'start': evaluate(settings.law, None, held_out, settings.trials, runner),
+        'tuned': evaluate(settings.law, tuned, held_out, settings.trials, runner)}
+    worst = {side: held_out_worst(scores) for side, scores in evaluation.items()}
+    worse = worst['tuned'] > worst['start']
     report = {
-        'format': 'gist-ilc-tune/1', 'settings': settings_record(settings),
+        'format': 'gist-ilc-tune/2', 'settings': settings_record(settings),
         'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'storage': storage,
         'study_name': study.study_name, 'sampler': args.sampler, 'seed': args.seed,
-        'finished_trials': len([t for t in study.trials
-                                if t.state == optuna.trial.TrialState.COMPLETE]),
-        'best': {'number': best.number, 'value': best.value, 'params': best.params},
+        'finished_candidates': len([t for t in study.trials
+                                    if t.state == optuna.trial.TrialState.COMPLETE]),
+        'best': {'candidate': best.number + 1, 'number': best.number, 'value': best.value,
+                 'params': best.params},
         'start': start,
         'tuned_gains': to_mapping(tuned.gains),
         'tuned_learning': tuned.learning and to_mapping(tuned.learning),
         'training': best.user_attrs.get('scores'),
-        'evaluation': {
-            'start': evaluate(settings.law, None, held_out, settings.trials, runner),
-            'tuned': evaluate(settings.law, tuned, held_out, settings.trials, runner)},
+        'evaluation': evaluation,
+        'held_out_worst_maxae': worst,
+        'worse_than_start': worse,
+        'gain_files_written': not worse or args.force,
     }
     write_outputs(out, args, settings, base, tuned, report, study)
-    print(f'best {best.value:.3e} after {report["finished_trials"]} trials: {best.params}')
-    print(f'gain file: {out / "gains.yaml"}; scenario: {out / "tuned.yaml"}; '
-          f'report: {out / "tune.md"}')
-    return 0
+    print(f'best objective {best.value:.3e} m after {report["finished_candidates"]} '
+          f'candidates: {best.params}')
+    if worse:
+        print(f'gantry-tune: WARNING: the tuned gains are WORSE than the start on the held-out '
+              f'scenarios: worst MaxAE {worst["tuned"]:.3e} m tuned vs {worst["start"]:.3e} m '
+              f'start; ' + ('gains.yaml and tuned.yaml written anyway (--force)' if args.force
+                            else 'gains.yaml and tuned.yaml NOT written (--force writes them)'),
+              file=sys.stderr, flush=True)
+    if report['gain_files_written']:
+        print(f'gain file: {out / "gains.yaml"}; scenario: {out / "tuned.yaml"}; '
+              f'report: {out / "tune.md"}')
+        return 0
+    print(f'report: {out / "tune.md"}')
+    return WORSE_THAN_START
 
 
 def gain_block(law_name: str, base: Scenario, tuned: GainSet) -> dict[str, Any]:
@@ -171,13 +215,18 @@ def tuned_scenario_tree(args: argparse.Namespace, law_name: str, base: Scenario,
 
 def write_outputs(out: Path, args: argparse.Namespace, settings: Settings, base: Scenario,
                   tuned: GainSet, report: dict[str, Any], study: Any) -> None:
-    """Write gains.yaml, tuned.yaml, tune.json, tune.md and the figures."""
+    """Write gains.yaml and tuned.yaml (unless refused), tune.json, tune.md, the figures."""
     head = (f'# Tuned by {report["command"]}\n# best objective {report["best"]["value"]!r} '
-            f'(trial {report["best"]["number"]} of {report["finished_trials"]}); see tune.md\n')
-    gains_tree = {SHARED_BLOCK: {'ros__parameters': gain_block(settings.law, base, tuned)}}
-    (out / 'gains.yaml').write_text(head + yaml.safe_dump(gains_tree, sort_keys=False))
-    scenario_tree = tuned_scenario_tree(args, settings.law, base, tuned)
-    (out / 'tuned.yaml').write_text(head + yaml.safe_dump(scenario_tree, sort_keys=False))
+            f'(candidate {report["best"]["candidate"]} of {report["finished_candidates"]}); '
+            'see tune.md\n')
+    if report['gain_files_written']:
+        gains_tree = {SHARED_BLOCK: {'ros__parameters': gain_block(settings.law, base, tuned)}}
+        (out / 'gains.yaml').write_text(head + yaml.safe_dump(gains_tree, sort_keys=False))
+        scenario_tree = tuned_scenario_tree(args, settings.law, base, tuned)
+        (out / 'tuned.yaml').write_text(head + yaml.safe_dump(scenario_tree, sort_keys=False))
+    else:
+        for name in GAIN_FILES:  # an earlier run's pair would pass for this result
+            (out / name).unlink(missing_ok=True)
     (out / 'tune.json').write_text(json.dumps(report, indent=1) + '\n')
     write_report(out, report)
     if not args.no_figures:
@@ -191,28 +240,38 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
     write_table(out, 'tune_params', ['gain', 'start', 'tuned'],
                 [[k, report['start'][k], report['best']['params'][k]] for k in report['start']])
     keys = ('worst_maxae', 'final_rmse', 'max_tv_u', 'tv_u_drift', 'peak_current', 'status')
-    write_table(out, 'tune_training', ['scenario', *keys],
-                [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []])
+    # The scores' tv_u is summed over the axes: the columns say so.
+    write_table(out, 'tune_training', ['scenario', 'worst_maxae', 'final_rmse',
+                                       'max tv_u_sum', 'tv_u_sum drift', 'peak_current',
+                                       'status'],
+                [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []],
+                note=TV_U_SUM_NOTE)
     start, tuned = report['evaluation']['start'], report['evaluation']['tuned']
     write_table(out, 'tune_evaluation',
-                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max_tv_u start',
-                 'max_tv_u tuned', 'peak start', 'peak tuned'],
+                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max tv_u_sum start',
+                 'max tv_u_sum tuned', 'peak start', 'peak tuned'],
                 [[a['scenario'], a['worst_maxae'], b['worst_maxae'], a['max_tv_u'],
                   b['max_tv_u'], a['peak_current'], b['peak_current']]
                  for a, b in zip(start, tuned)])
-    worst = [max(s['worst_maxae'] for s in side) if side else math.nan
-             for side in (start, tuned)]
+    worst = [report['held_out_worst_maxae'][side] for side in ('start', 'tuned')]
+    verdict = ('**The tuned gains are worse than the start here**: '
+               + ('gains.yaml and tuned.yaml were written anyway (--force).'
+                  if report['gain_files_written'] else
+                  'gains.yaml and tuned.yaml were not written (--force writes them).')
+               if report['worse_than_start'] else 'The tuned gains are no worse than the start.')
     text = [f'# gantry-tune: law {settings["law"]}', '',
             f'`{report["command"]}`', '',
             f'Study {report["study_name"]} ({report["sampler"]}, seed {report["seed"]}), '
-            f'{report["finished_trials"]} finished trials; best objective '
-            f'{report["best"]["value"]:.3e} m (trial {report["best"]["number"]}): the worst '
-            f'MaxAE over iterations 4..{settings["trials"]} across the training scenarios.', '',
+            f'{report["finished_candidates"]} finished candidates (Optuna trials) of '
+            f'{settings["trials"]} experiment trials per scenario; best objective '
+            f'{report["best"]["value"]:.3e} m (candidate {report["best"]["candidate"]}): the '
+            f'worst MaxAE over trials 4..{settings["trials"]} across the training scenarios.',
+            '',
             '## Gains', '', (out / 'tune_params.md').read_text(), '## Training scenarios', '',
             (out / 'tune_training.md').read_text(),
             '## Held-out evaluation (never used in tuning)', '',
-            f'Worst over these scenarios: start gains {worst[0]:.3e} m, tuned {worst[1]:.3e} m.',
-            '', (out / 'tune_evaluation.md').read_text(),
+            f'Worst over these scenarios: start gains {worst[0]:.3e} m, tuned {worst[1]:.3e} m. '
+            + verdict, '', (out / 'tune_evaluation.md').read_text(),
             '![history](history.png)', '', '![importance](importance.png)', '']
     (out / 'tune.md').write_text('\n'.join(text))
 
@@ -237,6 +296,7 @@ def plot_study(out: Path, study: Any) -> dict[str, str]:
                 axes = draw()
                 if name == 'history':
                     axes.set_yscale('log')
+                    axes.set_xlabel('candidate (Optuna trial number)')
                 axes.figure.tight_layout()
                 axes.figure.savefig(out / f'{name}.png', dpi=110)
                 plt.close(axes.figure)
