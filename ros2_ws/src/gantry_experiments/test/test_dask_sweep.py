@@ -22,7 +22,7 @@ import psutil
 import pytest
 
 from gantry_experiments.cli import sweep as sweep_cli
-from gantry_experiments.studies import methods, montecarlo, parallel, scenarios, sweep
+from gantry_experiments.studies import methods, montecarlo, outputs, parallel, scenarios, sweep
 from ilc_core.scenario_file import load_scenario
 
 TINY = ['samples_per_trial:=300']
@@ -175,10 +175,11 @@ def test_monte_carlo_outputs_parse_back(runner, tmp_path):
     assert [int(p['plant']) for p in plants] == list(range(6))
     record = json.loads((out / 'montecarlo.json').read_text())
     assert record['seed'] == 2 and len(record['plants']) == 6
+    assert 'final_tv_u_sum' in rows[0] and 'final_tv_u' not in rows[0]  # labelled as a sum
     for metric in ('final_rmse', 'final_maxae', 'final_tv_u'):
-        column = [float(r[metric]) for r in rows]
+        column = [float(r[outputs.column(metric)]) for r in rows]
         assert column == sorted(column)
-        values = [float(p[metric]) for p in plants if p['status'] == 'complete']
+        values = [float(p[outputs.column(metric)]) for p in plants if p['status'] == 'complete']
         assert column[0] == min(values) and column[-1] == max(values)
         assert math.isclose(column[3], float(np.median(values)), rel_tol=1e-12)
         assert record['summary']['percentiles'][metric]['p50'] == column[3]

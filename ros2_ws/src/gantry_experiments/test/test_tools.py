@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import stat
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -77,17 +78,28 @@ def permissive_umask():
     os.umask(old)
 
 
-def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask):
-    """Results, figures, tables and studies: folders 0750, files 0600, whatever the umask."""
+def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask, capsys):
+    """Results, figures, tables and studies: folders 0750, files 0600, whatever the umask.
+
+    On the way: the progress lines label the elapsed time, and a tv_u summed over the axes
+    is labelled as a sum (per axis it is tv_u_x1, tv_u_x2, tv_u_y).
+    """
     run = tmp_path / 'run'
     assert experiment.main(['--backend', 'offline', '--trials', '2', '--out', str(run),
-                            '--quiet', '--set', TINY]) == 0
+                            '--set', TINY]) == 0
+    printed = capsys.readouterr().out
+    assert re.search(r'trial 2/2: .*tv_u \(x1, x2, y\) .*, elapsed \d+\.\d\d s$', printed,
+                     re.MULTILINE), printed
     assert report.main([str(run)]) == 0  # PNGs and report.md
     assert list(run.glob('*.png'))
     compared = tmp_path / 'compare'
     assert compare.main(['--out', str(compared), '--trials', '2', '--methods', 'pid',
                          '--jobs', '0', '--quiet', '--set', TINY]) == 0
     assert list(compared.glob('*.png'))
+    printed = capsys.readouterr().out
+    assert 'tv_u_sum (3 axes) ' in printed and ' tv_u ' not in printed
+    assert 'tv_u summed over the 3 axes' in (compared / 'chattering.md').read_text()
+    assert (compared / 'convergence.csv').read_text().split('\n')[0].count('final_tv_u_sum') == 1
     tuned = tmp_path / 'tune'
     assert tune.main(['--law', 'pid', '--budget', '1', '--out', str(tuned), '--trials', '4',
                       '--training-draws', '0', '--evaluation-draws', '0', '--jobs', '0',

@@ -148,7 +148,7 @@ def test_the_memory_shaping_can_be_tuned_with_the_gains(tmp_path):
     out = tmp_path / 'run'
     assert tune.main(['--law', 'gist', '--out', str(out), '--budget', '2', '--space',
                       'q:0.1:1:log', '--space', 'learning.memory_filter_cutoff:5:50:log',
-                      *SMALL]) == 0
+                      '--force', *SMALL]) == 0  # two candidates: worse than the start here
     report = json.loads((out / 'tune.json').read_text())
     assert report['start'] == {'q': 1.5, 'learning.memory_filter_cutoff': 0.0}
     law, tuned = gains.read_gain_file(out / 'gains.yaml', load_scenario(None, TINY))
@@ -220,7 +220,7 @@ def test_two_processes_share_one_study(tmp_path):
     from pathlib import Path
     storage = f'sqlite:///{tmp_path / "shared.db"}'
     command = [str(Path(sys.prefix) / 'bin' / 'gantry-tune'), '--law', 'pid', '--budget', '8',
-               '--storage', storage, '--study-name', 'shared', *SMALL]
+               '--storage', storage, '--study-name', 'shared', '--force', *SMALL]
     workers = [subprocess.Popen(command + ['--out', str(tmp_path / f'w{i}'), '--seed', str(i)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                for i in range(2)]

@@ -247,7 +247,7 @@ def progress_line(entry: dict, trials: int, elapsed: float) -> str:
             f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
             f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
             f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
-            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}  [{elapsed:.2f} s]')
+            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}, elapsed {elapsed:.2f} s')
 
 
 def _wall_note(entry: dict) -> str:

@@ -61,8 +61,8 @@ from gantry_experiments.studies import matrix
 from gantry_experiments.studies.methods import (CONVERGENCE_FACTOR, CONVERGENCE_NOTE,
                                                 METHOD_LAWS, SHAPED_LEARNING, run_all,
                                                 summary_row)
-from gantry_experiments.studies.outputs import (_fmt, per_iteration_table, plot_convergence,
-                                                plot_metric, write_table)
+from gantry_experiments.studies.outputs import (TV_U_SUM_NOTE, _fmt, per_iteration_table,
+                                                plot_convergence, plot_metric, write_table)
 from gist_controller.laws.pid import design_pid_gains
 from ilc_core.scenario import Scenario
 
@@ -77,8 +77,7 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
     for name, key, note in (
             ('accuracy_rmse', 'rmse', 'Trajectory RMSE (m) per iteration.'),
             ('accuracy_maxae', 'maxae', 'Trajectory MaxAE (m) per iteration.'),
-            ('chattering', 'tv_u', 'Chattering: tv_u = sum over k and the 3 axes of '
-             '|u(k) - u(k-1)| (A), per iteration.'),
+            ('chattering', 'tv_u', 'Chattering per iteration: ' + TV_U_SUM_NOTE),
             ('peak_current', 'peak_current', 'Peak |u| over the 3 axes (A), per iteration.')):
         header, rows = per_iteration_table(results, key)
         write_table(out, name, header, rows, note)
@@ -99,17 +98,18 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
     if figures:
         plot_metric(out, 'accuracy', results, [('rmse', 'RMSE (m)'), ('maxae', 'MaxAE (m)')],
                     True)
-        plot_metric(out, 'chattering', results, [('tv_u', 'tv_u (A)')], True)
+        plot_metric(out, 'chattering', results, [('tv_u', 'tv_u summed over the 3 axes (A)')],
+                    True)
         plot_metric(out, 'peak_current', results, [('peak_current', 'peak |u| (A)')], False)
         plot_convergence(out, summaries, CONVERGENCE_FACTOR)
 
 
 def print_summaries(results: Sequence[dict[str, Any]]) -> None:
-    """Print one line per method: convergence, final RMSE and MaxAE, tv_u, peak current."""
+    """Print one line per method: convergence, RMSE and MaxAE, summed tv_u, peak current."""
     for s in (summary_row(r) for r in results):
         print(f'{s["method"]:>10}: converge {_fmt(s["iterations_to_converge"]) or "never":>5}, '
               f'final RMSE {s["final_rmse"]:.3e} m, MaxAE {s["final_maxae"]:.3e} m, '
-              f'tv_u {s["final_tv_u"]:.1f} A, peak {s["max_peak_current"]:.2f} A '
+              f'tv_u_sum (3 axes) {s["final_tv_u"]:.1f} A, peak {s["max_peak_current"]:.2f} A '
               f'[{s["status"]}]')
 
 

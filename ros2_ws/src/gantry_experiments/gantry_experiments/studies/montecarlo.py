@@ -39,7 +39,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from gantry_experiments.studies.methods import run_method, summary_row
-from gantry_experiments.studies.outputs import write_table
+from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, write_table
 from gantry_experiments.studies.scenarios import DRAWN
 from ilc_core.scenario import Scenario
 
@@ -110,7 +110,7 @@ def write_outputs(out: Path, record: dict[str, Any], figure: bool = True) -> Non
         f'gains; {record["runner"]}, wall {record["wall_seconds"]:.2f} s.',
         f'Completed {summary["complete"]}, of which {summary["never_converged"]} never '
         f'converged; diverged or tripped {summary["diverged"]} (not in the percentiles).',
-        record['convergence_rule']]
+        record['convergence_rule'], TV_U_SUM_NOTE]
     if summary['diverged_plants']:
         lines.append('Diverged or tripped plants:\n\n' + '\n'.join(
             f'- plant {d["plant"]} after {d["trials_run"]} trial(s): {d["status"]} '

@@ -1,5 +1,9 @@
 """
 The output side of ``gantry-compare``: its tables (Markdown and CSV) and its figures.
+
+tv_u is per axis everywhere the tools show it; a key that holds the sum over the 3 axes (the
+comparison's ``tv_u``, kept so the recorded JSON stays as it is) is shown as a sum: every
+table column through :func:`column`, every line with :data:`TV_U_SUM_NOTE`'s wording.
 """
 
 from __future__ import annotations
@@ -19,6 +23,18 @@ LABELS = {
 }
 
 
+SUM_COLUMNS = {'tv_u': 'tv_u_sum', 'final_tv_u': 'final_tv_u_sum',
+               'max_tv_u': 'max_tv_u_sum'}
+"""The keys that hold tv_u summed over the 3 axes, and the column names that say so."""
+TV_U_SUM_NOTE = ('tv_u_sum = tv_u summed over the 3 axes (A): the sum over k of '
+                 '|u(k) - u(k-1)| of X1, X2 and Y.')
+
+
+def column(key: str) -> str:
+    """Return the column name of a key: a sum over the axes is named as a sum."""
+    return SUM_COLUMNS.get(key, key)
+
+
 def _fmt(value: Any) -> str:
     """Return a table cell: empty for None, 4 significant digits for a float."""
     if value is None:
@@ -31,6 +47,7 @@ def _fmt(value: Any) -> str:
 def write_table(out: Path, name: str, header: Sequence[str],
                 rows: Sequence[Sequence[Any]], note: str = '') -> None:
     """Write ``name.csv`` (exact repr floats) and ``name.md`` (4 significant digits)."""
+    header = [column(h) for h in header]
     csv_lines = [','.join(header)]
     for row in rows:
         cells = ('' if v is None else repr(v) if isinstance(v, float) else str(v)

@@ -23,7 +23,7 @@ from typing import Any, Sequence
 
 from gantry_experiments.studies import montecarlo, parallel
 from gantry_experiments.studies.methods import CONVERGENCE_NOTE, run_method, summary_row
-from gantry_experiments.studies.outputs import write_table
+from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, column, write_table
 from gantry_experiments.studies.scenarios import (FORCE_STD_MAX, LOG_RANGE, LOG_UNIFORM, SPREAD,
                                                   UNIFORM, draw_plants, monte_carlo_scenario,
                                                   sweep_scenarios)
@@ -79,7 +79,7 @@ def sweep_rows(results: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[
 def print_rows(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
     """Print each row as ``name=value`` pairs."""
     for row in rows:
-        print(' '.join(f'{h}={v:.3g}' if isinstance(v, float) else f'{h}={v}'
+        print(' '.join(f'{column(h)}={v:.3g}' if isinstance(v, float) else f'{column(h)}={v}'
                        for h, v in zip(header, row)))
 
 
@@ -117,7 +117,7 @@ def write_sweep(out: Path, base: Scenario, trials: int, method: str, jobs: int,
     busy = sum(r['seconds'] for r in results)
     note = (f'GIST-ILC ({method}), gains fixed, {trials} trials per scenario, '
             f'{where}: wall {wall:.2f} s, sum of scenario times {busy:.2f} s.\n\n'
-            + CONVERGENCE_NOTE)
+            + CONVERGENCE_NOTE + '\n\n' + TV_U_SUM_NOTE)
     write_table(out, 'sweep', header, rows, note)
     (out / 'sweep.json').write_text(json.dumps({
         'format': 'gist-ilc-sweep/1', 'trials': trials, 'jobs': jobs,

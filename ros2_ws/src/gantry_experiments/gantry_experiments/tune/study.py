@@ -25,7 +25,7 @@ import yaml
 from gantry_common.spec import ConfigError, to_mapping
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import GainSet, gain_set
-from gantry_experiments.studies.outputs import write_table
+from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, write_table
 from ilc_core.scenario_file import SHARED_BLOCK, default_scenario_path, load_yaml, parse_override
 from gantry_experiments.tune.objective import (DIVERGED, Settings, evaluate,
                                                evaluation_scenarios, objective_value,
@@ -34,8 +34,6 @@ from ilc_core.scenario import LAW_BLOCK, LAW_KEY, Scenario
 
 SETTINGS_FILE = 'tune-settings.json'
 GAIN_FILES = ('gains.yaml', 'tuned.yaml')
-TV_U_SUM_NOTE = ('tv_u_sum = tv_u summed over the 3 axes (A): the sum over k of '
-                 '|u(k) - u(k-1)| of X1, X2 and Y.')
 WORSE_THAN_START = 3
 """Exit status when the tuned gains are worse than the start on the held-out scenarios."""
 
@@ -240,16 +238,13 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
     write_table(out, 'tune_params', ['gain', 'start', 'tuned'],
                 [[k, report['start'][k], report['best']['params'][k]] for k in report['start']])
     keys = ('worst_maxae', 'final_rmse', 'max_tv_u', 'tv_u_drift', 'peak_current', 'status')
-    # The scores' tv_u is summed over the axes: the columns say so.
-    write_table(out, 'tune_training', ['scenario', 'worst_maxae', 'final_rmse',
-                                       'max tv_u_sum', 'tv_u_sum drift', 'peak_current',
-                                       'status'],
+    write_table(out, 'tune_training', ['scenario', *keys],
                 [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []],
                 note=TV_U_SUM_NOTE)
     start, tuned = report['evaluation']['start'], report['evaluation']['tuned']
     write_table(out, 'tune_evaluation',
-                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max tv_u_sum start',
-                 'max tv_u_sum tuned', 'peak start', 'peak tuned'],
+                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max_tv_u_sum start',
+                 'max_tv_u_sum tuned', 'peak start', 'peak tuned'],
                 [[a['scenario'], a['worst_maxae'], b['worst_maxae'], a['max_tv_u'],
                   b['max_tv_u'], a['peak_current'], b['peak_current']]
                  for a, b in zip(start, tuned)])
