@@ -204,6 +204,34 @@ def test_trailing_bytes_and_padding_do_not_reach_the_bag(tmp_path):
         assert_same_message(JS, message, msg)
 
 
+@pytest.mark.parametrize('storage', STORAGES)
+def test_the_graph_bags_record_the_qos_the_publishers_offer(tmp_path, storage):
+    """Each topic's offered QoS is its publisher's profile: depth 2000 samples, latched 1."""
+    from gantry_common import interface as api
+    from gantry_common.qos import SAMPLE_DEPTH, latched_qos, sample_qos
+    from ilc_manager.graph_backend import BAG_TOPICS
+    path = tmp_path / 'graph_bag'
+    with TrialBagWriter(path, storage) as bag:
+        for topic, msgtype, qos in BAG_TOPICS:
+            bag.add_topic(topic, msgtype, qos)
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    recorded = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]
+                for t in info['topics_with_message_count']}
+    publishers = {topic: qos for topic, _, qos in BAG_TOPICS}
+    assert set(recorded) == set(publishers)
+    for topic, profile in publishers.items():
+        offered = recorded[topic]
+        assert (offered['depth'],
+                QoSHistoryPolicy.get_from_short_key(offered['history']),
+                QoSReliabilityPolicy.get_from_short_key(offered['reliability']),
+                QoSDurabilityPolicy.get_from_short_key(offered['durability'])) == (
+            profile.depth, profile.history, profile.reliability, profile.durability), topic
+    # The nodes publish the samples and the latched topics with these very profiles.
+    assert publishers[api.JOINT_STATES] == sample_qos() and SAMPLE_DEPTH == 2000
+    assert recorded[api.JOINT_STATES]['depth'] == SAMPLE_DEPTH
+    assert publishers[api.TRIAL_STATUS] == latched_qos()
+
+
 def test_metadata_yaml(trial_bag):
     """metadata.yaml: version 9, storage id, counts, times, type hashes and QoS as Jazzy reads."""
     path, storage, expected = trial_bag

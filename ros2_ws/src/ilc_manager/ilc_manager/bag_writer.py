@@ -81,6 +81,20 @@ QOS_PROFILES = {
                            QosLiveliness.AUTOMATIC, _INFINITE, False),
 }
 
+
+
+def offered_qos(profile: Any) -> Qos:
+    """
+    Return the offered QoS of a publisher's profile, as the bag records it.
+
+    ``profile`` is an ``rclpy.qos.QoSProfile`` (read by attribute, so rclpy is not imported):
+    its history, depth, reliability and durability; rmw's enum values are rosbags' too.
+    """
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
 #: A CSV table: the header and the rows.
 _CDR_HEADERS = (b'\x00\x00', b'\x00\x01')  # CDR big-endian, CDR little-endian
 _INT64_MAX = 2**63 - 1
@@ -249,19 +263,24 @@ class TrialBagWriter:
             raise BagError(f'{self.path}: the writer is {state}')
         return self._writer
 
-    def add_topic(self, topic: str, msgtype: str, qos: str = 'reliable') -> None:
+    def add_topic(self, topic: str, msgtype: str, qos: Any = 'reliable') -> None:
         """
         Declare a topic, its message type (like 'sensor_msgs/msg/JointState') and its QoS.
 
         The connection records the type's full message definition and RIHS01 hash from
-        :func:`typestore`. ``qos`` is 'reliable' (keep last 10, reliable, volatile) or
-        'transient_local' (keep last 1, reliable, transient local), recorded as the topic's
-        offered QoS profile, which ``ros2 bag play`` offers again.
+        :func:`typestore`. ``qos`` is the publisher's ``rclpy.qos.QoSProfile`` (the graph's
+        bags), or 'reliable' (keep last 10, reliable, volatile) or 'transient_local' (keep last
+        1, reliable, transient local); it is recorded as the topic's offered QoS profile, which
+        ``ros2 bag play`` offers again.
         """
         writer = self._open_writer()
-        if qos not in QOS_PROFILES:
+        if not isinstance(qos, str):
+            offered = offered_qos(qos)
+        elif qos not in QOS_PROFILES:
             raise ValueError(f'{topic}: qos {qos!r} is not supported; choose one of '
                              f'{sorted(QOS_PROFILES)}')
+        else:
+            offered = QOS_PROFILES[qos]
         if not topic.startswith('/'):
             raise ValueError(f'topic {topic!r} must be an absolute name (start with "/")')
         if topic in self._connections:
@@ -274,7 +293,7 @@ class TrialBagWriter:
         msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
         self._connections[topic] = writer.add_connection(
             topic, msgtype, msgdef=msgdef, rihs01=store.hash_rihs01(msgtype),
-            serialization_format='cdr', offered_qos_profiles=[QOS_PROFILES[qos]])
+            serialization_format='cdr', offered_qos_profiles=[offered])
         self._counts[topic] = 0
 
     def write(self, topic: str, stamp_ns: int, cdr: bytes | bytearray | memoryview,

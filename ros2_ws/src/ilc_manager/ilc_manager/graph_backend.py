@@ -31,6 +31,7 @@ from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
 from gantry_common.files import describe_os_error
 from gantry_common.messages import trajectory_message
+from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.records import RecordTable
 from gantry_common.sample_messages import trial_messages
 from gantry_common.status import TrialStatus
@@ -44,15 +45,15 @@ from ilc_manager.bag_writer import BagError, TrialBagWriter, partial_path
 from ilc_manager.graph_calls import PLANT_UNANSWERED_ASKS, GraphCalls
 
 BAG_TOPICS = (
-    (api.JOINT_STATES, 'sensor_msgs/msg/JointState', 'reliable'),
-    (api.REFERENCE, 'sensor_msgs/msg/JointState', 'reliable'),
-    (api.COMMAND, 'sensor_msgs/msg/JointState', 'reliable'),
-    *((api.diagnostics_topic(a), 'gantry_interfaces/msg/AxisDiagnostics', 'reliable')
+    (api.JOINT_STATES, 'sensor_msgs/msg/JointState', sample_qos()),
+    (api.REFERENCE, 'sensor_msgs/msg/JointState', sample_qos()),
+    (api.COMMAND, 'sensor_msgs/msg/JointState', sample_qos()),
+    *((api.diagnostics_topic(a), 'gantry_interfaces/msg/AxisDiagnostics', sample_qos())
       for a in api.AXES),
-    (api.TRIAL_STATUS, 'gantry_interfaces/msg/TrialStatus', 'transient_local'),
-    (api.TRIAL_SUMMARY, 'std_msgs/msg/String', 'transient_local'),
+    (api.TRIAL_STATUS, 'gantry_interfaces/msg/TrialStatus', latched_qos()),
+    (api.TRIAL_SUMMARY, 'std_msgs/msg/String', latched_qos()),
 )
-"""The topics of a trial's bag, with their types and offered durability."""
+"""The topics of a trial's bag, with their types and the QoS their publishers offer."""
 
 
 class ForeignPublishers(TrialFailed):
