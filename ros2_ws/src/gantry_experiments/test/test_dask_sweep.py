@@ -52,15 +52,16 @@ def test_batches_cover_every_job_once():
 
 
 def test_progress_bar_in_a_log_prints_one_line_per_tenth():
-    """Off a terminal the bar prints the first task and each tenth; disabled, nothing."""
+    """Off a terminal the tqdm bar prints its start and each tenth; disabled, nothing."""
     stream = io.StringIO()
     bar = parallel.Progress(20, 40, 'plants', True, stream)
     for n in range(1, 21):
         bar.update(n, 2 * n)
     bar.close()
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 11 and lines[-1].startswith('plants [' + '#' * 30 + '] 20/20 tasks')
-    assert '40/40 runs' in lines[-1]
+    assert len(lines) == 11 and lines[0].startswith('plants |' + ' ' * 30 + '| 0/20 tasks')
+    assert lines[-1].startswith('plants |' + '#' * 30 + '| 20/20 tasks, 40/40 runs, elapsed ')
+    assert all(line.endswith(' s') for line in lines)  # the elapsed time, labelled
     quiet = io.StringIO()
     parallel.Progress(5, 5, 'x', False, quiet).update(5, 5)
     assert quiet.getvalue() == ''

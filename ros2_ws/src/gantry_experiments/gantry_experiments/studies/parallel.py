@@ -25,7 +25,6 @@ import os
 import signal
 import sys
 import threading
-import time
 from typing import Any, Callable, Iterator, Sequence, TextIO
 
 TASKS_PER_WORKER = 8
@@ -101,50 +100,61 @@ def run_batch(fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]]) -> list[A
     return [fn(*job) for job in jobs]
 
 
-class Progress:
-    """A one-line text bar over the tasks on ``stream``, redrawn as they complete."""
+BAR_FORMAT = '{desc} |{bar:30}| {n_fmt}/{total_fmt} tasks{postfix}, elapsed {elapsed_s:.1f} s'
+"""The progress bar: the tasks, the runs (tqdm's postfix) and the labelled elapsed time."""
 
-    WIDTH = 30
+
+class _Lines:
+    """A log file's view of a tqdm bar: each redraw is a line, a repeated one is dropped."""
+
+    def __init__(self, stream: TextIO) -> None:
+        """Write the lines to ``stream``."""
+        self.stream, self.last = stream, ''
+
+    def write(self, text: str) -> None:
+        """Write each non-empty redraw of ``text`` (tqdm starts each with a carriage return)."""
+        for line in text.replace('\n', '\r').split('\r'):
+            if line.strip() and line != self.last:
+                self.stream.write(line.rstrip() + '\n')
+                self.last = line
+
+    def flush(self) -> None:
+        """Flush the stream."""
+        self.stream.flush()
+
+
+class Progress:
+    """
+    A tqdm bar over the tasks on ``stream`` (stderr), with the runs done and the elapsed time.
+
+    On a terminal it is redrawn at most ~10 times a second; a log file gets a line at the
+    start and one per tenth of the tasks, not one per task.
+    """
 
     def __init__(self, tasks: int, runs: int, label: str, enabled: bool = True,
                  stream: TextIO | None = None) -> None:
         """Start the clock; draw nothing when ``enabled`` is false."""
-        self.tasks, self.runs, self.label, self.enabled = tasks, runs, label, enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = self.last = time.perf_counter()
-        self.decile = -1
-        self.open_line = False
+        from tqdm import tqdm
+        stream = stream if stream is not None else sys.stderr
+        self.tty, self.runs, self.decile = stream.isatty(), runs, 0
+        self.bar = tqdm(total=tasks, desc=label, disable=not enabled, leave=True,
+                        file=stream if self.tty else _Lines(stream), bar_format=BAR_FORMAT,
+                        ascii=not self.tty, mininterval=0.1 if self.tty else math.inf)
 
     def update(self, tasks_done: int, runs_done: int) -> None:
         """Show ``tasks_done`` of the tasks (``runs_done`` runs) as finished."""
-        if not self.enabled:
+        if self.bar.disable:
             return
-        now = time.perf_counter()
-        final = tasks_done == self.tasks
-        fill = self.WIDTH * tasks_done // max(1, self.tasks)
-        text = (f'{self.label} [{"#" * fill}{"." * (self.WIDTH - fill)}] {tasks_done}/'
-                f'{self.tasks} tasks, {runs_done}/{self.runs} runs, {now - self.start:.1f} s')
-        if self.tty:
-            # Redrawing more than ~10 times a second only costs the terminal.
-            if final or now - self.last >= 0.1:
-                self.stream.write('\r' + text + ('\n' if final else ''))
-                self.stream.flush()
-                self.last, self.open_line = now, not final
-        else:
-            # A log file gets one line per tenth, not one per task.
-            decile = 10 * tasks_done // max(1, self.tasks)
-            if decile > self.decile:
-                self.stream.write(text + '\n')
-                self.stream.flush()
-                self.decile = decile
+        self.bar.set_postfix_str(f'{runs_done}/{self.runs} runs', refresh=False)
+        self.bar.update(tasks_done - self.bar.n)
+        decile = 10 * tasks_done // max(1, self.bar.total)
+        if not self.tty and decile > self.decile:
+            self.bar.refresh()
+            self.decile = decile
 
     def close(self) -> None:
-        """End a bar left unfinished (error, Ctrl-C) so the next message has its own line."""
-        if self.open_line:
-            self.stream.write('\n')
-            self.stream.flush()
-            self.open_line = False
+        """End the bar (also one left unfinished by an error or Ctrl-C) on its own line."""
+        self.bar.close()
 
 
 @dataclasses.dataclass
