@@ -107,3 +107,20 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
     assert (tuned / 'study.db').is_file() and (tuned / 'history.png').is_file()
     for root in (run, compared, tuned):
         assert not modes_under(root), modes_under(root)
+
+
+def test_resume_renders_the_report_again(tmp_path, capsys):
+    """--resume extends a run; a report rendered before it is rendered again, figures too."""
+    out = tmp_path / 'run'
+    args = ['--backend', 'offline', '--out', str(out), '--quiet', '--set', TINY]
+    assert experiment.main([*args, '--trials', '2']) == 0
+    assert report.main([str(out)]) == 0
+    before = (out / 'report.md').read_text()
+    figure = out / 'fig7_error_convergence.png'
+    drawn = figure.stat().st_mtime_ns
+    capsys.readouterr()
+    assert experiment.main([*args, '--trials', '3', '--resume']) == 0
+    assert 'report rendered again' in capsys.readouterr().out
+    after = (out / 'report.md').read_text()
+    assert after != before and '| 3 |' in after and '| 3 |' not in before
+    assert figure.stat().st_mtime_ns > drawn

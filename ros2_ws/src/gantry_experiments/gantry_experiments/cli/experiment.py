@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--resume', action='store_true',
                         help='complete an unfinished run in --out (same configuration) from '
-                        'its persisted memory')
+                        'its persisted memory; a report rendered before (gantry-report) is '
+                        'rendered again')
     parser.add_argument('--live-diagnostics', action='store_true',
                         help='graph only: controllers also publish the law internals of every '
                         'sample on /gantry/<axis>/diagnostics (for live plots)')
@@ -155,7 +156,23 @@ def run(args: argparse.Namespace) -> int:
         return 128 + exc.signum
     except KeyboardInterrupt:
         return interrupted('gantry-experiment')
+    if args.resume:
+        return rerender_report(args.out)
     return done(f'results: {args.out / SUMMARY}')
+
+
+def rerender_report(out: Path) -> int:
+    """After --resume: render again the report and figures of fewer trials, if there are."""
+    from gantry_experiments.report import REPORT, ReportError, write_report
+    if not (out / REPORT).is_file():
+        return done(f'results: {out / SUMMARY}')
+    from_bags = 'rosbags (indices from' in (out / REPORT).read_text()  # its Source line
+    try:
+        path = write_report(out, from_bags)  # a few seconds: cheaper than a stale report
+    except ReportError as exc:
+        return refuse('gantry-experiment', f'the run is complete, but its report is stale '
+                      f'and could not be rendered again: {exc}')
+    return done(f'results: {out / SUMMARY}; report rendered again: {path}')
 
 
 if __name__ == '__main__':
