@@ -45,3 +45,28 @@ def test_the_os_error_is_described_with_its_path(tmp_path, code):
             raise RuntimeError('the storage failed') from exc
     except RuntimeError as wrapped:
         assert describe_os_error(wrapped, path) == f'{os.strerror(code)}: {path}'
+
+
+def test_private_outputs_give_one_mode_to_all_written_and_restore_the_umask(tmp_path):
+    """Inside: umask 077; after, even on an error, folders 0750 and files 0600 (links skipped)."""
+    import stat
+    from gantry_common.files import DIR_MODE, FILE_MODE, private_outputs
+    root = tmp_path / 'out'
+    target_mode = stat.S_IMODE(tmp_path.stat().st_mode)
+    old = os.umask(0)
+    try:
+        with pytest.raises(RuntimeError):
+            with private_outputs(root, None):
+                assert os.umask(0o077) == 0o077
+                (root / 'sub').mkdir(parents=True)
+                (root / 'sub' / 'figure.png').write_bytes(b'png')
+                os.chmod(root / 'sub' / 'figure.png', 0o755)
+                (root / 'link').symlink_to(tmp_path)
+                raise RuntimeError('stopped')
+        assert os.umask(0) == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(root.stat().st_mode) == DIR_MODE
+    assert stat.S_IMODE((root / 'sub').stat().st_mode) == DIR_MODE
+    assert stat.S_IMODE((root / 'sub' / 'figure.png').stat().st_mode) == FILE_MODE
+    assert stat.S_IMODE(tmp_path.stat().st_mode) == target_mode  # a link's target: untouched
