@@ -40,23 +40,34 @@ def make_private(root: Path | str) -> None:
                 os.chmod(path, mode)
 
 
+def _is_ours(root: Path, markers: tuple[str, ...]) -> bool:
+    """Return True if ``root`` is absent, an empty folder, or a folder holding a marker."""
+    if not root.exists():
+        return True
+    return root.is_dir() and not root.is_symlink() and (
+        not any(root.iterdir()) or any((root / name).is_file() for name in markers))
+
+
 @contextlib.contextmanager
-def private_outputs(*roots: Path | str | None) -> Iterator[None]:
+def private_outputs(*roots: Path | str | None, markers: tuple[str, ...] = ()) -> Iterator[None]:
     """
-    Write under PRIVATE_UMASK; on every way out, :func:`make_private` each root.
+    Write under PRIVATE_UMASK; on every way out, :func:`make_private` each root that is ours.
 
     Libraries that create files themselves (matplotlib, SQLite, rosbag2, the node logs) then
-    follow the same rule as the results folder's own writes.
+    follow the same rule as the results folder's own writes. A root is ours if it was absent
+    or empty on entry, or held one of ``markers`` (a tool's own record, such as
+    summary.json): a folder the tool refused, or someone else's, is never touched.
     """
+    owned = [Path(root) for root in roots
+             if root is not None and _is_ours(Path(root), markers)]
     previous = os.umask(PRIVATE_UMASK)
     try:
         yield
     finally:
         os.umask(previous)
-        for root in roots:
-            if root is not None:
-                with contextlib.suppress(OSError):  # a folder removed meanwhile
-                    make_private(root)
+        for root in owned:
+            with contextlib.suppress(OSError):  # a folder removed meanwhile
+                make_private(root)
 
 
 def describe_os_error(exc: BaseException, path: Path | str | None = None) -> str:

@@ -70,3 +70,20 @@ def test_private_outputs_give_one_mode_to_all_written_and_restore_the_umask(tmp_
     assert stat.S_IMODE((root / 'sub').stat().st_mode) == DIR_MODE
     assert stat.S_IMODE((root / 'sub' / 'figure.png').stat().st_mode) == FILE_MODE
     assert stat.S_IMODE(tmp_path.stat().st_mode) == target_mode  # a link's target: untouched
+
+
+def test_private_outputs_leave_a_folder_that_is_not_theirs_alone(tmp_path):
+    """A non-empty folder without the tool's marker (refused, or someone else's) is untouched."""
+    import stat
+    from gantry_common.files import private_outputs
+    other = tmp_path / 'home'
+    other.mkdir()
+    (other / 'notes.txt').write_text('mine')
+    os.chmod(other / 'notes.txt', 0o644)
+    with private_outputs(other, markers=('summary.json',)):
+        pass
+    assert stat.S_IMODE((other / 'notes.txt').stat().st_mode) == 0o644
+    (other / 'summary.json').write_text('{}')  # now a results folder: its modes are the rule
+    with private_outputs(other, markers=('summary.json',)):
+        pass
+    assert stat.S_IMODE((other / 'notes.txt').stat().st_mode) == 0o600

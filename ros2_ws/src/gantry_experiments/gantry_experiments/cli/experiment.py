@@ -112,7 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-experiment', '--max-respawns must be at least 0')
     if args.live and args.backend != 'graph':
         return refuse('gantry-experiment', '--live needs the graph backend')
-    with terminate_as_interrupt(), private_outputs(args.out):
+    # A folder of another run (or anyone's) keeps its modes: only a new one or a resumed one.
+    with terminate_as_interrupt(), private_outputs(args.out, markers=(SUMMARY,)):
         return run(args)
 
 

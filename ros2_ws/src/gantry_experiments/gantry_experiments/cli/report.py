@@ -22,6 +22,7 @@ from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
 from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
 from gantry_experiments.report import ReportError, write_report
+from ilc_core.results import SUMMARY
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,7 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status (2 for an unusable folder)."""
     args = build_parser().parse_args(argv)
     try:
-        with private_outputs(args.folder):
+        with private_outputs(args.folder, markers=(SUMMARY, 'matrix.json')):
             path = render(args)
     except (ReportError, ConfigError) as exc:
         return refuse('gantry-report', exc)

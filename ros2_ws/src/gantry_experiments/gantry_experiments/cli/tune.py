@@ -169,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-tune', exc)
     try:
         # One progress line per candidate, not a bar per batch of scenarios.
-        with private_outputs(args.out), \
+        with private_outputs(args.out, markers=(tune_study.SETTINGS_FILE,)), \
                 parallel.connect(dataclasses.replace(plan, quiet=True)) as runner:
             return tune_study.run(args, settings, base, runner)
     except KeyboardInterrupt:
