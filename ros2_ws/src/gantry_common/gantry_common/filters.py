@@ -26,7 +26,9 @@ def butterworth2(cutoff: float, sample_time: float) -> Coefficients:
     Return ``((b0, b1, b2), (a1, a2))`` of a 2nd-order Butterworth low-pass (bilinear).
 
     ``cutoff`` in Hz, below the Nyquist frequency; the DC gain is exactly 1 in exact
-    arithmetic (``b0 + b1 + b2 = 1 + a1 + a2``).
+    arithmetic (``b0 + b1 + b2 = 1 + a1 + a2``). Not ``scipy.signal.butter(..., output='sos')``:
+    its coefficients differ in the last bits, and 20 learning trials amplify that beyond the
+    recorded tolerance (tuned GIST-ILC on masses x0.7: final MaxAE -4 %, tv_u drift -26 %).
     """
     nyquist = 0.5 / sample_time
     if not 0.0 < cutoff < nyquist:
