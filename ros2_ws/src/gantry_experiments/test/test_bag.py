@@ -491,6 +491,7 @@ def test_cli_info_and_export(trial_bag, capsys, tmp_path):
     out_file = tmp_path / 'js.csv'
     assert bag_cli.main(['export', str(path), JS, '--out', str(out_file)]) == 0
     assert out_file.read_text() == reference.getvalue()
+    assert out_file.stat().st_mode & 0o777 == 0o600  # as every file the tools write
     assert f'{len(expected[JS])} rows' in capsys.readouterr().err
     assert bag_cli.main(['export', str(path), JS, '--out', str(out_file)]) == 2
     assert 'exists already' in capsys.readouterr().err
