@@ -22,7 +22,7 @@ import psutil
 import pytest
 
 from gantry_experiments.cli import sweep as sweep_cli
-from gantry_experiments.studies import methods, montecarlo, parallel, scenarios, sweep
+from gantry_experiments.studies import methods, montecarlo, outputs, parallel, scenarios, sweep
 from ilc_core.scenario_file import load_scenario
 
 TINY = ['samples_per_trial:=300']
@@ -52,15 +52,16 @@ def test_batches_cover_every_job_once():
 
 
 def test_progress_bar_in_a_log_prints_one_line_per_tenth():
-    """Off a terminal the bar prints the first task and each tenth; disabled, nothing."""
+    """Off a terminal the tqdm bar prints its start and each tenth; disabled, nothing."""
     stream = io.StringIO()
     bar = parallel.Progress(20, 40, 'plants', True, stream)
     for n in range(1, 21):
         bar.update(n, 2 * n)
     bar.close()
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 11 and lines[-1].startswith('plants [' + '#' * 30 + '] 20/20 tasks')
-    assert '40/40 runs' in lines[-1]
+    assert len(lines) == 11 and lines[0].startswith('plants |' + ' ' * 30 + '| 0/20 tasks')
+    assert lines[-1].startswith('plants |' + '#' * 30 + '| 20/20 tasks, 40/40 runs, elapsed ')
+    assert all(line.endswith(' s') for line in lines)  # the elapsed time, labelled
     quiet = io.StringIO()
     parallel.Progress(5, 5, 'x', False, quiet).update(5, 5)
     assert quiet.getvalue() == ''
@@ -175,10 +176,11 @@ def test_monte_carlo_outputs_parse_back(runner, tmp_path):
     assert [int(p['plant']) for p in plants] == list(range(6))
     record = json.loads((out / 'montecarlo.json').read_text())
     assert record['seed'] == 2 and len(record['plants']) == 6
+    assert 'final_tv_u_sum' in rows[0] and 'final_tv_u' not in rows[0]  # labelled as a sum
     for metric in ('final_rmse', 'final_maxae', 'final_tv_u'):
-        column = [float(r[metric]) for r in rows]
+        column = [float(r[outputs.column(metric)]) for r in rows]
         assert column == sorted(column)
-        values = [float(p[metric]) for p in plants if p['status'] == 'complete']
+        values = [float(p[outputs.column(metric)]) for p in plants if p['status'] == 'complete']
         assert column[0] == min(values) and column[-1] == max(values)
         assert math.isclose(column[3], float(np.median(values)), rel_tol=1e-12)
         assert record['summary']['percentiles'][metric]['p50'] == column[3]

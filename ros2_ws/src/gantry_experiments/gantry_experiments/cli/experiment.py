@@ -17,11 +17,12 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantry_common.files import private_outputs
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
 from gantry_common.timing import CLOCK_MODES, WALL
 from gantry_experiments import params
-from gantry_experiments.cli import done, interrupted, refuse
+from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from gist_controller.laws import LAW_PARAMETER
 from ilc_core.parameters import check_read
@@ -40,8 +41,7 @@ BACKENDS = ('graph', 'offline')
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-experiment', description=__doc__.split('\n\n')[0].strip('`: \n'))
+    parser = new_parser('gantry-experiment', description_of(__doc__))
     parser.add_argument('--backend', choices=BACKENDS, default='graph',
                         help='graph (default): the five ROS 2 nodes; offline: the same cores '
                         'in one loop, no ROS')
@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--resume', action='store_true',
                         help='complete an unfinished run in --out (same configuration) from '
-                        'its persisted memory')
+                        'its persisted memory; a report rendered before (gantry-report) is '
+                        'rendered again')
     parser.add_argument('--live-diagnostics', action='store_true',
                         help='graph only: controllers also publish the law internals of every '
                         'sample on /gantry/<axis>/diagnostics (for live plots)')
@@ -128,7 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return refuse('gantry-experiment', '--max-respawns must be at least 0')
     if args.live and args.backend != 'graph':
         return refuse('gantry-experiment', '--live needs the graph backend')
-    with terminate_as_interrupt():
+    # A folder of another run (or anyone's) keeps its modes: only a new one or a resumed one.
+    with terminate_as_interrupt(), private_outputs(args.out, markers=(SUMMARY,)):
         return run(args)
 
 
@@ -185,7 +187,23 @@ def run(args: argparse.Namespace) -> int:
         return 128 + exc.signum
     except KeyboardInterrupt:
         return interrupted('gantry-experiment')
+    if args.resume:
+        return rerender_report(args.out)
     return done(f'results: {args.out / SUMMARY}')
+
+
+def rerender_report(out: Path) -> int:
+    """After --resume: render again the report and figures of fewer trials, if there are."""
+    from gantry_experiments.report import REPORT, ReportError, write_report
+    if not (out / REPORT).is_file():
+        return done(f'results: {out / SUMMARY}')
+    from_bags = 'rosbags (indices from' in (out / REPORT).read_text()  # its Source line
+    try:
+        path = write_report(out, from_bags)  # a few seconds: cheaper than a stale report
+    except ReportError as exc:
+        return refuse('gantry-experiment', f'the run is complete, but its report is stale '
+                      f'and could not be rendered again: {exc}')
+    return done(f'results: {out / SUMMARY}; report rendered again: {path}')
 
 
 if __name__ == '__main__':
