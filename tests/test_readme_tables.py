@@ -152,3 +152,78 @@ def test_the_verdict_table_holds_each_tuned_methods_worst_realistic_case(compute
         assert row['worst'] == max(real.values()) == real[row['scenario']]
         for axis in ('x1', 'x2', 'y'):
             assert row['tv_u'][axis] == max(cells[s][f'final_tv_u_{axis}'] for s in real)
+
+
+def _worst(computed: dict) -> dict:
+    """Return {(method, gains, scenario): worst MaxAE} of the matrix."""
+    return {(c['method'], c['gains'], c['scenario']): c['worst_maxae']
+            for c in computed['matrix']}
+
+
+def _edge(computed: dict) -> dict:
+    """Return {(method, gains, limit, value): worst MaxAE} of the boundary study."""
+    return {(c['method'], c['gains'], c['limit'], c['value']): c['worst_maxae']
+            for c in computed['boundary']}
+
+
+def test_the_ideal_plant_orderings_the_pages_state(computed):
+    """Tuned PID within 2x of GIST-ILC, ST and GST as accurate, NO-ILC the most accurate."""
+    w = _worst(computed)
+    model = readme_tables.scenarios.MODEL_SCENARIOS
+    ideal = matrix.IDEAL
+    for s in model:
+        assert w['pid', ideal, s] < 2.0 * w['gist_ilc', ideal, s], s
+        if s != 'encoder_1um':
+            assert min(w['st', ideal, s], w['gst', ideal, s]) < 1.2 * w['gist_ilc', ideal, s], s
+    best = {s: min(v for (m, g, sc), v in w.items() if sc == s) for s in model}
+    assert sum(w['noilc', matrix.TUNED, s] == best[s] for s in model) == 7
+    assert w['noilc', matrix.TUNED, 'nominal'] * 12 < w['pid', matrix.PAPER, 'nominal']
+    assert max(w['noilc', matrix.TUNED, s] for s in model) < 2.2e-6
+    assert max(w['pid_ilc', matrix.TUNED, s] for s in model) < 1.7e-6
+
+
+def test_the_realistic_verdict_the_pages_state(computed):
+    """Every factor, win and divergence of the verdict on a realistic plant."""
+    w, e = _worst(computed), _edge(computed)
+    real = readme_tables.scenarios.REALISTIC_SCENARIOS
+    ideal, tuned = matrix.IDEAL, matrix.TUNED
+    # Ideal-plant gains on a real plant: the PID and PD-ILC fail, GIST-ILC and ST hold.
+    assert w['pid', ideal, 'delay_1'] > 400 * w['pid', ideal, 'nominal']
+    assert w['pid', ideal, 'mode_300Hz'] > 1000 * w['pid', ideal, 'nominal']
+    assert min(w['pid_ilc', ideal, 'delay_1'], w['pid_ilc', ideal, 'mode_300Hz']) > 3e-4
+    assert w['gist_ilc', ideal, 'delay_1'] * 170 < w['pid', ideal, 'delay_1']
+    assert w['gist_ilc', ideal, 'delay_2'] * 100 < w['pid', ideal, 'delay_2']
+    assert w['st', ideal, 'delay_1'] < 1.5e-6
+    # The boundary: where GIST-ILC first beats the PID by 2x, with each gain set.
+    first = readme_tables.boundary.first_win
+    assert first(computed['boundary'], 'command_delay', ('gist_ilc', ideal), ('pid', ideal),
+                 2.0) == 1.0
+    assert first(computed['boundary'], 'mode_frequency', ('gist_ilc', ideal), ('pid', ideal),
+                 2.0) == 300.0
+    assert first(computed['boundary'], 'command_delay', ('gist_ilc', tuned), ('pid', tuned),
+                 2.0) == 4.0
+    assert first(computed['boundary'], 'mode_frequency', ('gist_ilc', tuned), ('pid', tuned),
+                 2.0) is None
+    # The PID tuned for the worst plant: flat, the best worst case, far worse nominally.
+    assert all(15e-6 < w['pid', tuned, s] < 25e-6 for s in real)
+    verdict = readme_tables.verdict(computed)
+    assert min(verdict.values(), key=lambda v: v['worst']) is verdict['pid', tuned]
+    assert w['pid', tuned, 'nominal'] > 50 * w['pid', ideal, 'nominal']
+    better = [s for s in real if w['gist_ilc', tuned, s] < w['pid', tuned, s]]
+    assert better == ['delay_1', 'encoder_noise_10nm', 'delay_1_loop_2kHz']
+    # Model-based learning fails where its model is wrong; realistic GIST-ILC never diverges.
+    for method, scenario in (('noilc', 'delay_2'), ('noilc', 'mode_300Hz'),
+                             ('noilc', 'mode_50Hz'), ('pid_ilc', 'delay_2'),
+                             ('pid_ilc', 'mode_50Hz')):
+        assert w[method, tuned, scenario] == math.inf, (method, scenario)
+    assert w['noilc', tuned, 'delay_1'] > 5e-3
+    assert all(w['noilc', tuned, s] < 1e-7 for s in
+               ('current_loop_1kHz', 'current_loop_2kHz', 'encoder_noise_10nm'))
+    gist_real = [w['gist_ilc', tuned, s] for s in real]
+    gist_edge = [v for (m, g, _, _), v in e.items() if (m, g) == ('gist_ilc', tuned)]
+    assert max(gist_real) < 3e-4 and max(gist_edge) < 4.2e-4
+    # tv_u per axis: the PID at most 2.3 A, GIST-ILC about 10 A, the ideal PID chattering.
+    assert max(verdict['pid', tuned]['tv_u'].values()) < 2.5
+    assert 9.0 < min(verdict['gist_ilc', tuned]['tv_u'].values())
+    assert max(verdict['gist_ilc', tuned]['tv_u'].values()) < 11.0
+    assert min(verdict['pid', ideal]['tv_u'].values()) > 16000

@@ -118,7 +118,8 @@ def _converges(value: int | None, best: float | None = None) -> str:
 def render(record: dict[str, Any]) -> dict[str, str]:
     """Return each table of the manual as Markdown, by name (the keys of ``PAGES``)."""
     out = {}
-    lines = ['| Method | Converges at | Final RMSE (m) | Final MaxAE (m) | Final tv_u (A) | '
+    lines = ['| Method | Converges at | Final RMSE (m) | Final MaxAE (m) | '
+             'Final tv_u, sum of the 3 axes (A) | '
              'Peak current (A) |', '| --- | --- | --- | --- | --- | --- |']
     for s in record['compare']:
         lines.append(f'| {NAMES[s["method"]]} | '
@@ -137,7 +138,8 @@ def render(record: dict[str, Any]) -> dict[str, str]:
         f'{shaped["tv_u_last"]:.0f} A ({shaped["tv_u_max"]:.0f}) |',
         f'| RMSE at iteration {COMPARE_TRIALS} | {_sci(paper["final_rmse"])} m | '
         f'{_sci(shaped["final_rmse"])} m |'])
-    lines = ['| Scenario | Final RMSE (m) | Final MaxAE (m) | Converges at | Final tv_u (A) |',
+    lines = ['| Scenario | Final RMSE (m) | Final MaxAE (m) | Converges at | '
+             'Final tv_u, sum of the 3 axes (A) |',
              '| --- | --- | --- | --- | --- |']
     for s in record['sweep']:
         if s['status'] != 'complete':
