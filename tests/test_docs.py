@@ -337,6 +337,17 @@ def test_the_link_check_can_fail():
 
 # The front page
 
+IMAGE = re.compile(r'!\[[^\]]*\]\(([^)\s]+)\)')
+
+
+def test_every_image_exists():
+    """Each image a page shows (the README's figure among them) is a file of the repository."""
+    shown = [(page, target) for page in pages() for target in IMAGE.findall(page.read_text())]
+    assert any(page.name == 'README.md' for page, _ in shown)
+    for page, target in shown:
+        assert (page.parent / target).is_file(), f'{_name(page)}: image {target} is missing'
+
+
 def test_the_readme_is_a_front_page():
     """At most README_MAX_LINES lines, with the two commands and links into the manual."""
     text = README.read_text()
