@@ -177,6 +177,7 @@ def test_the_ideal_plant_orderings_the_pages_state(computed):
             assert min(w['st', ideal, s], w['gst', ideal, s]) < 1.2 * w['gist_ilc', ideal, s], s
     best = {s: min(v for (m, g, sc), v in w.items() if sc == s) for s in model}
     assert sum(w['noilc', matrix.TUNED, s] == best[s] for s in model) == 7
+    assert w['noilc', matrix.TUNED, 'nominal'] == best['nominal']
     assert w['noilc', matrix.TUNED, 'nominal'] * 12 < w['pid', matrix.PAPER, 'nominal']
     assert max(w['noilc', matrix.TUNED, s] for s in model) < 2.2e-6
     assert max(w['pid_ilc', matrix.TUNED, s] for s in model) < 1.7e-6
@@ -205,7 +206,10 @@ def test_the_realistic_verdict_the_pages_state(computed):
     assert first(computed['boundary'], 'mode_frequency', ('gist_ilc', tuned), ('pid', tuned),
                  2.0) is None
     # The PID tuned for the worst plant: flat, the best worst case, far worse nominally.
-    assert all(15e-6 < w['pid', tuned, s] < 25e-6 for s in real)
+    assert all(20e-6 < w['pid', tuned, s] < 24e-6 for s in real)
+    pid_gains = readme_tables.gains.tuned_gains(readme_tables.gains.packaged_tuned_folder(),
+                                                readme_tables.load_scenario())['pid']
+    assert 7.5 < pid_gains.gains.bandwidth < 8.0  # Hz, down from the ideal-plant 44 Hz
     verdict = readme_tables.verdict(computed)
     assert min(verdict.values(), key=lambda v: v['worst']) is verdict['pid', tuned]
     assert w['pid', tuned, 'nominal'] > 50 * w['pid', ideal, 'nominal']
