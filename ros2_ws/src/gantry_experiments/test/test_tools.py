@@ -12,12 +12,21 @@ from pathlib import Path
 import pytest
 
 from gantry_common.files import DIR_MODE, FILE_MODE
-from gantry_experiments.cli import bag, compare, experiment, report, sweep, tune
+from gantry_experiments.cli import bag, compare, experiment, params, report, sweep, tune
 
 TOOLS = {'gantry-experiment': experiment, 'gantry-compare': compare, 'gantry-sweep': sweep,
-         'gantry-tune': tune, 'gantry-report': report, 'gantry-bag': bag}
+         'gantry-tune': tune, 'gantry-report': report, 'gantry-bag': bag,
+         'gantry-params': params}
 TINY = 'samples_per_trial:=300'
 PACKAGE_XML = Path(__file__).resolve().parents[1] / 'package.xml'
+
+
+def test_every_installed_tool_is_checked_here():
+    """TOOLS is every gantry-* command of the package, so a new tool gets these checks too."""
+    from importlib.metadata import entry_points
+    installed = {p.name for p in entry_points(group='console_scripts')
+                 if p.name.startswith('gantry-') and p.value.startswith('gantry_experiments.')}
+    assert installed == set(TOOLS)
 
 
 def parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:

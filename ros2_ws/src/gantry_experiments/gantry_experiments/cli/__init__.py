@@ -13,6 +13,8 @@ import re
 import sys
 from importlib import metadata
 
+from gantry_common.spec import ConfigError
+
 PACKAGE = 'gantry_experiments'
 
 
@@ -64,3 +66,14 @@ def interrupted(prog: str, note: str = '') -> int:
     """Print ``<prog>: interrupted<note>`` on stderr; return 130, as after Ctrl-C."""
     print(f'{prog}: interrupted{note}', file=sys.stderr)
     return 130
+
+
+def print_listing(args: argparse.Namespace, tool: str) -> int:
+    """Print the listing ``args`` asks for (or refuse, as ``tool``); return the exit status."""
+    from gantry_experiments.params import listing  # the specs: only when listing
+    try:
+        text = listing(args)
+    except ConfigError as exc:
+        return refuse(tool, exc)
+    sys.stdout.write(text)
+    return 0

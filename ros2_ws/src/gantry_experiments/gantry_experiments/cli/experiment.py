@@ -22,7 +22,8 @@ from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
 from gantry_common.timing import CLOCK_MODES, WALL
 from gantry_experiments import params
-from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
+from gantry_experiments.cli import (description_of, done, interrupted, new_parser, print_listing,
+                                    refuse)
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from gist_controller.laws import LAW_PARAMETER
 from ilc_core.parameters import check_read
@@ -113,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.list_params:
-        return list_params(args)
+        return print_listing(args, 'gantry-experiment')
     if args.out is None:
         parser.error('the following arguments are required: --out')
     if args.law is not None or args.list_format != 'text':
@@ -132,16 +133,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     # A folder of another run (or anyone's) keeps its modes: only a new one or a resumed one.
     with terminate_as_interrupt(), private_outputs(args.out, markers=(SUMMARY,)):
         return run(args)
-
-
-def list_params(args: argparse.Namespace) -> int:
-    """Print the parameter listing (``--list-params``); return the exit status."""
-    try:
-        text = params.listing(args)
-    except ConfigError as exc:
-        return refuse('gantry-experiment', exc)
-    sys.stdout.write(text)
-    return 0
 
 
 def run(args: argparse.Namespace) -> int:

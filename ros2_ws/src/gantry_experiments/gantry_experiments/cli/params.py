@@ -18,16 +18,14 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from gantry_common.spec import ConfigError
 from gantry_experiments import params
-from gantry_experiments.cli import refuse
+from gantry_experiments.cli import new_parser, print_listing
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(
-        prog='gantry-params', description='List every scenario parameter: name (as --set '
-        'takes it), default, unit, range, the laws that read it, and what it is.')
+    parser = new_parser('gantry-params', 'List every scenario parameter: name (as --set '
+                        'takes it), default, unit, range, the laws that read it, and what it is.')
     params.add_arguments(parser)
     parser.add_argument('--config', type=Path, default=None,
                         help='take the defaults from this scenario YAML (default: the '
@@ -37,13 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
-    args = build_parser().parse_args(argv)
-    try:
-        text = params.listing(args)
-    except ConfigError as exc:
-        return refuse('gantry-params', exc)
-    sys.stdout.write(text)
-    return 0
+    return print_listing(build_parser().parse_args(argv), 'gantry-params')
 
 
 if __name__ == '__main__':
