@@ -76,15 +76,21 @@ def test_in_time_the_wall_clock_plant_is_the_lockstep_plant_bit_for_bit():
     assert figures.overruns == (0, 0, 0) and figures.samples == samples
 
 
+def applied_commands(samples: int, missing: set[tuple[str, int]]) -> list[list[float]]:
+    """Return the currents the plant applies: command(k), or the axis's last one if missing."""
+    applied = [list(command(k)) for k in range(samples)]
+    for axis, k in sorted(missing, key=lambda m: m[1]):
+        j = api.AXES.index(axis)
+        applied[k][j] = applied[k - 1][j]
+    return applied
+
+
 def test_a_missed_command_is_held_and_counted():
     samples = 12
     missing = {('x2', 4), ('x2', 5), ('y', 9)}
     wall = wall_session(samples)
     run_wall(wall, samples, missing)
-    applied = [list(command(k)) for k in range(samples)]
-    for axis, k in sorted(missing, key=lambda m: m[1]):
-        j = api.AXES.index(axis)
-        applied[k][j] = applied[k - 1][j]
+    applied = applied_commands(samples, missing)
     lock = lockstep_session(samples)
     run_lockstep(lock, applied)
     assert wall.state == api.STATE_DONE
@@ -101,10 +107,7 @@ def test_a_command_delay_acts_on_the_currents_the_wall_clock_applied():
     missing = {('x1', 3), ('y', 7), ('y', 8)}
     wall = wall_session(samples, overrides=[f'plant.command_delay:={delay}'])
     run_wall(wall, samples, missing)
-    applied = [list(command(k)) for k in range(samples)]
-    for axis, k in sorted(missing, key=lambda m: m[1]):
-        j = api.AXES.index(axis)
-        applied[k][j] = applied[k - 1][j]
+    applied = applied_commands(samples, missing)
     lock = lockstep_session(samples)
     run_lockstep(lock, [[0.0] * 3] * delay + applied[:-delay])
     assert wall.state == api.STATE_DONE
