@@ -176,7 +176,10 @@ def group_plan(design: NormOptimalDesign, axes: tuple[int, ...], sample_time: fl
     gain_q = np.block([[weight[i, j] * blocks[i].T for j in range(len(axes))]
                        for i in range(len(axes))])
     columns = [block[:, 0] for block in blocks]
-    normal = np.block([[weight[i, j] * toeplitz_gram(columns[i], columns[j])
+    # G_j'G_i = (G_i'G_j)': each off-diagonal gram once, the lower block its transpose.
+    grams = {(i, j): toeplitz_gram(columns[i], columns[j])
+             for i in range(len(axes)) for j in range(i, len(axes))}
+    normal = np.block([[weight[i, j] * (grams[i, j] if i <= j else grams[j, i].T)
                         for j in range(len(axes))] for i in range(len(axes))])
     normal[np.diag_indices_from(normal)] += design.input_weight + design.change_weight
     return GroupPlan(axes, gain_q, cho_factor(normal, lower=True), design.input_weight)
