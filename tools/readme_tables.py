@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from gantry_common.interface import AXES
 from gantry_experiments.studies import (boundary, gains, matrix, methods, parallel, scenarios,
                                         scores)
 from ilc_core.scenario_file import load_scenario
@@ -232,7 +233,7 @@ def verdict(record: dict[str, Any]) -> dict[tuple[str, str], dict[str, Any]]:
             'worst': real[where], 'scenario': where,
             'ideal': max(cells[s]['worst_maxae'] for s in scenarios.MODEL_SCENARIOS),
             'tv_u': {a: max(cells[s][f'final_tv_u_{a}'] for s in scenarios.REALISTIC_SCENARIOS)
-                     for a in ('x1', 'x2', 'y')}}
+                     for a in AXES}}
     return out
 
 
@@ -247,7 +248,7 @@ def render_verdict(v: dict[tuple[str, str], dict[str, Any]]) -> str:
              '| Where | Final tv_u per axis X1 / X2 / Y, highest over realistic (A) |',
              '| --- | --- | --- | --- | --- | --- |']
     for (method, label), row in v.items():
-        tv = ' / '.join(_amps(row['tv_u'][a]) for a in ('x1', 'x2', 'y'))
+        tv = ' / '.join(_amps(row['tv_u'][a]) for a in AXES)
         lines.append(f'| {TUNED_NAMES[method]} | {GAIN_NAMES[label]} | {_um(row["ideal"])} | '
                      f'{_um(row["worst"])} | {SCENARIO_NAMES[row["scenario"]]} | {tv} |')
     return '\n'.join(lines)
@@ -267,7 +268,7 @@ def realistic_goal(record: dict[str, Any]) -> dict[str, Any]:
     there = max(scenarios.REALISTIC_SCENARIOS, key=lambda s: pid[s]['worst_maxae'])
     ratio = pid[there]['worst_maxae'] / gist[there]['worst_maxae']
     tv = {a: gist[there][f'final_tv_u_{a}'] / pid[there][f'final_tv_u_{a}']
-          for a in ('x1', 'x2', 'y')}
+          for a in AXES}
     return {'scenario': there, 'pid': pid[there]['worst_maxae'],
             'gist': gist[there]['worst_maxae'], 'ratio': ratio, 'tv_u_ratio': tv,
             'met': {'maxae': ratio >= GOAL_FACTOR,
@@ -279,7 +280,7 @@ def render_realistic_goal(g: dict[str, Any]) -> str:
     if not g:
         return ''
     yes = {True: 'met', False: '**not met**'}
-    tv = ' / '.join(f'{g["tv_u_ratio"][a]:.3g}×' for a in ('x1', 'x2', 'y'))
+    tv = ' / '.join(f'{g["tv_u_ratio"][a]:.3g}×' for a in AXES)
     return '\n'.join([
         '| Goal: tuned GIST-ILC against tuned PID on the PID\'s worst realistic scenario '
         f'({SCENARIO_NAMES[g["scenario"]]}) | Measured | |', '| --- | --- | --- |',

@@ -116,9 +116,8 @@ def monte_carlo_scenario(base: Scenario, draw: Mapping[str, float]) -> Scenario:
         change['command_delay'] = int(draw['command_delay'])
         change['amplifier_bandwidth'] = draw['amplifier_bandwidth']
         change['encoder_noise'] = draw['encoder_noise']
-        change.update(mode_change(draw['mode_frequency']))
-        change['mode_damping'] = (draw['mode_damping'],) * 3
-        change['mode_mass_fraction'] = (draw['mode_mass_fraction'],) * 3
+        for name in ('mode_frequency', 'mode_damping', 'mode_mass_fraction'):
+            change[name] = (draw[name],) * 3  # one mode, the same on every axis
     return with_plant(base, change)
 
 
@@ -185,9 +184,9 @@ def draw_limits(count: int, seed: int) -> list[dict[str, float]]:
     """
     plants = draw_plants(count, seed)
     u = np.random.default_rng([seed, 1]).random((count, len(LIMITS_DRAWN)))
+    low, high = BANDWIDTH_RANGE
+    mode_low, mode_high = MODE_RANGE
     for plant, row in zip(plants, u):
-        low, high = BANDWIDTH_RANGE
-        mode_low, mode_high = MODE_RANGE
         plant.update({
             'command_delay': float(DELAYS[min(int(row[0] * len(DELAYS)), len(DELAYS) - 1)]),
             'amplifier_bandwidth': float(low * (high / low) ** row[1]),
