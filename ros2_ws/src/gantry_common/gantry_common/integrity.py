@@ -5,6 +5,9 @@ Integrity of a trial's data, free of ROS: who may publish, and what one sample m
   on the guarded topics with the expected graph of :mod:`gantry_common.interface`.
   rclpy's MessageInfo carries no publisher GID on the pip wheels, so a message cannot be
   traced to its sender; the graph is checked before and after each trial instead.
+- :class:`ParticipantBook` remembers which ROS nodes each DDS participant has hosted, so
+  that a writer that comes back without its node information (a node stalled past its
+  DDS lease, see below) is still known as the node it is.
 - :class:`SampleLedger` keeps the content of every sample seen on a topic during one
   trial. The same content again is a redelivery (dropped and counted); other content
   for a sample already seen is a conflict, and the trial it belongs to cannot be kept.
@@ -12,7 +15,7 @@ Integrity of a trial's data, free of ROS: who may publish, and what one sample m
 
 from __future__ import annotations
 
-from typing import Hashable, Mapping, Sequence
+from typing import Hashable, Iterable, Mapping, NamedTuple, Sequence
 
 from gantry_common.interface import expected_publishers
 
@@ -24,32 +27,100 @@ ROOT_NAMESPACE = '/'
 """The graph's nodes live in the root namespace; a namesake elsewhere is foreign."""
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 """rmw's name for an endpoint whose node is not known (yet, or at all: a non-ROS writer)."""
+PARTICIPANT_PREFIX = 12
+"""Bytes of an endpoint's GID that name its DDS participant (the RTPS GUID prefix)."""
 
 
-def foreign_publishers(observed: Mapping[str, Sequence[tuple[str, str]]],
-                       expected: Mapping[str, frozenset[str]] | None = None) -> list[str]:
+class Publisher(NamedTuple):
+    """One publisher on a topic, as graph introspection reports it."""
+
+    node_name: str
+    node_namespace: str
+    gid: bytes = b''
+    """The endpoint's GID (rmw ``endpoint_gid``); its first bytes name the participant."""
+
+    @property
+    def participant(self) -> bytes:
+        """Return the GUID prefix of the participant that holds the writer (b'' if none)."""
+        return self.gid[:PARTICIPANT_PREFIX]
+
+
+class ParticipantBook:
+    """
+    The ROS nodes each DDS participant has been seen to host.
+
+    A participant announces its nodes once, on ``ros_discovery_info`` (transient local).
+    When a process stalls past the DDS lease (SIGSTOP, a long swap-in), every other
+    participant drops it; when it continues, its writers are discovered again, but a
+    reader that already holds that announcement's sequence number does not take it again,
+    so the writers stay ``_NODE_NAME_UNKNOWN_`` until the node creates or destroys an
+    entity. The book keeps what each participant was seen to host, so such a writer is
+    known by its GUID prefix for the node it is. A writer of a participant never seen
+    with a node (a non-ROS writer, or a new process not yet announced) stays unknown.
+    """
+
+    def __init__(self) -> None:
+        """Start with no participant known."""
+        self._nodes: dict[bytes, set[tuple[str, str]]] = {}
+
+    def learn(self, observed: Mapping[str, Iterable[Publisher]]) -> None:
+        """Note the node of every publisher whose node and participant are both known."""
+        for publishers in observed.values():
+            for publisher in publishers:
+                if publisher.node_name != UNKNOWN_NODE and publisher.participant:
+                    self._nodes.setdefault(publisher.participant, set()).add(
+                        (publisher.node_name, publisher.node_namespace))
+
+    def nodes_of(self, publisher: Publisher) -> frozenset[tuple[str, str]]:
+        """Return the (name, namespace) of the nodes seen on ``publisher``'s participant."""
+        if not publisher.participant:
+            return frozenset()
+        return frozenset(self._nodes.get(publisher.participant, ()))
+
+
+def foreign_publishers(observed: Mapping[str, Sequence[tuple[str, str] | Publisher]],
+                       expected: Mapping[str, frozenset[str]] | None = None,
+                       book: ParticipantBook | None = None) -> list[str]:
     """
     Return one readable line per unexpected publisher; an empty list means clean.
 
-    ``observed`` maps each guarded topic to the ``(node_name, node_namespace)`` of every
-    publisher on it. A publisher is unexpected when its node is not listed for the topic
-    or lives in another namespace. Two publishers of one listed name pass: that is what
-    a restarted node looks like until the DDS lease of the killed one expires (seconds
-    to tens of seconds). A foreign node that takes a listed name is therefore not seen
-    here; the samples it sends still meet the :class:`SampleLedger` checks.
+    ``observed`` maps each guarded topic to the publishers on it: :class:`Publisher`, or
+    plain ``(node_name, node_namespace)`` pairs. A publisher is unexpected when its node
+    is not listed for the topic or lives in another namespace. Two publishers of one
+    listed name pass: that is what a restarted node looks like until the DDS lease of the
+    killed one expires (seconds to tens of seconds). A foreign node that takes a listed
+    name is therefore not seen here; the samples it sends still meet the
+    :class:`SampleLedger` checks.
+
+    A publisher of no known node is unexpected unless ``book`` knows its participant as
+    the host of a node listed for the topic (a node that came back after a stall past
+    the DDS lease); then it is that node's.
     """
     expected = expected_publishers() if expected is None else expected
     problems = []
     for topic in sorted(expected):
-        for name, namespace in observed.get(topic, ()):
+        for publisher in observed.get(topic, ()):
+            name, namespace = publisher[0], publisher[1]
             if name == UNKNOWN_NODE:
-                problems.append(f'{topic}: a publisher of no known node (a DDS writer '
-                                'without ROS node information, or one just discovered)')
+                hosts = book.nodes_of(Publisher(*publisher)) if book is not None else ()
+                if not any(host in expected[topic] and space == ROOT_NAMESPACE
+                           for host, space in hosts):
+                    problems.append(unknown_writer_problem(topic, hosts))
             elif name not in expected[topic] or namespace != ROOT_NAMESPACE:
                 full = namespace.rstrip('/') + '/' + name
                 problems.append(f'{topic}: foreign publisher {full} (node {name!r}, '
                                 f'namespace {namespace!r})')
     return problems
+
+
+def unknown_writer_problem(topic: str, hosts: Iterable[tuple[str, str]]) -> str:
+    """Return the line for a writer of no known node; ``hosts``: its participant's nodes."""
+    names = sorted(space.rstrip('/') + '/' + host for host, space in hosts)
+    if names:
+        return (f'{topic}: a publisher of no known node, on the participant of '
+                f'{", ".join(names)}, which does not publish here')
+    return (f'{topic}: a publisher of no known node (a DDS writer without ROS node '
+            'information, or one just discovered)')
 
 
 class SampleLedger:

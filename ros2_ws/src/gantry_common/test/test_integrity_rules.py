@@ -1,8 +1,8 @@
 """The integrity rules, free of ROS: foreign publishers and the sample ledger."""
 
 from gantry_common import interface as api
-from gantry_common.integrity import (CONFLICT, NEW, REDELIVERY, UNKNOWN_NODE, SampleLedger,
-                                     foreign_publishers)
+from gantry_common.integrity import (CONFLICT, NEW, REDELIVERY, UNKNOWN_NODE, ParticipantBook,
+                                     Publisher, SampleLedger, foreign_publishers)
 
 
 def clean_graph() -> dict:
@@ -83,3 +83,67 @@ def test_the_ledger_forgets_from_a_sample_on():
     ledger.forget_from(0)
     assert not any(ledger.seen(key, k) for key in 'ab' for k in range(6))
     assert ledger.offer('a', 0, 'again') == NEW
+
+
+PLANT_PARTICIPANT = bytes(range(12))
+CONTROLLERS_PARTICIPANT = bytes(range(100, 112))
+
+
+def endpoint(participant: bytes, entity: int) -> bytes:
+    """Return an endpoint GID: the participant's 12-byte prefix, then its entity id."""
+    return participant + entity.to_bytes(4, 'big')
+
+
+def seen(name: str, participant: bytes, entity: int, namespace: str = '/') -> Publisher:
+    """Return a publisher as introspection reports it, with its GID."""
+    return Publisher(name, namespace, endpoint(participant, entity))
+
+
+def test_a_writer_that_lost_its_node_is_known_by_its_participant():
+    """After a stall past the lease, a known participant's writer is still its node's."""
+    book = ParticipantBook()
+    book.learn({api.JOINT_STATES: [seen(api.PLANT_NODE, PLANT_PARTICIPANT, 1)],
+                api.COMMAND: [seen(api.controller_node(a), CONTROLLERS_PARTICIPANT, i)
+                              for i, a in enumerate(api.AXES)]})
+    observed = clean_graph()
+    # The plant's writers come back without node information: the same participant.
+    observed[api.JOINT_STATES] = [Publisher(UNKNOWN_NODE, '_NODE_NAMESPACE_UNKNOWN_',
+                                            endpoint(PLANT_PARTICIPANT, 7))]
+    assert foreign_publishers(observed, book=book) == []
+    # Without the book (or with another participant) it is unknown, as before.
+    assert 'no known node' in foreign_publishers(observed)[0]
+    observed[api.JOINT_STATES].append(Publisher(UNKNOWN_NODE, '', endpoint(bytes(12), 1)))
+    (problem,) = foreign_publishers(observed, book=book)
+    assert api.JOINT_STATES in problem and 'no known node' in problem
+
+
+def test_a_known_participant_is_still_refused_on_a_topic_its_nodes_do_not_publish():
+    """The controllers' participant writing the plant's states is named, not let through."""
+    book = ParticipantBook()
+    book.learn({api.COMMAND: [seen('gist_controller_x1', CONTROLLERS_PARTICIPANT, 1),
+                              seen('gist_controller_y', CONTROLLERS_PARTICIPANT, 2)]})
+    observed = clean_graph()
+    observed[api.JOINT_STATES].append(Publisher(UNKNOWN_NODE, '',
+                                                endpoint(CONTROLLERS_PARTICIPANT, 9)))
+    (problem,) = foreign_publishers(observed, book=book)
+    assert problem.startswith(api.JOINT_STATES)
+    assert '/gist_controller_x1, /gist_controller_y' in problem
+    # The composed participant hosts all three controllers: any of them may command.
+    observed = clean_graph()
+    observed[api.COMMAND].append(Publisher(UNKNOWN_NODE, '', endpoint(CONTROLLERS_PARTICIPANT,
+                                                                     3)))
+    assert foreign_publishers(observed, book=book) == []
+
+
+def test_the_book_learns_only_named_nodes_and_never_a_namesake_elsewhere():
+    """Unknown writers teach nothing; a participant seen in another namespace stays foreign."""
+    book = ParticipantBook()
+    other = bytes(range(50, 62))
+    book.learn({api.COMMAND: [Publisher(UNKNOWN_NODE, '', endpoint(other, 1)),
+                              seen('gist_controller_x1', PLANT_PARTICIPANT, 1, '/other')]})
+    assert book.nodes_of(Publisher(UNKNOWN_NODE, '', endpoint(other, 2))) == frozenset()
+    assert book.nodes_of(Publisher(UNKNOWN_NODE, '')) == frozenset()
+    observed = clean_graph()
+    observed[api.COMMAND].append(Publisher(UNKNOWN_NODE, '', endpoint(PLANT_PARTICIPANT, 5)))
+    (problem,) = foreign_publishers(observed, book=book)
+    assert '/other/gist_controller_x1' in problem

@@ -30,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
-from gantry_common.integrity import foreign_publishers
+from gantry_common.integrity import Publisher, foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
 from gantry_common.wall_figures import WallClockFigures
@@ -94,7 +94,8 @@ class GraphCalls:
     ``_summary_pub``, its clients ``_plant_reset``, ``_plant_start``, ``_plant_status_client``
     and ``_controller_resets``), its run options ``_options``, and what its callbacks keep
     (``records``, ``plant_timing``, ``skipped``, ``record_problems``, ``stale``, ``_plant_status``,
-    ``_continue_requested``, and ``instances``, the instance each node last answered as;
+    ``_continue_requested``, ``instances``, the instance each node last answered as, and
+    ``participants``, the nodes each DDS participant was seen to host;
     :meth:`wake` ends a spin slice). :meth:`attach` before use.
     """
 
@@ -370,8 +371,15 @@ class GraphCalls:
                         'discovery to settle')
 
     def foreign_publishers(self) -> list[str]:
-        """Return the foreign publishers on the guarded topics (graph introspection)."""
-        observed = {topic: [(i.node_name, i.node_namespace)
+        """
+        Return the foreign publishers on the guarded topics (graph introspection).
+
+        Every look teaches ``participants`` (a ParticipantBook) which nodes each DDS
+        participant hosts, so a node that comes back from a stall past its lease without
+        its node information is still recognised by its writers' GUID prefix.
+        """
+        observed = {topic: [Publisher(i.node_name, i.node_namespace, bytes(i.endpoint_gid))
                             for i in self.get_publishers_info_by_topic(topic)]
                     for topic in api.expected_publishers()}
-        return foreign_publishers(observed)
+        self.participants.learn(observed)
+        return foreign_publishers(observed, book=self.participants)

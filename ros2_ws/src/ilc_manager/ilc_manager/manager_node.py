@@ -33,6 +33,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
+from gantry_common.integrity import ParticipantBook
 from gantry_common.messages import read_record_message, status_from_message
 from gantry_common.records import RecordError, RecordTable
 from gantry_common.node_main import declare_node_options, run_node
@@ -140,6 +141,7 @@ class ManagerNode(GraphCalls, Node):
         self.record_problems: list[str] = []
         self.stale: dict[str, int] = {}
         self.instances: dict[str, str] = {}  # node name -> the instance it answered as
+        self.participants = ParticipantBook()  # which nodes each DDS participant hosts
         self.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
         for name, topic, msgtype in (
