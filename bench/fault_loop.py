@@ -17,7 +17,7 @@ Ctrl-C, SIGTERM or SIGHUP stop the loop: pytest gets SIGINT (its fixtures stop t
 graphs), and every process a run started that is still there after is killed (each carries
 ``GANTRY_FAULT_LOOP_RUN`` in its environment).
 
-    python bench/fault_loop.py [--runs 5] [--load 2] [-k EXPR] [--files FILE ...]
+    python bench/fault_loop.py [--runs 5] [--load 2] [-k EXPR] [--marks EXPR] [--files FILE ...]
 """
 
 from __future__ import annotations
@@ -36,7 +36,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_FILES = ('tests/test_graph.py', 'tests/test_faults.py', 'tests/test_recovery.py',
-                 'tests/test_soak.py', 'tests/test_integrity.py')
+                 'tests/test_soak.py', 'tests/test_integrity.py', 'tests/test_stall_window.py',
+                 'tests/test_stall_matrix.py')
+MARKS = ''
+"""Each run's marker expression: none, so that the stall matrix, which ``make test`` leaves
+out (marker ``stall_matrix`` in pytest.ini), runs here; ``--marks`` narrows it."""
 BUSY = 'while True: pass'
 """What each load process runs: one core's worth of pure CPU."""
 MESSAGE_WIDTH = 160
@@ -122,14 +126,16 @@ def repo_relative(name: str) -> str:
         raise SystemExit(f'error: {name} is outside the repository {REPO}') from None
 
 
-def run_once(index: int, files: list[str], keyword: str | None, folder: Path) -> Run:
+def run_once(index: int, files: list[str], keyword: str | None, folder: Path,
+             marks: str = MARKS) -> Run:
     """Run pytest once over ``files``; return its outcomes and wall time."""
     junit = folder / f'run_{index:03d}.xml'
     log = folder / f'run_{index:03d}.log'
     # Each run's temporary folders (node logs, consoles, results) stay in its own folder:
     # pytest would delete them three sessions later, before a failure could be read.
     command = [sys.executable, '-m', 'pytest', *files, '-q', '-p', 'no:cacheprovider',
-               '--junitxml', str(junit), '--basetemp', str(folder / f'tmp_{index:03d}')]
+               '-m', marks, '--junitxml', str(junit),
+               '--basetemp', str(folder / f'tmp_{index:03d}')]
     if keyword is not None:
         command += ['-k', keyword]
     start = time.monotonic()
@@ -259,6 +265,9 @@ def main() -> int:
                         help='CPU-bound busy processes beside the tests (default 0)')
     parser.add_argument('-k', dest='keyword', default=None,
                         help="passed to pytest's -k to select tests")
+    parser.add_argument('--marks', default=MARKS,
+                        help="passed to pytest's -m (default: every test, the stall matrix too; "
+                        "'not stall_matrix' leaves it out)")
     parser.add_argument('--files', nargs='+', default=None,
                         help='test files, relative to the repository root (default: '
                         + ', '.join(DEFAULT_FILES) + ', those that exist)')
@@ -279,6 +288,7 @@ def main() -> int:
     folder = Path(tempfile.mkdtemp(prefix='fault_loop-'))
     print(f'{args.runs} runs of: {" ".join(files)}'
           + (f' -k {args.keyword!r}' if args.keyword else '')
+          + (f' -m {args.marks!r}' if args.marks else '')
           + (f', with {args.load} busy processes beside them' if args.load else '')
           + f' (load average at the start: {os.getloadavg()[0]:.2f})\noutput in {folder}')
     runs: list[Run] = []
@@ -287,7 +297,7 @@ def main() -> int:
     try:
         with cpu_load(args.load):
             for index in range(1, args.runs + 1):
-                runs.append(run_once(index, files, args.keyword, folder))
+                runs.append(run_once(index, files, args.keyword, folder, args.marks))
                 print(summarize(runs[-1]) + f' (load average {os.getloadavg()[0]:.2f})',
                       flush=True)
     except KeyboardInterrupt:

@@ -10,6 +10,12 @@ condition is not supported there), and its timers fire only when spin is given a
 timeout. So every node spins with ``spin_until_future_complete(stop, timeout)``; our
 own handlers only record the signal, and a 20 Hz timer on the node completes ``stop``.
 Both executors stop within about 0.2 s this way.
+
+A process stopped past the DDS lease (SIGSTOP, a long swap-in) is forgotten by every other
+participant; when it continues, its writers are found again but without their ROS node
+information (see :class:`gantry_common.integrity.ParticipantBook`). The same 20 Hz timer
+notices the gap and announces the process's nodes again (:func:`announce_nodes`), so that
+every observer, ``ros2 node list`` included, knows them again within a second.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 import uuid
 from typing import Callable
 
@@ -26,6 +33,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from std_msgs.msg import Empty
 
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
@@ -73,12 +81,33 @@ SPIN_TIMEOUT = 1e9
 """Timeout of the top-level spin: any finite value makes EventsExecutor timers fire [s]."""
 
 
+CHECK_PERIOD = 0.05
+"""Period of the signal check, which also watches for a stopped process [s]."""
+STOPPED_GAP = 2.0
+"""Two checks this far apart mean the process was stopped: announce its nodes again. Below
+the graph's 5 s DDS lease; a gap that only load made costs one needless announcement [s]."""
+ANNOUNCE_TOPIC = '~/_announce'
+"""A hidden topic whose publisher, created and destroyed, makes rmw announce the nodes."""
+
+
+def announce_nodes(node: Node) -> None:
+    """
+    Make this process's DDS participant announce its ROS nodes again.
+
+    rmw publishes the participant's node list (``ros_discovery_info``) whenever one of its
+    entities is created or destroyed: a publisher that lives for one call does it.
+    """
+    node.destroy_publisher(node.create_publisher(Empty, ANNOUNCE_TOPIC, 1))
+
+
 class StopSignals:
     """
     SIGINT, SIGTERM and SIGHUP, turned into a future that the executor can wait on.
 
     :meth:`attach` adds the 20 Hz check timer to a node (before the node is added to an
     executor); :meth:`install` replaces the signal handlers (after the executor exists).
+    The timer also announces the nodes again after the process was stopped (a gap of
+    :data:`STOPPED_GAP` between two checks); ``announcements`` counts those.
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -88,6 +117,9 @@ class StopSignals:
         """Start with no signal received."""
         self.received: list[int] = []
         self.future = Future()
+        self.announcements = 0
+        self._node: Node | None = None
+        self._last_check = 0.0
 
     @property
     def requested(self) -> bool:
@@ -96,7 +128,9 @@ class StopSignals:
 
     def attach(self, node: Node) -> None:
         """Check for a signal 20 times a second on ``node``."""
-        node.create_timer(0.05, self._check)
+        self._node = node
+        self._last_check = time.monotonic()
+        node.create_timer(CHECK_PERIOD, self._check)
 
     def install(self) -> None:
         """Handle :attr:`SIGNALS` by recording them."""
@@ -109,6 +143,11 @@ class StopSignals:
     def _check(self) -> None:
         if self.received and not self.future.done():
             self.future.set_result(self.received[0])
+        now = time.monotonic()
+        if now - self._last_check > STOPPED_GAP and self._node is not None:
+            announce_nodes(self._node)
+            self.announcements += 1
+        self._last_check = now
 
 
 def init_without_signal_handlers(args: list[str] | None = None, **kwargs) -> None:
