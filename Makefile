@@ -25,7 +25,7 @@ BUILD_ENV := $(WS)/build-env.txt
 .PHONY: demo test setup build clean lock bench docs FORCE
 
 demo: build
-	@out=$(DEMO_OUT); \
+	@out=$(DEMO_OUT); mkdir -p "$$(dirname "$$out")"; \
 	$(VENV)/bin/gantry-experiment --backend graph --trials $(TRIALS) --out $$out && \
 	$(VENV)/bin/gantry-report $$out
 

@@ -67,14 +67,31 @@ def read_series(path: Path) -> dict[str, np.ndarray]:
     return {name: rows[:, i] for i, name in enumerate(header)}
 
 
-def check_output_folder(root: Path) -> None:
-    """Raise ResultsError unless ``root`` is absent or empty (bar its own node logs)."""
+def check_output_folder(root: Path, resume: bool = False) -> None:
+    """
+    Raise ResultsError unless ``root`` can take the run, before anything is started.
+
+    A new run needs a folder that is absent or empty (bar its own node logs) in a folder
+    that exists: only the last folder of the path is created, so a mistyped path leaves no
+    stray folders. ``resume`` needs a folder that holds a run (its summary).
+    """
     root = Path(root)
+    if resume:
+        if not (root / SUMMARY).is_file():
+            state = 'does not exist' if not root.exists() else f'holds no {SUMMARY}'
+            raise ResultsError(f'{root}: no results to resume (the folder {state}); '
+                               '--resume completes an unfinished run in the --out folder '
+                               'that run wrote')
+        return
     if root.exists() and not root.is_dir():
         raise ResultsError(f'{root}: exists and is not a folder')
     if root.is_dir() and any(p.name not in ALLOWED_BEFORE for p in root.iterdir()):
         raise ResultsError(f'{root}: folder is not empty (it holds another run); '
                            'choose a new --out folder or remove this one')
+    parent = root.absolute().parent
+    if not parent.is_dir():
+        raise ResultsError(f'{root}: the folder {parent} does not exist; only the last '
+                           'folder of the path is created: create its parent first')
 
 
 def trial_entry(record: TrialRecord, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -106,7 +123,7 @@ class ResultsFolder:
         check_output_folder(self.root)
         try:
             for folder in (self.root, self.root / SERIES_DIR, self.root / MEMORY_DIR):
-                folder.mkdir(mode=0o750, parents=True, exist_ok=True)
+                folder.mkdir(mode=0o750, exist_ok=True)
                 os.chmod(folder, 0o750)
         except OSError as exc:
             raise ResultsError(f'{self.root}: cannot create the results folder: {exc}') from None

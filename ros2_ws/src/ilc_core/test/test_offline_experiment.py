@@ -177,3 +177,28 @@ def test_zero_trials_is_refused(tmp_path, capsys):
     """
     assert main(['--backend', 'offline', '--trials', '0', '--out', str(tmp_path / 'never')]) == 2
     assert '--trials' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('backend', ['offline', 'graph'])
+def test_resume_without_a_results_folder_is_refused_before_anything_starts(
+        tmp_path, capsys, backend):
+    """--resume of an absent or empty folder: one message, exit 2, nothing created."""
+    for out in (tmp_path / 'absent', tmp_path / 'empty'):
+        if out.name == 'empty':
+            out.mkdir()
+        assert main(['--backend', backend, '--trials', '1', '--out', str(out), '--resume',
+                     '--quiet']) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and str(out) in lines[0], lines
+        assert 'no results to resume' in lines[0]
+        assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize('backend', ['offline', 'graph'])
+def test_out_creates_only_its_last_folder(tmp_path, capsys, backend):
+    """A missing parent of --out is named, and no folder is made."""
+    out = tmp_path / 'a' / 'b' / 'run'
+    assert main(['--backend', backend, '--trials', '1', '--out', str(out), '--quiet']) == 2
+    err = capsys.readouterr().err
+    assert f'the folder {tmp_path / "a" / "b"} does not exist' in err
+    assert not (tmp_path / 'a').exists()

@@ -140,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     if args.clock is not None:
         args.overrides = [*args.overrides, f'{CLOCK_PARAMETER}:={args.clock}']
     try:
+        check_output_folder(args.out, args.resume)  # before anything starts or is created
         scenario = load_scenario(args.config, args.overrides)
         # One law runs: a gain block the user set for another law would change nothing.
         check_read(user_settings(args.config, args.overrides), scenario.law,
@@ -155,8 +156,6 @@ def run(args: argparse.Namespace) -> int:
         if args.backend == 'offline':
             run_offline_experiment(scenario, args.trials, args.out, args.quiet, args.resume)
         else:
-            if not args.resume:
-                check_output_folder(args.out)
             report = RunReport()
             status = run_graph(args.config or default_scenario_path(), args.overrides,
                                args.trials, args.out, args.layout, args.executor,
