@@ -26,7 +26,7 @@ from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.supervisor import (MAX_RESPAWNS, STOP_GRACE, RunReport,
                                                   graph_environment, graph_nodes, run_processes,
                                                   stop_processes)
-from ilc_manager.manager_node import MANAGER_OPTIONS
+from ilc_manager.run_options import RunOptions
 
 SLOWDOWN = float(os.environ.get('GANTRY_TEST_SLOWDOWN', '3'))
 """How much slower than the development machine CI may be."""
@@ -38,7 +38,7 @@ START_WALL = 5.0
 
 def option(name: str) -> float:
     """Return the default of one of the manager's run options."""
-    return float(MANAGER_OPTIONS[name][0])
+    return float(RunOptions.default(name))
 
 
 def deadline(seconds: float) -> float:

@@ -54,15 +54,20 @@ def descriptor_for(name: str, field_type: str, spec: Spec) -> ParameterDescripto
 
 
 def declare_record(node: Node, cls: type, prefix: str) -> list[str]:
-    """Declare every spec'd field of ``cls`` as ``prefix.field`` (no default); return names."""
+    """
+    Declare every spec'd field of ``cls`` as ``prefix.field``; return the names.
+
+    A field with a default (a run option) is declared with it; one without (a scenario
+    value) is declared by type only, and must come from the parameters file.
+    """
     names = []
     for field in dataclasses.fields(cls):
         if 'spec' not in field.metadata:
             continue
         name = f'{prefix}.{field.name}' if prefix else field.name
         field_type = str(field.type)
-        node.declare_parameter(name, _TYPES[field_type],
-                               descriptor_for(name, field_type, spec_of(field)))
+        value = _TYPES[field_type] if field.default is dataclasses.MISSING else field.default
+        node.declare_parameter(name, value, descriptor_for(name, field_type, spec_of(field)))
         names.append(name)
     return names
 

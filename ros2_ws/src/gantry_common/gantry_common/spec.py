@@ -45,6 +45,12 @@ def param(description: str, unit: str = '', **kwargs: Any) -> Any:
     return dataclasses.field(metadata={'spec': Spec(description, unit, **kwargs)})
 
 
+def option(default: Any, description: str, unit: str = '', **kwargs: Any) -> Any:
+    """Return a dataclass field with a default that carries a :class:`Spec` (a run option)."""
+    return dataclasses.field(default=default,
+                             metadata={'spec': Spec(description, unit, **kwargs)})
+
+
 def spec_of(field: dataclasses.Field) -> Spec:
     """Return the :class:`Spec` attached to a dataclass field."""
     return field.metadata['spec']

@@ -67,7 +67,8 @@ class GraphBackend:
         """Run the trials through ``node``, a ManagerNode attached to its executor."""
         self.node = node
         self.scenario = node.scenario
-        self.max_attempts = int(node.option('max_attempts'))
+        self.options = node.options
+        self.max_attempts = node.options.max_attempts
         self.final_status = None
         self.summary_msg = String()
         self._retrying = False
@@ -109,11 +110,11 @@ class GraphBackend:
         """
         node = self.node
         node.pause('announce', attempt)
-        self.guard(attempt.trial, float(node.option('foreign_timeout')))
+        self.guard(attempt.trial, self.options.foreign_timeout)
         # After an abort, or where the supervisor restarts nodes, a node may be coming up:
         # allow it the recovery time.
-        retry_timeout = float(node.option('recovery_timeout' if self._retrying
-                                          or node.option('respawn') else 'service_timeout'))
+        retry_timeout = (self.options.recovery_timeout if self._retrying or self.options.respawn
+                         else self.options.service_timeout)
         self._retrying = False
         node.announce(attempt, memory, self.trajectory)
         node.reset_graph(attempt, retry_timeout)
@@ -126,7 +127,7 @@ class GraphBackend:
         # The status topic is ordered: once READY of this reset is in, no status of an
         # earlier attempt can still arrive and be taken for this one.
         try:
-            node.spin_until(plant_ready, float(node.option('service_timeout')),
+            node.spin_until(plant_ready, self.options.service_timeout,
                             f'the plant to report ready for {attempt}')
         except TrialFailed as exc:  # restarted after its reset, say: run the attempt again
             raise AttemptAborted(f'{attempt}: {exc}') from None
@@ -177,7 +178,7 @@ class GraphBackend:
         waited for ``plant_timeout``): a trial that no live plant runs is never waited out.
         """
         node = self.node
-        plant_timeout = float(node.option('plant_timeout'))
+        plant_timeout = self.options.plant_timeout
         asked = [time.monotonic()]
         unanswered: list[float] = []  # when each ask in a row without an answer was sent
         final: list[TrialStatus] = []
@@ -225,7 +226,7 @@ class GraphBackend:
                 asked[0] = time.monotonic()
             return False
 
-        node.spin_until(finished, float(node.option('trial_timeout')), f'{attempt} to finish')
+        node.spin_until(finished, self.options.trial_timeout, f'{attempt} to finish')
         return final[0]
 
     def recover(self) -> None:
@@ -236,7 +237,7 @@ class GraphBackend:
     def before_commit(self, attempt: Attempt, entry: dict, folder: ResultsFolder) -> None:
         """Write the trial's rosbag from the recorded messages, stamped in sim time."""
         self.summary_msg = String(data=json.dumps(entry))
-        storage = self.node.option('bag_storage')
+        storage = self.options.bag_storage
         if storage == 'none':
             return
         record = attempt.record

@@ -20,7 +20,7 @@ attempt at a phase until ``~/fault_continue`` is called.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from typing import Callable
 
 from gantry_interfaces.msg import TrialStatus as TrialStatusMsg
 from gantry_interfaces.srv import GetStatus
@@ -92,16 +92,13 @@ class GraphCalls:
     The methods are the node's surface for the graph backend; they use the endpoints the
     node opens (its publishers ``_trial_pub``, ``_memory_pub``, ``_trajectory_pub``,
     ``_summary_pub``, its clients ``_plant_reset``, ``_plant_start``, ``_plant_status_client``
-    and ``_controller_resets``), its run options ``_options``, and what its callbacks keep
+    and ``_controller_resets``), its run options ``options`` (a
+    :class:`~ilc_manager.run_options.RunOptions`), and what its callbacks keep
     (``records``, ``plant_timing``, ``skipped``, ``record_problems``, ``stale``, ``_plant_status``,
     ``_continue_requested``, ``instances``, the instance each node last answered as, and
     ``participants``, the nodes each DDS participant was seen to host;
     :meth:`wake` ends a spin slice). :meth:`attach` before use.
     """
-
-    def option(self, name: str) -> Any:
-        """Return the run option ``name`` (one of :data:`MANAGER_OPTIONS`)."""
-        return self._options[name]
 
     def announce(self, attempt: AttemptId, memory: LearningMemory,
                  trajectory: JointTrajectory) -> None:
@@ -139,8 +136,8 @@ class GraphCalls:
         self._graph_executor = executor
         self._stop_requested = stop_requested
         self._say = say
-        self._respawn = bool(self._options['respawn'])
-        self._pauses = parse_pauses(str(self._options['fault_pause_at']))
+        self._respawn = self.options.respawn
+        self._pauses = parse_pauses(self.options.fault_pause_at)
 
     def remember_instance(self, node_name: str, instance: str) -> None:
         """Note the instance that ``node_name`` runs as now (its status said so)."""
@@ -168,7 +165,7 @@ class GraphCalls:
 
     def wait_for_graph(self) -> None:
         """Wait for every service and for every node to subscribe to the manager's topics."""
-        timeout = float(self._options['startup_timeout'])
+        timeout = self.options.startup_timeout
         clients = [self._plant_reset, self._plant_start, self._plant_status_client,
                    *self._controller_resets]
         self.spin_until(lambda: all(c.service_is_ready() for c in clients), timeout,
@@ -197,16 +194,20 @@ class GraphCalls:
         node at once on a refusal that ``final(message)`` says asking again cannot change,
         or when it keeps refusing for ``retry_timeout`` seconds, and with NodeStalled when
         no answer at all comes for ``service_timeout`` (its server there but mute, or gone).
+        A server that comes back (its service available again after it was not: a node
+        continued after a stall past its DDS lease, or restarted) is asked again at once,
+        and both clocks start again from then.
         With ``respawn`` a stalled node is reported (gantry-experiment kills and restarts
         it) and waited for up to ``recovery_timeout`` more.
         """
-        options = self._options
-        service_timeout = float(options['service_timeout'])
+        options = self.options
+        service_timeout = options.service_timeout
         deadline = time.monotonic() + retry_timeout
         pending: list[Future] = []
         send_at = silent_since = time.monotonic()
         why = f'its {verb} service is not available'
         reported = False
+        was_ready = client.service_is_ready()
         try:
             while True:
                 if self._stop_requested():
@@ -231,7 +232,14 @@ class GraphCalls:
                     else:
                         why = response.message
                 now = time.monotonic()
-                if not client.service_is_ready():
+                ready = client.service_is_ready()
+                if ready and not was_ready:
+                    # Back: from a stall past its DDS lease, or restarted. What it missed
+                    # is asked again at once, and it has the whole deadline to answer.
+                    silent_since = send_at = now
+                    deadline = max(deadline, now + retry_timeout)
+                was_ready = ready
+                if not ready:
                     why = f'its {verb} service is not available'
                 elif now >= send_at:
                     future = client.call_async(client.srv_type.Request(
@@ -251,7 +259,7 @@ class GraphCalls:
                         raise NodeStalled(reason)
                     self.report_stall(node_name, silent, reason)
                     reported = True
-                    deadline = max(deadline, now + float(options['recovery_timeout']))
+                    deadline = max(deadline, now + options.recovery_timeout)
                 if now > deadline:
                     if reported:
                         raise NodeStalled(f'{what} stalled and did not answer the {verb} of '
@@ -314,7 +322,7 @@ class GraphCalls:
         """
         try:
             self.request(self._plant_start, api.PLANT_NODE, 'the plant', 'start', attempt,
-                         float(self._options['service_timeout']),
+                         self.options.service_timeout,
                          final=lambda why: not why.endswith('retry'))
         except NodeStalled:
             if not self._respawn:
@@ -334,7 +342,7 @@ class GraphCalls:
         names = ('plant', *api.AXES)
         try:
             self.spin_until(lambda: len(self.records) == len(names) or self.record_problems,
-                            float(self._options['service_timeout']),
+                            self.options.service_timeout,
                             f'the records of {attempt}')
         except TrialFailed:
             missing = [n for n in names if n not in self.records]
@@ -366,7 +374,7 @@ class GraphCalls:
     def settle(self, since: float | None = None) -> None:
         """Spin until ``discovery_settle`` seconds have passed since ``since`` (start-up)."""
         since = self.started if since is None else since
-        until = since + float(self._options['discovery_settle'])
+        until = since + self.options.discovery_settle
         self.spin_until(lambda: time.monotonic() >= until, until - time.monotonic() + 1.0,
                         'discovery to settle')
 

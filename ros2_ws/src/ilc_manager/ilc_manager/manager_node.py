@@ -23,7 +23,6 @@ import numpy as np
 from gantry_interfaces.msg import (ControllerRecord, PlantRecord, TrialAnnouncement,
                                    TrialStatus)
 from gantry_interfaces.srv import GetStatus, Reset, StartTrial
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
@@ -50,39 +49,9 @@ from ilc_core.experiment import TrialFailed, run_experiment
 from ilc_core.learning import LearningOptions
 from ilc_core.results import ResultsError, open_results
 from ilc_core.scenario import Scenario
-from ilc_manager.bag_writer import BAG_STORAGES
 from ilc_manager.graph_backend import GraphBackend
 from ilc_manager.graph_calls import GraphCalls
-
-MANAGER_OPTIONS = {
-    'trials': (8, 'Number of trials to run, then exit'),
-    'output_dir': ('', 'Results folder (new or empty); required'),
-    'bag_storage': ('mcap', 'Rosbag per trial: ' + ', '.join(BAG_STORAGES)),
-    'startup_timeout': (30.0, 'Wait this long for the other nodes [s]'),
-    'service_timeout': (10.0, 'Deadline of each reset/start exchange [s]'),
-    'trial_timeout': (120.0, 'Deadline of one trial [s, wall clock]'),
-    'plant_timeout': (1.0, 'No new sample and no abort for this long during a trial: '
-                      'ask the plant; no answer means it is gone [s, wall clock]'),
-    'max_attempts': (3, 'Attempts per trial when the plant aborts it'),
-    'recovery_timeout': (30.0, 'After an abort, wait this long for the graph to be '
-                         'whole again [s]'),
-    'foreign_timeout': (5.0, 'Before an attempt, wait this long for foreign '
-                        'publishers to leave the graph, then fail [s]'),
-    'discovery_settle': (3.0, 'Give DDS discovery this long to reveal every publisher '
-                         'before the first attempt (counted from start-up) and after an '
-                         'aborted one: a participant that was there first can take one '
-                         'announcement period (3 s in Fast DDS) to be seen [s]'),
-    'resume': (False, 'Complete an unfinished run in output_dir'),
-    'respawn': (False, 'A supervisor (gantry-experiment --respawn) restarts nodes that exit '
-                'or stall: report a node that does not answer for service_timeout (an '
-                f'"{api.MANAGER_STALL_PREFIX}" line) and wait recovery_timeout for its '
-                'replacement, instead of failing the run'),
-    'fault_pause_at': ('', 'Fault injection, off when empty: PHASE:TRIAL,... holds the first '
-                       'attempt of TRIAL at PHASE (announce, reset, start, records) until '
-                       f'{api.FAULT_CONTINUE} is called'),
-}
-"""The manager's run options: name -> (default, description); all read-only."""
-
+from ilc_manager.run_options import RunOptions
 
 class ManagerNode(GraphCalls, Node):
     """The manager's endpoints and recording; its methods drive the graph (GraphCalls)."""
@@ -91,9 +60,7 @@ class ManagerNode(GraphCalls, Node):
         """Declare parameters (the whole scenario and the run options) and open the API."""
         super().__init__(api.MANAGER_NODE, **kwargs)
         declare_node_options(self)
-        for name, (default, text) in MANAGER_OPTIONS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=text,
-                                                                      read_only=True))
+        declare_record(self, RunOptions, '')
         declare_record(self, Timing, '')
         declare_record(self, ClockOptions, 'timing')
         declare_record(self, ReferenceParams, 'reference')
@@ -106,14 +73,7 @@ class ManagerNode(GraphCalls, Node):
             plant=read_record(self, PlantParams, 'plant'), gain_blocks={law.block: gains},
             learning=read_record(self, LearningOptions, 'learning'), law=law.name,
             clock=read_record(self, ClockOptions, 'timing'))
-        self._options = {name: self.get_parameter(name).value for name in MANAGER_OPTIONS}
-        if self._options['bag_storage'] not in BAG_STORAGES:
-            raise ConfigError(f'bag_storage = {self._options["bag_storage"]!r}: must be one '
-                              f'of {", ".join(BAG_STORAGES)}')
-        if int(self._options['trials']) < 1:
-            raise ConfigError('trials must be at least 1')
-        if not self._options['output_dir']:
-            raise ConfigError('output_dir is not set (-p output_dir:=DIR)')
+        self.options = read_record(self, RunOptions, '')
 
         self._trial_pub = self.create_publisher(TrialAnnouncement, api.TRIAL, latched_qos())
         self._memory_pub = self.create_publisher(String, api.MEMORY, latched_qos())
@@ -224,10 +184,10 @@ def run_manager(node: ManagerNode, executor, log: Callable[[str], None] = print,
         log(f'{api.MANAGER_FAILURE_PREFIX}{reason}')
         return status
 
-    trials = int(node.option('trials'))
+    trials = node.options.trials
     try:
-        folder, first = open_results(Path(node.option('output_dir')), node.scenario, 'graph',
-                                     trials, bool(node.option('resume')))
+        folder, first = open_results(Path(node.options.output_dir), node.scenario, 'graph',
+                                     trials, node.options.resume)
         node.attach(executor, stop_requested, say=log)
         run_experiment(node.scenario, GraphBackend(node), folder, first, trials, log)
     except (ResultsError, InvalidMemory, ConfigError) as exc:
