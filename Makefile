@@ -12,7 +12,7 @@ WS := ros2_ws
 PACKAGES := gantry_interfaces gantry_common gantry_sim gist_controller ilc_core ilc_manager \
   gantry_experiments
 TOOLS := gantry-experiment gantry-bag gantry-report gantry-compare gantry-sweep gantry-tune \
-  gantry-params
+  gantry-params gantry-identify
 TRIALS ?= 8
 DEMO_OUT ?= results/demo-$(shell date +%Y%m%d-%H%M%S)
 PYTEST_ARGS ?=

@@ -112,7 +112,7 @@ def test_there_is_no_import_cycle():
 
 
 TOOLS = ('gantry-experiment', 'gantry-bag', 'gantry-report', 'gantry-compare', 'gantry-sweep',
-         'gantry-tune', 'gantry-params', 'live')
+         'gantry-tune', 'gantry-params', 'gantry-identify', 'live')
 """The executables of gantry_experiments (``ros2 run gantry_experiments <tool>``)."""
 
 

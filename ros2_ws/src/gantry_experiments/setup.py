@@ -33,6 +33,7 @@ setup(
             'gantry-sweep = gantry_experiments.cli.sweep:main',
             'gantry-tune = gantry_experiments.cli.tune:main',
             'gantry-params = gantry_experiments.cli.params:main',
+            'gantry-identify = gantry_experiments.cli.identify:main',
             'live = gantry_experiments.cli.live:main',
         ],
     },

@@ -12,11 +12,12 @@ from pathlib import Path
 import pytest
 
 from gantry_common.files import DIR_MODE, FILE_MODE
-from gantry_experiments.cli import bag, compare, experiment, params, report, sweep, tune
+from gantry_experiments.cli import (bag, compare, experiment, identify, params, report,
+                                    sweep, tune)
 
 TOOLS = {'gantry-experiment': experiment, 'gantry-compare': compare, 'gantry-sweep': sweep,
          'gantry-tune': tune, 'gantry-report': report, 'gantry-bag': bag,
-         'gantry-params': params}
+         'gantry-params': params, 'gantry-identify': identify}
 TINY = 'samples_per_trial:=300'
 PACKAGE_XML = Path(__file__).resolve().parents[1] / 'package.xml'
 
