@@ -55,6 +55,17 @@ def test_estimate_matches_the_analytic_loop(overrides):
     assert np.max(np.abs(frf.ps[:, 2, :2])) < 1e-6 * np.max(np.abs(frf.ps[:, 2, 2]))
 
 
+def test_encoder_noise_keeps_the_estimate_within_half_a_decibel():
+    """0.3 um of encoder noise: coherence > 0.99 on every line, PS and P within 0.5 dB, 3 deg."""
+    scenario = tuned_pid(*LINEAR, 'plant.encoder_noise:=3e-7')
+    frf, _ = run_identification(scenario, IdentifyOptions())
+    assert np.min(frf.axis_coherence()) > 0.99
+    found = model_deviations(frf, scenario)
+    assert max(d[0] for d in found) < 0.5 and max(d[2] for d in found) < 0.5, found
+    assert max(d[1] for d in found) < 3.0 and max(d[3] for d in found) < 3.0, found
+    assert max(d[0] for d in found) > BOUND_DB  # the noise is seen
+
+
 def test_a_delay_the_model_leaves_out_is_measured():
     """The comparison can fail: a sample of delay left out of the model is 360 f Ts deg."""
     scenario = tuned_pid(*LINEAR, 'plant.command_delay:=1')
