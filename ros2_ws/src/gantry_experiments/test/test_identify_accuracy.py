@@ -9,10 +9,12 @@ must match the analytic PS, S and P on the lines whose coherence is above 0.99.
 
 import csv
 import re
+import stat
 
 import numpy as np
 import pytest
 
+from gantry_common.files import DIR_MODE, FILE_MODE
 from gantry_experiments.cli.identify import main
 from gantry_experiments.identify.run import (IdentifyOptions, model_deviations,
                                              run_identification)
@@ -106,6 +108,8 @@ def test_the_tool_writes_the_responses_and_prints_the_summary(tmp_path, capsys):
                           printed, re.MULTILINE)
         assert found and float(found[1]) < BOUND_DB and float(found[2]) < BOUND_DEG, printed
     assert (out / 'bode.png').stat().st_size > 0
+    assert stat.S_IMODE(out.stat().st_mode) == DIR_MODE
+    assert {stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()} == {FILE_MODE}
     freqs, ps = measured_process_sensitivity(out / 'frf.npz')
     assert ps.shape == (24, 3) and freqs[0] == 3.0
     with open(out / 'frf.csv', newline='') as stream:
@@ -113,6 +117,20 @@ def test_the_tool_writes_the_responses_and_prints_the_summary(tmp_path, capsys):
     assert len(rows) == 24
     assert complex(float(rows[4]['ps_y_re']), float(rows[4]['ps_y_im'])) == pytest.approx(
         ps[4, 2], rel=1e-8)
+
+
+def test_the_gist_hold_band_is_named_and_without_it_the_law_is_identified(tmp_path, capsys):
+    """GIST with epsilon > 0 holds the feedforward: a warning; with epsilon = 0 it is coherent."""
+    short = ['--periods', '2', '--f-max', '50', '--no-figure', '--scenario-law']
+    assert main(['--out', str(tmp_path / 'held'), *short]) == 0
+    captured = capsys.readouterr()
+    assert 'warning' in captured.err and 'controller.epsilon:=0.0' in captured.err
+    assert 'on 0/24 lines' in captured.out
+    assert main(['--out', str(tmp_path / 'open'), *short, '--set',
+                 'controller.epsilon:=0.0']) == 0
+    captured = capsys.readouterr()
+    assert 'warning' not in captured.err
+    assert captured.out.count('on 24/24 lines') == 3
 
 
 @pytest.mark.parametrize('args, words', [

@@ -25,8 +25,8 @@ from gantry_common.spec import ConfigError
 from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
 from gantry_experiments.identify.outputs import (model_lines, summary_lines, write_bode,
                                                  write_frf)
-from gantry_experiments.identify.run import (IdentifyOptions, coherent_band, model_deviations,
-                                             run_identification)
+from gantry_experiments.identify.run import (IdentifyOptions, coherent_band, injection_warning,
+                                             model_deviations, run_identification)
 from ilc_core.frf_model import pid_kernel_rows
 from gantry_experiments.studies.gains import packaged_tuned_folder, read_gain_file
 from ilc_core.identify import GRIDS, PHASES
@@ -96,6 +96,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_new_folder(args.out, 'gantry-identify')
     except (ConfigError, ValueError) as exc:
         return refuse('gantry-identify', exc)
+    warning = injection_warning(scenario)
+    if warning:
+        print(f'gantry-identify: warning: {warning}', file=sys.stderr)
     try:
         frf, _ = run_identification(scenario, options)
     except ValueError as exc:  # a band without lines

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gantry_common.interface import AXES
+from gist_controller import kernels
 from gist_controller.memory import LearningMemory
 from ilc_core.frf_model import deviation, scenario_response
 from ilc_core.identify import (FrequencyResponse, Multisine, closed_loop_frf,
@@ -53,6 +54,26 @@ class IdentifyOptions:
         if not self.period > 0.0:
             return f'period = {self.period} s: must be > 0'
         return ''
+
+
+def injection_warning(scenario: Scenario) -> str:
+    """
+    Return why the memory path would not add the multisine to the command, or ''.
+
+    The PID kernel adds m_i to its command; the GIST kernel does outside its hold band
+    only: while |s| <= epsilon it holds the previous u_ilc (paper eq. 21), and at rest
+    |s| stays small, so with epsilon > 0 the excitation hardly reaches the command.
+    """
+    law, gains = scenario.law_definition, scenario.law_gains
+    if law.kernel is None:
+        return (f'law {scenario.law!r} is stepped sample by sample: the estimate assumes '
+                'it adds its memory m_i to its command')
+    kind, row = law.kernel(gains, 0, scenario.timing.sample_time)
+    if kind == kernels.LAW_GIST and row[kernels.GG_EPS] > 0.0:
+        return (f'law {scenario.law!r} holds its feedforward while |s| <= epsilon = '
+                f'{row[kernels.GG_EPS]:g} m/s (eq. 21), so the multisine does not reach the '
+                f'command sample by sample; set {law.block}.epsilon:=0.0 to identify it')
+    return ''
 
 
 def multisine_of(scenario: Scenario, options: IdentifyOptions) -> Multisine:
