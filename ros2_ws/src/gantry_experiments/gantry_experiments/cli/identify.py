@@ -4,8 +4,8 @@
 Example::
 
     gantry-identify --out results/frf
-    gantry-identify --out results/frf-mode --set plant.mode_frequency:=[80.0,80.0,80.0] --set plant.mode_damping:=[0.02,0.02,0.02] --set plant.mode_mass_fraction:=[0.3,0.3,0.3]
-    gantry-identify --out results/frf-gist --scenario-law --phase random --grid full
+    gantry-identify --out results/frf-delay --set plant.command_delay:=1 --model
+    gantry-identify --out results/frf-gist --scenario-law --set controller.epsilon:=0.0
 
 Each axis in turn gets the multisine added to the command of the fixed feedback (by
 default the packaged tuned PID, ``config/tuned/pid.yaml``), at rest and with learning off;
