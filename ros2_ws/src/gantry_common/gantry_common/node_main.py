@@ -10,6 +10,11 @@ condition is not supported there), and its timers fire only when spin is given a
 timeout. So every node spins with ``spin_until_future_complete(stop, timeout)``; our
 own handlers only record the signal, and a 20 Hz timer on the node completes ``stop``.
 Both executors stop within about 0.2 s this way.
+
+Every timer of a graph node runs on the steady clock (:func:`steady_timer`), never on the
+node's ROS clock: with ``use_sim_time`` the ROS clock follows the plant's /clock, which stands
+still between trials and before the first, so a timer on it would stop the signal check and the
+plant's watchdog exactly when they are needed.
 """
 
 from __future__ import annotations
@@ -22,10 +27,12 @@ from typing import Callable
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rclpy.timer import Timer
 
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
@@ -69,6 +76,11 @@ def node_instance(node: Node) -> str:
     return str(node.get_parameter('instance').value) or uuid.uuid4().hex[:12]
 
 
+def steady_timer(node: Node, period: float, callback: Callable[[], None]) -> Timer:
+    """Return a timer of ``node`` every ``period`` seconds of the steady (monotonic) clock."""
+    return node.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 SPIN_TIMEOUT = 1e9
 """Timeout of the top-level spin: any finite value makes EventsExecutor timers fire [s]."""
 
@@ -95,8 +107,8 @@ class StopSignals:
         return bool(self.received)
 
     def attach(self, node: Node) -> None:
-        """Check for a signal 20 times a second on ``node``."""
-        node.create_timer(0.05, self._check)
+        """Check for a signal 20 times a second (steady clock) on ``node``."""
+        steady_timer(node, 0.05, self._check)
 
     def install(self) -> None:
         """Handle :attr:`SIGNALS` by recording them."""
