@@ -33,6 +33,10 @@ TRIAL_STATUS = f'{NAMESPACE}/trial_status'
 TRIAL_SUMMARY = f'{NAMESPACE}/trial_summary'
 """std_msgs/String: JSON summary of each finished trial (latched)."""
 CLOCK = '/clock'
+"""rosgraph_msgs/Clock: t_k of the latest sample; what use_sim_time follows."""
+DIAGNOSTICS = '/diagnostics'
+"""diagnostic_msgs/DiagnosticArray: each node's health at 1 Hz (ROS's common topic, on which
+monitoring tools of any node publish: not a guarded topic of :func:`expected_publishers`)."""
 ABORT_REQUEST = f'{NAMESPACE}/abort_request'
 """std_msgs/String: a controller or the manager asks the plant to abort the running trial."""
 
@@ -116,7 +120,8 @@ def expected_graph() -> tuple[GraphNode, ...]:
     Return the five nodes of the graph, in start order, with the topics each publishes.
 
     The one list that the process runner, the launch file and the integrity guard read:
-    a publisher on one of these topics that is not listed here is foreign.
+    a publisher on one of these topics that is not listed here is foreign. Every node also
+    publishes its health on :data:`DIAGNOSTICS`, which is not listed: any ROS node may.
     """
     plant = GraphNode(PLANT_NODE, 'gantry_sim', 'plant',
                       (JOINT_STATES, CLOCK, TRIAL_STATUS, PLANT_RECORD))

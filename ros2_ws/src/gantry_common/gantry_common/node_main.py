@@ -13,8 +13,8 @@ Both executors stop within about 0.2 s this way.
 
 Every timer of a graph node runs on the steady clock (:func:`steady_timer`), never on the
 node's ROS clock: with ``use_sim_time`` the ROS clock follows the plant's /clock, which stands
-still between trials and before the first, so a timer on it would stop the signal check and the
-plant's watchdog exactly when they are needed.
+still between trials and before the first, so a timer on it would stop the signal check, the
+plant's watchdog and the health reports exactly when they are needed.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import uuid
 from typing import Callable
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -34,7 +35,9 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.timer import Timer
 
-from gantry_common.interface import EXECUTORS
+from gantry_common.health import HEALTH_PERIOD, Health
+from gantry_common.interface import DIAGNOSTICS, EXECUTORS
+from gantry_common.qos import diagnostics_qos
 from gantry_common.spec import ConfigError
 
 
@@ -79,6 +82,36 @@ def node_instance(node: Node) -> str:
 def steady_timer(node: Node, period: float, callback: Callable[[], None]) -> Timer:
     """Return a timer of ``node`` every ``period`` seconds of the steady (monotonic) clock."""
     return node.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def health_message(health: Health, stamp) -> DiagnosticArray:
+    """Return ``health`` as the one status of a DiagnosticArray stamped ``stamp`` (Time)."""
+    status = DiagnosticStatus(level=bytes([health.level]), name=health.name,
+                              message=health.message, hardware_id=health.hardware_id,
+                              values=[KeyValue(key=k, value=v) for k, v in health.values])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg
+
+
+def start_health(node: Node, report: Callable[[], Health], lock=None) -> Timer:
+    """
+    Publish ``report()`` on /diagnostics every HEALTH_PERIOD (steady clock); return the timer.
+
+    Stamped with the node's ROS clock: the plant's /clock with ``use_sim_time``. ``lock``,
+    if given, is held while ``report`` reads the node's state.
+    """
+    publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS, diagnostics_qos())
+
+    def publish() -> None:
+        if lock is None:
+            health = report()
+        else:
+            with lock:
+                health = report()
+        publisher.publish(health_message(health, node.get_clock().now().to_msg()))
+
+    return steady_timer(node, HEALTH_PERIOD, publish)
 
 
 SPIN_TIMEOUT = 1e9

@@ -17,6 +17,8 @@ The QoS profiles of the graph, one named helper per kind of data.
   starts or restarts late must still get, and of which only the newest value counts.
 - /clock is RELIABLE, depth 1, volatile: rclpy's TimeSource subscribes best-effort,
   which a reliable publisher serves, and only the newest time matters.
+- /diagnostics is RELIABLE, volatile, depth 10, as ROS's diagnostic_updater publishes it:
+  rqt_robot_monitor, the aggregator and Foxglove subscribe either way.
 - An observer that only wants to know where the loop is (a test's watcher, a monitor)
   subscribes to samples BEST_EFFORT with depth 1: it sees the newest sample, never a
   backlog, and a slow observer never holds a reliable writer back.
@@ -60,3 +62,8 @@ def monitor_qos() -> QoSProfile:
 def clock_qos() -> QoSProfile:
     """Return the QoS of /clock: reliable, newest value only."""
     return _profile(1, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
+
+
+def diagnostics_qos() -> QoSProfile:
+    """Return the QoS of /diagnostics: reliable, volatile, depth 10 (diagnostic_updater's)."""
+    return _profile(10, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)

@@ -30,7 +30,8 @@ from gantry_common.attempt import AttemptId
 from gantry_common.cdr import CdrError, encode_clock
 from gantry_common.messages import (fill_answer, plant_record_message, requested_attempt,
                                     status_to_message, take_announcement)
-from gantry_common.node_main import declare_node_options, node_instance, run_node, steady_timer
+from gantry_common.node_main import (declare_node_options, node_instance, run_node,
+                                     start_health, steady_timer)
 from gantry_common.sample_messages import STATE_LAYOUT, decode_command
 from gantry_common.qos import clock_qos, latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
@@ -85,6 +86,7 @@ class PlantNode(Node):
         self.create_service(StartTrial, '~/start_trial', self._on_start)
         self.create_service(GetStatus, '~/status', self._on_status_request)
         steady_timer(self, min(0.05, watchdog / 5.0), self._on_watchdog)
+        start_health(self, self.session.health, self._lock)  # /diagnostics, 1 Hz
         self._publish_status()
 
     @property

@@ -15,6 +15,7 @@ from typing import Sequence
 
 from gantry_common import interface as api
 from gantry_common.attempt import NO_ATTEMPT, AttemptId, not_announced
+from gantry_common.health import Health, plant_health
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
 from gantry_common.timing import Timing
@@ -218,6 +219,13 @@ class PlantSession:
     def wall_clock(self) -> tuple[None, None]:
         """Return the attempt's wall-clock figures and held samples: none in lock-step."""
         return None, None
+
+    def health(self) -> Health:
+        """Return the plant's health (/diagnostics): its status, refusals and overruns."""
+        figures = self.wall_clock()[0]
+        return plant_health(self.status(), self.timing.samples_per_trial,
+                            'lockstep' if figures is None else figures.mode,
+                            None if figures is None else figures.overruns)
 
     def status(self) -> TrialStatus:
         """Return the trial status to report."""

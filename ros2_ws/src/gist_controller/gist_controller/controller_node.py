@@ -30,7 +30,7 @@ from gantry_common.cdr import CdrError, JointStateLayout, decode_joint_state
 from gantry_common.messages import (controller_record_message, fill_answer,
                                     requested_attempt, status_from_message, take_announcement,
                                     trajectory_arrays)
-from gantry_common.node_main import declare_node_options, node_instance, run_node
+from gantry_common.node_main import declare_node_options, node_instance, run_node, start_health
 from gantry_common.qos import latched_qos, sample_qos, state_reader_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.sample_messages import (COMMAND_LAYOUTS, STATE_LAYOUT,
@@ -65,7 +65,6 @@ class ControllerNode(Node):
         self.axis = axis
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._reported_fault: str | None = None
-
         self.declare_parameter('live_diagnostics', False, ParameterDescriptor(
             description='Also publish the law internals of every sample on '
             '/gantry/<axis>/diagnostics (2 more DDS operations per sample and axis)',
@@ -89,6 +88,7 @@ class ControllerNode(Node):
         self.create_subscription(TrialStatus, api.TRIAL_STATUS, self._on_status,
                                  latched_qos())
         self.create_service(Reset, '~/reset', self._on_reset)
+        start_health(self, self.runtime.health)  # /diagnostics, 1 Hz
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {}

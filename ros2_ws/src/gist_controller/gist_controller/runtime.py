@@ -25,6 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gantry_common.attempt import AttemptId, not_announced
+from gantry_common.health import Health, controller_health
 from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
 from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATES,
                                      STATE_ABORTED)
@@ -57,6 +58,10 @@ class ComputeDelay:
 FAULT_PREFIX = 'fault'
 """The parameter block of :class:`ComputeDelay` (``fault.compute_delay``, ...)."""
 NO_DELAY = ComputeDelay(compute_delay=0.0, compute_every=1)
+
+
+NO_REFERENCE = 'no reference trajectory received'
+"""Why a controller that has not yet had the manager's trajectory cannot start (no fault)."""
 
 
 class AxisRuntime:
@@ -93,7 +98,7 @@ class AxisRuntime:
         self._skipped: list[int] = []
         self.running = False
         self.reference: tuple[list[float], list[float]] | None = None
-        self.reference_error: str | None = 'no reference trajectory received'
+        self.reference_error: str | None = NO_REFERENCE
         self._record: RecordBuilder | None = None
         self.ignored = 0
         self._ledger = SampleLedger()
@@ -104,6 +109,16 @@ class AxisRuntime:
     def skipped(self) -> tuple[int, ...]:
         """Return the samples of this attempt whose state came after a newer one's (skipped)."""
         return tuple(self._skipped)
+
+    def health(self) -> Health:
+        """Return this controller's health (/diagnostics); no reference yet is no fault."""
+        attempt = self.attempt
+        refused = self.offer_error or (None if self.reference_error == NO_REFERENCE
+                                       else self.reference_error)
+        return controller_health(
+            self.axis, self.law.name, self.running, attempt and attempt.trial,
+            attempt and attempt.attempt, self.next_sample, len(self._skipped),
+            self.redeliveries, self.fault, refused, self.instance)
 
     @property
     def redeliveries(self) -> int:

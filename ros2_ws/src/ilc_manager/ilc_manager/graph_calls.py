@@ -30,6 +30,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
+from gantry_common.health import Health, manager_health
 from gantry_common.integrity import foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
@@ -101,6 +102,13 @@ class GraphCalls:
     def option(self, name: str) -> Any:
         """Return the run option ``name`` (one of :data:`MANAGER_OPTIONS`)."""
         return self._options[name]
+
+    def health(self) -> Health:
+        """Return the manager's health (/diagnostics): its attempt, records and failure."""
+        attempt = self.expected
+        return manager_health(attempt and attempt.trial, attempt and attempt.attempt,
+                              int(self._options['trials']), len(self.records),
+                              sum(self.stale.values()), self.record_problems, self.failure)
 
     def announce(self, attempt: AttemptId, memory: LearningMemory,
                  trajectory: JointTrajectory) -> None:

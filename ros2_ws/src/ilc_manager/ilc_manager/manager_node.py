@@ -2,14 +2,13 @@
 The ``ilc_manager`` node: owns the learning memory and runs the trials.
 
 A thin node: it declares the scenario and its run options as parameters, owns the topics,
-clients and subscriptions, and keeps the whole-trial records the plant and the controllers
-send when a trial completes (callbacks only store, never call a service; the manager takes
-no per-sample message). The methods that the trial's sequence,
+clients and subscriptions, keeps the whole-trial records the plant and the controllers send
+when a trial completes (callbacks only store, never call a service; it takes no per-sample
+message) and reports its health on /diagnostics. The methods that the trial's sequence,
 :class:`~ilc_manager.graph_backend.GraphBackend`, calls come from its base
 :class:`~ilc_manager.graph_calls.GraphCalls` (announce, reset, start, statuses, records,
-the spin loop and the requests with their recovery). The experiment loop (attempts,
-learning, the per-trial commit) is :func:`~ilc_core.experiment.run_experiment`, the same as
-offline.
+the spin loop and the requests with their recovery). The experiment loop (attempts, learning,
+the per-trial commit) is :func:`~ilc_core.experiment.run_experiment`, the same as offline.
 """
 
 from __future__ import annotations
@@ -35,7 +34,7 @@ from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
 from gantry_common.messages import read_record_message, status_from_message
 from gantry_common.records import RecordError, RecordTable
-from gantry_common.node_main import declare_node_options, run_node
+from gantry_common.node_main import declare_node_options, run_node, start_health
 from gantry_common.qos import latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.spec import ConfigError
@@ -127,6 +126,7 @@ class ManagerNode(GraphCalls, Node):
             self.create_client(Reset, api.reset_service(api.controller_node(a)))
             for a in api.AXES]
         self.create_service(Trigger, '~/fault_continue', self._on_fault_continue)
+        start_health(self, self.health)  # /diagnostics, 1 Hz
         self._continue_requested = False
         self.started = time.monotonic()
         self._plant_status: TrialStatus | None = None
