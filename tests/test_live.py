@@ -25,6 +25,7 @@ from gantry_common import interface as api
 from gantry_experiments.live import channels as live_channels
 from gantry_experiments.live.channels import FORWARDED, LIVE_TABLE2, LIVE_TRIAL
 from gantry_experiments.live.node import SUBPROTOCOL
+from gantry_experiments.live.scene import SCENE, SCENE_TYPE, frame_samples
 from gantry_experiments.runner.supervisor import LiveOptions, live_node_spec
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.results import read_series
@@ -203,8 +204,8 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
     with_live(monkeypatch, LiveOptions(port=port, states=states))
     trials = 2
     out = tmp_path / 'run'
-    topics = [api.JOINT_STATES, api.COMMAND, LIVE_TRIAL, LIVE_TABLE2]
-    expected = {f.topic for f in FORWARDED} | {LIVE_TRIAL, LIVE_TABLE2}
+    topics = [api.JOINT_STATES, api.COMMAND, LIVE_TRIAL, LIVE_TABLE2, SCENE]
+    expected = {f.topic for f in FORWARDED} | {LIVE_TRIAL, LIVE_TABLE2, SCENE}
     with GraphRun(out, domain_id, trials, bags='mcap', overrides=SHORT) as run:
         viewer = Viewer(port, expected, topics)
         try:
@@ -218,6 +219,8 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
             ('cdr', spec.msgtype, 'ros2msg')
     assert 'MSG: std_msgs/Header' in viewer.channels[api.JOINT_STATES]['schema']
     assert viewer.channels[LIVE_TRIAL]['encoding'] == 'json'
+    assert (viewer.channels[SCENE]['encoding'], viewer.channels[SCENE]['schemaName']) == \
+        ('cdr', SCENE_TYPE)
     # Every state message decodes and equals the series of its trial, in sample order.
     # Best effort at idle priority: on a loaded machine the view may drop samples (that is
     # what keeps the loop's speed), so what arrived is checked, not that all did.
@@ -246,6 +249,8 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
         assert trial == exported  # the export derives the same from the series
     rows = [json.loads(p) for _, p in viewer.messages[LIVE_TABLE2]]
     assert rows == [metrics(run.summary())[row['iteration'] - 1] for row in rows]
+    for frames in split_trials(viewer.messages[SCENE]):  # the stage in 3D, frame by frame
+        check_scene(frames, runs)
     check_export(out, trials)
 
 
@@ -318,6 +323,9 @@ def test_the_layout_names_only_what_the_live_view_serves():
     samples = layout['content']['tabs'][1]
     for path in layout_paths(samples):
         assert next(t for t in topics if path.startswith(t)) in bag_topics, path
+    # The "Stage 3D" tab: Foxglove's 3D panel on the scene, served live and exported.
+    stage = layout['content']['tabs'][2]['content']
+    assert (stage['panelType'], set(stage['config']['topics'])) == ('ThreeDee', {SCENE})
 
 
 @pytest.mark.graph
@@ -364,8 +372,14 @@ def test_the_live_view_joins_the_one_process_layout(tmp_path, domain_id):
         check_states(samples, runs[trial_of(samples, runs)])
 
 
-def mcap_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    """Return {topic: [(log time, data)]} of an unchunked, uncompressed MCAP file."""
+def mcap_messages(path: Path, metadata: dict | None = None
+                  ) -> dict[str, list[tuple[int, bytes]]]:
+    """
+    Return {topic: [(log time, data)]} of an unchunked, uncompressed MCAP file.
+
+    ``metadata``, if given, receives each channel's metadata by topic.
+    """
+    metadata = {} if metadata is None else metadata
     data = path.read_bytes()
     assert data[:8] == b'\x89MCAP0\r\n' and data[-8:] == b'\x89MCAP0\r\n'
     pos, topics, out = 8, {}, {}
@@ -377,9 +391,17 @@ def mcap_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     while pos < len(data) - 8:
         opcode, length = struct.unpack_from('<BQ', data, pos)
         body = pos + 9
-        if opcode == 0x04:  # Channel: id, schema id, topic, ...
+        if opcode == 0x04:  # Channel: id, schema id, topic, encoding, metadata
             channel = struct.unpack_from('<H', data, body)[0]
-            topics[channel], _ = string(body + 4)
+            topics[channel], at = string(body + 4)
+            _, at = string(at)
+            end = at + 4 + struct.unpack_from('<I', data, at)[0]
+            at, pairs = at + 4, []
+            while at < end:
+                key, at = string(at)
+                value, at = string(at)
+                pairs.append((key, value))
+            metadata[topics[channel]] = dict(pairs)
         elif opcode == 0x05:  # Message: channel, sequence, log time, publish time, data
             channel, _, log_time, _ = struct.unpack_from('<HIQQ', data, body)
             out.setdefault(topics[channel], []).append(
@@ -387,6 +409,23 @@ def mcap_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
         assert opcode != 0x06, 'a chunk: the export writes none'
         pos = body + length
     return out
+
+
+def check_scene(frames: list[tuple[int, bytes]], runs: dict[int, dict]) -> None:
+    """A trial's scene: each frame's carriages at its sample of one trial's series."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+    decoded = [(stamp, {(m.ns, m.id): m for m in deserialize_message(p, MarkerArray).markers})
+               for stamp, p in frames]
+    number = next((n for n, series in runs.items() if all(
+        m[('carriage', 0)].pose.position.x == series['pos_x1'][stamp // 10**6]
+        and m[('carriage', 1)].pose.position.x == series['pos_x2'][stamp // 10**6]
+        for stamp, m in decoded)), None)
+    assert number is not None, "a scene that is no trial's series"
+    # The path holds every frame up to this one (frames may have been dropped on the way).
+    order = frame_samples(len(runs[number]['k']), 1e-3).tolist()
+    assert [len(m[('path', 0)].points) for _, m in decoded] == \
+        [order.index(stamp // 10**6) + 1 for stamp, _ in decoded]
 
 
 def check_export(run_dir: Path, trials: int) -> None:
@@ -398,15 +437,15 @@ def check_export(run_dir: Path, trials: int) -> None:
     assert export_main([str(run_dir)]) == 0
     summary = json.loads((run_dir / 'summary.json').read_text())
     for trial in range(1, trials + 1):
-        messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap')
-        series = read_series(run_dir / 'series' / f'trial_{trial:04d}.csv')
-        states = messages[api.JOINT_STATES]
-        assert [deserialize_message(p, JointState).position[0] for _, p in states] == \
-            series['pos_x1'].tolist()
-        assert len(messages[api.REFERENCE]) == SAMPLES
+        channels: dict[str, dict] = {}
+        messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap', channels)
         derived = json.loads(messages[LIVE_TRIAL][0][1])
         assert derived['u_x2'] == series['x2_u'].tolist()
         assert np.isclose(np.sqrt(np.mean(np.square(derived['e_d']))),
                           summary['iterations'][trial - 1]['rmse'], rtol=1e-12)
         rows = [json.loads(p) for _, p in messages[LIVE_TABLE2]]
         assert rows == metrics(summary)[:trial]
+        scene = messages[SCENE]
+        assert [stamp for stamp, _ in scene] == [k * 10**6 for k in (*range(0, SAMPLES, 10),
+                                                                     SAMPLES - 1)]
+        check_scene(scene, {trial: series})

@@ -164,7 +164,9 @@ def run(args: argparse.Namespace) -> int:
                                respawn=args.respawn, report=report,
                                live_diagnostics=args.live_diagnostics,
                                live=LiveOptions(args.live_port, args.live_host,
-                                                args.live_states) if args.live else None,
+                                                args.live_states,
+                                                scenario.plant.cross_arm_length)
+                               if args.live else None,
                                max_respawns=args.max_respawns)
             if status != 0:
                 print(f'gantry-experiment: the graph failed (status {status}): '

@@ -7,8 +7,9 @@ For every trial with a bag, ``<run>/foxglove/trial_NNNN.mcap`` (or ``DIR/...``) 
 the bag's messages, CDR unchanged, under the same topics and message definitions, and
 the two channels the live view derives: /gantry/live/trial from the trial's series
 (the same arrays the live view builds from the records) and /gantry/live/table2 with
-every iteration of summary.json up to this one, at the trial's end. The bags are only
-read; a file that exists is not overwritten.
+every iteration of summary.json up to this one, at the trial's end, and the stage in 3D on
+/gantry/scene (:mod:`gantry_experiments.live.scene`, from the series and the run's
+``plant.cross_arm_length``). The bags are only read; a file that exists is not overwritten.
 """
 
 from __future__ import annotations
@@ -19,11 +20,14 @@ from pathlib import Path
 from typing import Sequence
 
 import foxglove
+import numpy as np
 from rosbags.rosbag2 import Reader
 
-from gantry_experiments.live.channels import (LIVE_TABLE2, LIVE_TRIAL,
-                                              TABLE2_SCHEMA, TRIAL_SCHEMA,
-                                              ros2msg_definition, series_message)
+from gantry_common.interface import AXES
+from gantry_experiments.live.channels import (LIVE_TABLE2, LIVE_TRIAL, TABLE2_SCHEMA,
+                                              TRIAL_SCHEMA, ros2msg_definition,
+                                              series_message)
+from gantry_experiments.live.scene import SCENE, SCENE_TYPE, scene_messages
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.results import load_summary, read_series
 
@@ -31,7 +35,7 @@ EXPORT_DIR = 'foxglove'
 
 
 def export_trial(bag: Path, series: Path, iterations: list[dict], trial: int,
-                 out: Path) -> int:
+                 out: Path, sample_time: float, cross_arm_length: float) -> int:
     """Write one trial's MCAP file; return the number of messages written."""
     context = foxglove.Context()
     channels: dict[str, foxglove.Channel] = {}
@@ -50,8 +54,18 @@ def export_trial(bag: Path, series: Path, iterations: list[dict], trial: int,
             channel.log(bytes(data), log_time=stamp)
             end_ns = max(end_ns, stamp)
             written += 1
+        columns = read_series(series)
         live = foxglove.Channel(LIVE_TRIAL, schema=TRIAL_SCHEMA, context=context)
-        live.log(series_message(trial, read_series(series)), log_time=end_ns)
+        live.log(series_message(trial, columns), log_time=end_ns)
+        scene = foxglove.Channel(SCENE, message_encoding='cdr', context=context,
+                                 schema=foxglove.Schema(name=SCENE_TYPE, encoding='ros2msg',
+                                                        data=ros2msg_definition(SCENE_TYPE)))
+        stamps = np.round(columns['t'] * 1e9).astype(np.int64)
+        for stamp, cdr in scene_messages(
+                stamps, *(columns[f'pos_{a}'] for a in AXES), columns['r'],
+                sample_time, cross_arm_length):
+            scene.log(cdr, log_time=stamp)
+            written += 1
         table2 = foxglove.Channel(LIVE_TABLE2, schema=TABLE2_SCHEMA, context=context)
         for entry in iterations:
             if entry['iteration'] <= trial:
@@ -65,7 +79,10 @@ def export_run(run: Path, out: Path | None = None) -> list[Path]:
     """Export every trial of a run that has a complete bag; return the files written."""
     run = Path(run)
     out = run / EXPORT_DIR if out is None else Path(out)
-    iterations = load_summary(run).get('iterations', [])
+    summary = load_summary(run)
+    iterations = summary.get('iterations', [])
+    config = summary['config']
+    geometry = (float(config['sample_time']), float(config['plant']['cross_arm_length']))
     bags = sorted(p for p in (run / 'bags').glob('trial_[0-9][0-9][0-9][0-9]') if p.is_dir())
     if not bags:
         raise FileNotFoundError(f'{run}: no complete bag under bags/ (a run with '
@@ -77,7 +94,8 @@ def export_run(run: Path, out: Path | None = None) -> list[Path]:
         target = out / f'{bag.name}.mcap'
         if target.exists():
             raise FileExistsError(f'{target}: exists; nothing is overwritten')
-        export_trial(bag, run / 'series' / f'{bag.name}.csv', iterations, trial, target)
+        export_trial(bag, run / 'series' / f'{bag.name}.csv', iterations, trial, target,
+                     *geometry)
         target.chmod(0o600)  # as the results folder's own files
         written.append(target)
     return written

@@ -10,7 +10,9 @@ Tab "Trial": the paper's picture of the latest finished trial, from the derived 
 axis against t, and the Table II indices against the iteration. Tab "Samples": what the
 live view forwards per sample and what a trial's bag holds, under the same topic names:
 the path of the carriages (x1 against y), positions, u and s from the diagnostics, the
-trial status and summary.
+trial status and summary. Tab "Stage 3D": the gantry in Foxglove's 3D panel, from
+/gantry/scene (:mod:`gantry_experiments.live.scene`): rails, carriages, cross-arm, the tool's
+path so far and its reference, live and in an exported trial.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import foxglove.layouts as fl
 
 from gantry_common import interface as api
 from gantry_experiments.live.channels import LIVE_TABLE2, LIVE_TRIAL
+from gantry_experiments.live.scene import FRAME_ID, SCENE
 
 TABLE2_PLOTTED = ('rmse', 'maxae', 'rmse_ex', 'maxae_ex', 'rmse_ey', 'maxae_ey')
 """The accuracy indices drawn against the iteration (the table shows every one)."""
@@ -100,9 +103,19 @@ def samples_tab() -> fl.TabItem:
         _row(path, positions), _row(u, s), _row(status, summary)))
 
 
+def stage_tab() -> fl.TabItem:
+    """Return the tab of the stage in 3D (/gantry/scene), seen from above the reference path."""
+    view = fl.ThreeDeePanel(title='The stage in 3D', config=fl.ThreeDeeConfig(
+        topics={SCENE: fl.BaseRendererRosMarkerTopicSettings(visible=True)},
+        follow_tf=FRAME_ID, follow_mode='follow-none',
+        camera_state=fl.ThreeDeeCameraState(distance=1.6, perspective=True, phi=50.0,
+                                            theta_offset=-30.0, target=(0.05, 0.0, 0.0))))
+    return fl.TabItem(title='Stage 3D', content=view)
+
+
 def build_layout() -> dict:
     """Return the layout as the JSON object that Foxglove imports."""
-    layout = fl.Layout(content=fl.TabContainer(tabs=[trial_tab(), samples_tab()]))
+    layout = fl.Layout(content=fl.TabContainer(tabs=[trial_tab(), samples_tab(), stage_tab()]))
     return json.loads(layout.to_json())
 
 

@@ -6,7 +6,8 @@ subprotocol ``foxglove.sdk.v1``) on ``host``:``port`` (127.0.0.1:8765 by default
 serves the graph's messages, CDR bytes unchanged, under their ROS topic names
 (:data:`gantry_experiments.live.channels.FORWARDED`), and at each trial's end adds the
 series derived from the whole-trial records and the Table II indices
-(:mod:`gantry_experiments.live.channels`). Time is sim time: the latest state's stamp
+(:mod:`gantry_experiments.live.channels`) and the stage in 3D on /gantry/scene
+(:mod:`gantry_experiments.live.scene`). Time is sim time: the latest state's stamp
 is broadcast as the server time, and every per-sample message is logged at its stamp.
 
 Why it cannot slow the loop: it publishes nothing on ROS (so the manager's guard is
@@ -30,7 +31,7 @@ from typing import Callable
 import foxglove
 from foxglove.websocket import Capability
 from gantry_interfaces.msg import AxisDiagnostics, ControllerRecord, PlantRecord, TrialStatus
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -50,6 +51,7 @@ from gantry_experiments.live.channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL
                                               SAMPLE, TABLE2_SCHEMA, TRIAL_SCHEMA,
                                               TrialAssembler, ros2msg_definition, table2_row,
                                               trial_series)
+from gantry_experiments.live.scene import SCENE, SCENE_TYPE, scene_messages
 
 NODE_NAME = 'gantry_live'
 """Not a name of :func:`gantry_common.interface.expected_graph`; it publishes nothing."""
@@ -71,6 +73,12 @@ BACKLOG = 32768
 """Messages queued per viewer (the SDK drops the oldest beyond): a trial's rebuilt burst."""
 READY_LINE = 'live view: serving'
 """The log line (stdout) once the server listens: ``live view: serving ws://HOST:PORT``."""
+
+
+def packaged_cross_arm_length() -> float:
+    """Return ``plant.cross_arm_length`` of the packaged scenario [m]."""
+    from ilc_core.scenario_file import load_scenario
+    return float(load_scenario().plant.cross_arm_length)
 
 
 def live_sample_qos() -> QoSProfile:
@@ -104,6 +112,13 @@ class LiveNode(Node):
             "the plant's record at its end; sample: forward every state as the plant "
             'publishes it (one more reader of /gantry/joint_states)', read_only=True,
             additional_constraints='one of: ' + ', '.join(STATES)))
+        length = ParameterDescriptor(
+            description="Distance L between the X rails in the 3D scene [m]: the run's "
+            'plant.cross_arm_length (gantry-experiment passes it; default: the packaged one)',
+            read_only=True, floating_point_range=[FloatingPointRange(
+                from_value=1e-3, to_value=100.0, step=0.0)])
+        self.declare_parameter('cross_arm_length', packaged_cross_arm_length(), length)
+        self.cross_arm_length = float(self.get_parameter('cross_arm_length').value)
         self.states = str(self.get_parameter('states').value)
         if self.states not in STATES:
             raise ConfigError(f'states = {self.states!r}: must be one of {", ".join(STATES)}')
@@ -121,10 +136,13 @@ class LiveNode(Node):
                 spec.topic, message_encoding='cdr', context=self.fox,
                 schema=foxglove.Schema(name=spec.msgtype, encoding='ros2msg',
                                        data=ros2msg_definition(spec.msgtype)))
+        self.channels[SCENE] = foxglove.Channel(
+            SCENE, message_encoding='cdr', context=self.fox, schema=foxglove.Schema(
+                name=SCENE_TYPE, encoding='ros2msg', data=ros2msg_definition(SCENE_TYPE)))
         self.trial_channel = foxglove.Channel(LIVE_TRIAL, schema=TRIAL_SCHEMA, context=self.fox)
         self.table2_channel = foxglove.Channel(LIVE_TABLE2, schema=TABLE2_SCHEMA,
                                                context=self.fox)
-        self.forwarded = {spec.topic: 0 for spec in FORWARDED}
+        self.forwarded = {spec.topic: 0 for spec in FORWARDED} | {SCENE: 0}
         try:
             self.server = foxglove.start_server(
                 name='gantry-ilc', host=self.host, port=int(self.get_parameter('port').value),
@@ -207,6 +225,12 @@ class LiveNode(Node):
             self._replay(api.COMMAND, command_messages(done[1], self.stamps))
             if self.states == 'trial':
                 self._replay(api.JOINT_STATES, state_messages(done[0], self.stamps))
+            if self.sample_time is not None:  # the stage in 3D, frame by frame
+                plant = done[0]
+                self._replay(SCENE, scene_messages(
+                    self.stamps, *(plant.column(f'pos_{a}') for a in api.AXES),
+                    done[1][api.AXES[0]].column('r'), self.sample_time,
+                    self.cross_arm_length))
             self.trial_channel.log(trial_series(*done, self.sample_time),
                                    log_time=self.now_ns)
 

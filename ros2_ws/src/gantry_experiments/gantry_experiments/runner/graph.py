@@ -101,11 +101,26 @@ class LiveOptions:
     host: str = '127.0.0.1'
     states: str = 'trial'
     """``trial``: states rebuilt at each trial's end; ``sample``: forwarded as published."""
+    cross_arm_length: float | None = None
+    """The run's ``plant.cross_arm_length`` for the 3D scene (None: the packaged one) [m]."""
+
+    def parameters(self) -> dict[str, object]:
+        """Return the live node's parameters by name (``cross_arm_length`` when given)."""
+        values: dict[str, object] = {'port': self.port, 'host': self.host,
+                                     'states': self.states}
+        if self.cross_arm_length is not None:
+            values['cross_arm_length'] = float(self.cross_arm_length)
+        return values
 
     def ros_args(self) -> list[str]:
         """Return its parameters as ``-p`` arguments (the host quoted: always a string)."""
-        return ['-p', f'port:={self.port}', '-p', f"host:='{self.host}'",
-                '-p', f'states:={self.states}']
+        args: list[str] = []
+        for name, value in self.parameters().items():
+            # A float by repr (every digit); the host quoted, so it stays a string.
+            text = f"'{value}'" if name == 'host' else \
+                repr(value) if isinstance(value, float) else str(value)
+            args += ['-p', f'{name}:={text}']
+        return args
 
 
 LIVE_NODE = 'gantry_live'

@@ -245,9 +245,8 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     try:
         if live is not None:
             from gantry_experiments.live.node import LiveThread
-            viewer = LiveThread(context, [Parameter('port', value=live.port),
-                                          Parameter('host', value=live.host),
-                                          Parameter('states', value=live.states)],
+            viewer = LiveThread(context, [Parameter(name, value=value)
+                                          for name, value in live.parameters().items()],
                                 executor_kind)
         executor = make_executor(executor_kind, context)
         for spec in api.expected_graph():
