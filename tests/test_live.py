@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from gantry_common import interface as api
 from gantry_experiments.live import channels as live_channels
@@ -439,6 +440,18 @@ def check_export(run_dir: Path, trials: int) -> None:
     for trial in range(1, trials + 1):
         channels: dict[str, dict] = {}
         messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap', channels)
+        # What effort holds: A on the commands, N on the states; in the bag and the export.
+        bag_info = yaml.safe_load((run_dir / 'bags' / f'trial_{trial:04d}' / 'metadata.yaml')
+                                  .read_text())['rosbag2_bagfile_information']
+        for topic, meaning in api.EFFORT_MEANING.items():
+            assert bag_info['custom_data'][f'{topic}.effort'] == meaning
+            assert channels[topic] == {'effort': meaning}
+        assert api.EFFORT_MEANING[api.COMMAND].startswith('A: the motor current')
+        series = read_series(run_dir / 'series' / f'trial_{trial:04d}.csv')
+        states = messages[api.JOINT_STATES]
+        assert [deserialize_message(p, JointState).position[0] for _, p in states] == \
+            series['pos_x1'].tolist()
+        assert len(messages[api.REFERENCE]) == SAMPLES
         derived = json.loads(messages[LIVE_TRIAL][0][1])
         assert derived['u_x2'] == series['x2_u'].tolist()
         assert np.isclose(np.sqrt(np.mean(np.square(derived['e_d']))),

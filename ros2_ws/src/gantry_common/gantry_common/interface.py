@@ -32,6 +32,15 @@ TRIAL_STATUS = f'{NAMESPACE}/trial_status'
 """gantry_interfaces/TrialStatus: the plant's trial state (latched)."""
 TRIAL_SUMMARY = f'{NAMESPACE}/trial_summary'
 """std_msgs/String: JSON summary of each finished trial (latched)."""
+EFFORT_MEANING = {
+    JOINT_STATES: 'N: the force applied over the previous period (0 at k = 0)',
+    COMMAND: 'A: the motor current command u, not a force; its force is plant.k_f * u in N',
+}
+"""What ``JointState.effort`` holds on each topic that carries one. ROS means a force (N, or
+N*m) by effort, which the states carry; a command carries the current that the drive's
+current loop is given, as a real drive is commanded (the plant's force is k_f * u). The bags
+note it in metadata.yaml's ``custom_data`` (``<topic>.effort``), the live view and the
+export in their channels' metadata (``effort``)."""
 CLOCK = '/clock'
 """rosgraph_msgs/Clock: t_k of the latest sample; what use_sim_time follows."""
 DIAGNOSTICS = '/diagnostics'

@@ -108,6 +108,7 @@ def write_trial_bag(path: Path, storage: str) -> dict[str, list[tuple[int, objec
     with TrialBagWriter(path, storage=storage) as bag:
         for topic, msgtype in TYPES.items():
             bag.add_topic(topic, msgtype, qos=QOS[topic])
+        bag.note(f'{JS}.effort', 'N: a force')
         # Interleave the topics in time order, as a recorder would receive them.
         events = sorted((stamp, topic, i) for topic, items in expected.items()
                         for i, (stamp, _) in enumerate(items))
@@ -247,6 +248,7 @@ def test_metadata_yaml(trial_bag):
     assert info['starting_time']['nanoseconds_since_epoch'] == min(stamps)
     assert info['duration']['nanoseconds'] == max(stamps) - min(stamps)
     assert info['files'][0]['message_count'] == len(stamps)
+    assert info['custom_data'] == {f'{JS}.effort': 'N: a force'}  # the bag's conventions
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     assert set(topics) == set(expected)
     for name, entry in topics.items():

@@ -12,8 +12,9 @@ What a bag holds, so that ``ros2 bag info``/``play`` on Jazzy, Foxglove and Plot
 read it:
 
 - ``metadata.yaml`` in rosbag2 format version 9 (the version Jazzy's rosbag2 0.26 writes),
-  with the storage identifier (``mcap`` or ``sqlite3``), the message counts, and per topic the
-  type, ``cdr`` serialization, the RIHS01 type hash and the offered QoS profile;
+  with the storage identifier (``mcap`` or ``sqlite3``), the message counts, per topic the
+  type, ``cdr`` serialization, the RIHS01 type hash and the offered QoS profile, and the
+  bag's conventions in ``custom_data`` (:meth:`TrialBagWriter.note`);
 - the storage file, with the full message definition of every type (the ``ros2msg`` text of the
   type and all the types it uses) as the mcap schema or in the sqlite3
   ``message_definitions`` table.
@@ -262,6 +263,10 @@ class TrialBagWriter:
             state = 'closed' if self._closed else 'not open (use it in a with block)'
             raise BagError(f'{self.path}: the writer is {state}')
         return self._writer
+
+    def note(self, key: str, value: str) -> None:
+        """Record ``key: value`` in metadata.yaml's ``custom_data`` (a convention of the bag)."""
+        self._open_writer().set_custom_data(key, value)
 
     def add_topic(self, topic: str, msgtype: str, qos: Any = 'reliable') -> None:
         """

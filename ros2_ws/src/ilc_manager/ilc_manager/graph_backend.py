@@ -249,6 +249,8 @@ class GraphBackend:
             with TrialBagWriter(path, storage) as bag:
                 for topic, msgtype, qos in BAG_TOPICS:
                     bag.add_topic(topic, msgtype, qos)
+                for topic, meaning in api.EFFORT_MEANING.items():  # A on commands, N on states
+                    bag.note(f'{topic}.effort', meaning)
                 for topic, stamp_ns, data in trial_messages(self.records['plant'], controllers,
                                                             self.stamps.tolist(), self.skipped):
                     bag.write(topic, stamp_ns, data, canonical=True)

@@ -94,6 +94,12 @@ TABLE2_SCHEMA = _object_schema(
      **{name: {'type': 'number'} for name in METRIC_KEYS}})
 
 
+def effort_metadata(topic: str) -> dict[str, str] | None:
+    """Return a channel's metadata: what ``effort`` holds (A on commands, N on states)."""
+    meaning = api.EFFORT_MEANING.get(topic)
+    return None if meaning is None else {'effort': meaning}
+
+
 def ros2msg_definition(msgtype: str) -> bytes:
     """Return the full ``ros2msg`` definition of a type, as the bags record it."""
     from ilc_manager.bag_writer import typestore

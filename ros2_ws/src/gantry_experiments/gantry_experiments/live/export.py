@@ -25,8 +25,8 @@ from rosbags.rosbag2 import Reader
 
 from gantry_common.interface import AXES
 from gantry_experiments.live.channels import (LIVE_TABLE2, LIVE_TRIAL, TABLE2_SCHEMA,
-                                              TRIAL_SCHEMA, ros2msg_definition,
-                                              series_message)
+                                              TRIAL_SCHEMA, effort_metadata,
+                                              ros2msg_definition, series_message)
 from gantry_experiments.live.scene import SCENE, SCENE_TYPE, scene_messages
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.results import load_summary, read_series
@@ -49,6 +49,7 @@ def export_trial(bag: Path, series: Path, iterations: list[dict], trial: int,
             if channel is None:
                 channel = channels[connection.topic] = foxglove.Channel(
                     connection.topic, message_encoding='cdr', context=context,
+                    metadata=effort_metadata(connection.topic),
                     schema=foxglove.Schema(name=connection.msgtype, encoding='ros2msg',
                                            data=ros2msg_definition(connection.msgtype)))
             channel.log(bytes(data), log_time=stamp)

@@ -49,8 +49,8 @@ from gantry_common.sample_messages import command_messages, state_messages
 from gantry_common.spec import ConfigError
 from gantry_experiments.live.channels import (FORWARDED, LIVE_TABLE2, LIVE_TRIAL, REBUILT,
                                               SAMPLE, TABLE2_SCHEMA, TRIAL_SCHEMA,
-                                              TrialAssembler, ros2msg_definition, table2_row,
-                                              trial_series)
+                                              TrialAssembler, effort_metadata,
+                                              ros2msg_definition, table2_row, trial_series)
 from gantry_experiments.live.scene import SCENE, SCENE_TYPE, scene_messages
 
 NODE_NAME = 'gantry_live'
@@ -134,6 +134,7 @@ class LiveNode(Node):
         for spec in FORWARDED:
             self.channels[spec.topic] = foxglove.Channel(
                 spec.topic, message_encoding='cdr', context=self.fox,
+                metadata=effort_metadata(spec.topic),
                 schema=foxglove.Schema(name=spec.msgtype, encoding='ros2msg',
                                        data=ros2msg_definition(spec.msgtype)))
         self.channels[SCENE] = foxglove.Channel(
