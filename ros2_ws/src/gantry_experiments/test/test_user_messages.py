@@ -161,3 +161,23 @@ def test_only_the_known_warnings_are_rerouted():
         'importance.png: the importance of bandwidth is rough (fewer than 2 candidates in a '
         'regime)')
     assert notes.note_for('something else') is None
+
+
+def test_use_sim_time_goes_to_every_node_of_the_graph_only(tmp_path, capsys, monkeypatch):
+    """--use-sim-time adds use_sim_time:=true to the nodes' overrides; offline refuses it."""
+    err = refusal(experiment.main, offline(tmp_path, '--use-sim-time'), capsys)
+    assert err.startswith('gantry-experiment: --use-sim-time: the offline backend has no nodes')
+    given = {}
+
+    def run_graph(params_file, overrides, *args, **kwargs):
+        given['overrides'] = list(overrides)
+        return 0
+
+    monkeypatch.setattr(experiment, 'run_graph', run_graph)
+    out = tmp_path / 'graph'
+    assert experiment.main(['--trials', '1', '--quiet', '--out', str(out), *TINY,
+                            '--use-sim-time']) == 0
+    assert given['overrides'] == ['samples_per_trial:=50', 'use_sim_time:=true']
+    assert experiment.main(['--trials', '1', '--quiet', '--out', str(tmp_path / 'plain'),
+                            *TINY]) == 0
+    assert given['overrides'] == ['samples_per_trial:=50']

@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='lockstep: the plant waits for every command (exact, '
                         "repeatable); wall: it steps every Ts on the monotonic clock "
                         "(graph only). Default: the scenario's timing.mode (lockstep)")
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help="graph only: every node runs with use_sim_time:=true, its ROS "
+                        "clock following the plant's /clock (the numbers do not change)")
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     parser.add_argument('--list-params', action='store_true',
                         help='list every scenario parameter (name, default, unit, range, '
@@ -107,6 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 CLOCK_PARAMETER = 'timing.mode'
 """The scenario parameter that ``--clock`` sets."""
+SIM_TIME_OVERRIDE = 'use_sim_time:=true'
+"""What ``--use-sim-time`` adds to every node's parameters (rclpy's own, not the scenario's)."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -148,6 +153,9 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
                               'graph; the offline backend runs lock-step only (use '
                               '--backend graph, or --clock lockstep)')
+        if args.use_sim_time and args.backend == 'offline':
+            raise ConfigError('--use-sim-time: the offline backend has no nodes and no '
+                              '/clock (use --backend graph)')
         if not args.quiet:
             print(f'gantry-experiment: {args.backend} backend'
                   + (f', {args.layout} layout' if args.backend == 'graph' else '')
@@ -158,7 +166,9 @@ def run(args: argparse.Namespace) -> int:
             if not args.resume:
                 check_output_folder(args.out)
             report = RunReport()
-            status = run_graph(args.config or default_scenario_path(), args.overrides,
+            sim_time = [SIM_TIME_OVERRIDE] if args.use_sim_time else []
+            status = run_graph(args.config or default_scenario_path(),
+                               [*args.overrides, *sim_time],
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn, report=report,
