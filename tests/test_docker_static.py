@@ -63,7 +63,7 @@ ROSDEP_KEYS = frozenset({
     # ROS 2 Jazzy packages (rosdistro jazzy/distribution.yaml).
     'rclpy', 'sensor_msgs', 'std_msgs', 'std_srvs', 'rosgraph_msgs', 'diagnostic_msgs',
     'rcl_interfaces', 'builtin_interfaces', 'geometry_msgs', 'trajectory_msgs', 'launch',
-    'launch_ros',
+    'launch_ros', 'visualization_msgs',
     'ament_index_python', 'ament_copyright', 'ament_flake8', 'ament_pep257',
     'rosbag2_storage_mcap', 'ament_cmake', 'rosidl_default_generators',
     'rosidl_default_runtime',
@@ -207,12 +207,16 @@ def common_parameters() -> set[str]:
     raise AssertionError('gantry_common.node_main.declare_node_options not found')
 
 
+RCLPY_PARAMETERS = {'use_sim_time'}
+"""What rclpy's Node declares itself, on every node."""
+
+
 def node_parameters(package: str) -> set[str]:
     """Return the node options (not the scenario) that a package's node declares."""
     module = {'gantry_sim': 'plant_node', 'gist_controller': 'controller_node',
               'ilc_manager': 'manager_node'}[package]
     tree = ast.parse((SRC / package / package / f'{module}.py').read_text())
-    names = _declared_in(tree) | common_parameters()
+    names = _declared_in(tree) | common_parameters() | RCLPY_PARAMETERS
     assert names, f'no parameters found in {package}/{module}.py'
     return names
 

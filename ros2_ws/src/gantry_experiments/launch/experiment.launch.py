@@ -2,6 +2,7 @@
 Launch the five-node GIST-ILC graph with the packaged scenario (needs a full ROS install).
 
     ros2 launch gantry_experiments experiment.launch.py output_dir:=/tmp/gist trials:=8
+    ros2 launch gantry_experiments experiment.launch.py output_dir:=/tmp/gist use_sim_time:=true
 
 The same executables and YAML as ``gantry-experiment --backend graph``; the manager
 exits after the trials, and its exit ends the launch. On the pip route, where ``launch``
@@ -28,7 +29,9 @@ def generate_launch_description():
     """Return the nodes of the expected graph: plant, three controllers, manager."""
     scenario = PathJoinSubstitution([FindPackageShare('ilc_core'), 'config',
                                      'experiment.yaml'])
-    executor = {'executor': LaunchConfiguration('executor')}
+    executor = {'executor': LaunchConfiguration('executor'),
+                'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
+                                               value_type=bool)}
     run_options = {
         'trials': ParameterValue(LaunchConfiguration('trials'), value_type=int),
         'output_dir': LaunchConfiguration('output_dir'),
@@ -52,6 +55,8 @@ def generate_launch_description():
                               description='mcap, sqlite3 or none'),
         DeclareLaunchArgument('executor', default_value='events',
                               description='events or single_threaded'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description="true: every node's ROS clock follows /clock"),
         *nodes.values(),
         RegisterEventHandler(OnProcessExit(target_action=nodes[MANAGER_NODE],
                                            on_exit=[EmitEvent(event=Shutdown())])),
