@@ -18,7 +18,7 @@ from gantry_common.attempt import NO_ATTEMPT, AttemptId, not_announced
 from gantry_common.health import Health, plant_health
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
-from gantry_common.timing import Timing
+from gantry_common.timing import LOCKSTEP, WALL, Timing
 from gantry_sim.lockstep import MALFORMED, NOT_RUNNING, REJECTION_REASONS, CommandGate
 from gantry_sim.plant import GantryPlant, Measurement
 
@@ -222,10 +222,13 @@ class PlantSession:
 
     def health(self) -> Health:
         """Return the plant's health (/diagnostics): its status, refusals and overruns."""
-        figures = self.wall_clock()[0]
+        overruns = self.overruns()
         return plant_health(self.status(), self.timing.samples_per_trial,
-                            'lockstep' if figures is None else figures.mode,
-                            None if figures is None else figures.overruns)
+                            LOCKSTEP if overruns is None else WALL, overruns)
+
+    def overruns(self) -> tuple[int, ...] | None:
+        """Return the attempt's overruns per axis so far: none in lock-step."""
+        return None
 
     def status(self) -> TrialStatus:
         """Return the trial status to report."""

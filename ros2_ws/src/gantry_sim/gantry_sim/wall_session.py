@@ -92,6 +92,10 @@ class WallPlantSession(PlantSession):
         """Nothing to do between ticks: :meth:`tick` counts the misses."""
         return None
 
+    def overruns(self) -> tuple[int, ...]:
+        """Return the attempt's overruns per axis so far (cheap: the health reads it)."""
+        return self.wall.account.overruns()
+
     def figures(self) -> WallClockFigures:
         """Return the deadline figures of the current (or last) attempt."""
         return self.wall.account.figures()

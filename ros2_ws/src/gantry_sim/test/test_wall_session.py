@@ -152,3 +152,15 @@ def test_the_limits_are_checked():
     sc = scenario(5)
     with pytest.raises(ValueError, match='max_overrun_fraction = 1.5: must be in 0..1'):
         WallPlantSession(GantryPlant(sc.plant, sc.timing), sc.timing, 0.5, 'w', 1.5)
+
+
+def test_the_health_counts_the_overruns_on_the_wall_clock_only():
+    """/diagnostics: the wall session's overruns per axis, lock-step's zeros."""
+    session = wall_session(20)
+    run_wall(session, 20, {('x2', 5), ('x2', 6), ('y', 9)})
+    values = dict(session.health().values)
+    assert (values['clock'], values['overruns_x1'], values['overruns_x2'],
+            values['overruns_y']) == ('wall', '0', '2', '1')
+    assert values['overruns_x2'] == str(session.figures().overruns[1])
+    plain = dict(lockstep_session(20).health().values)
+    assert (plain['clock'], plain['overruns_x2'], plain['state']) == ('lockstep', '0', 'running')
