@@ -32,7 +32,20 @@ TRIAL_STATUS = f'{NAMESPACE}/trial_status'
 """gantry_interfaces/TrialStatus: the plant's trial state (latched)."""
 TRIAL_SUMMARY = f'{NAMESPACE}/trial_summary'
 """std_msgs/String: JSON summary of each finished trial (latched)."""
+EFFORT_MEANING = {
+    JOINT_STATES: 'N: the force applied over the previous period (0 at k = 0)',
+    COMMAND: 'A: the motor current command u, not a force; its force is plant.k_f * u in N',
+}
+"""What ``JointState.effort`` holds on each topic that carries one. ROS means a force (N, or
+N*m) by effort, which the states carry; a command carries the current that the drive's
+current loop is given, as a real drive is commanded (the plant's force is k_f * u). The bags
+note it in metadata.yaml's ``custom_data`` (``<topic>.effort``), the live view and the
+export in their channels' metadata (``effort``)."""
 CLOCK = '/clock'
+"""rosgraph_msgs/Clock: t_k of the latest sample; what use_sim_time follows."""
+DIAGNOSTICS = '/diagnostics'
+"""diagnostic_msgs/DiagnosticArray: each node's health at 1 Hz (ROS's common topic, on which
+monitoring tools of any node publish: not a guarded topic of :func:`expected_publishers`)."""
 ABORT_REQUEST = f'{NAMESPACE}/abort_request'
 """std_msgs/String: a controller or the manager asks the plant to abort the running trial."""
 
@@ -116,7 +129,8 @@ def expected_graph() -> tuple[GraphNode, ...]:
     Return the five nodes of the graph, in start order, with the topics each publishes.
 
     The one list that the process runner, the launch file and the integrity guard read:
-    a publisher on one of these topics that is not listed here is foreign.
+    a publisher on one of these topics that is not listed here is foreign. Every node also
+    publishes its health on :data:`DIAGNOSTICS`, which is not listed: any ROS node may.
     """
     plant = GraphNode(PLANT_NODE, 'gantry_sim', 'plant',
                       (JOINT_STATES, CLOCK, TRIAL_STATUS, PLANT_RECORD))

@@ -16,6 +16,11 @@ participant; when it continues, its writers are found again but without their RO
 information (see :class:`gantry_common.integrity.ParticipantBook`). The same 20 Hz timer
 notices the gap and announces the process's nodes again (:func:`announce_nodes`), so that
 every observer, ``ros2 node list`` included, knows them again within a second.
+
+Every timer of a graph node runs on the steady clock (:func:`steady_timer`), never on the
+node's ROS clock: with ``use_sim_time`` the ROS clock follows the plant's /clock, which stands
+still between trials and before the first, so a timer on it would stop the signal check, the
+plant's watchdog and the health reports exactly when they are needed.
 """
 
 from __future__ import annotations
@@ -28,14 +33,19 @@ import uuid
 from typing import Callable
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rclpy.timer import Timer
 from std_msgs.msg import Empty
 
-from gantry_common.interface import EXECUTORS
+from gantry_common.health import HEALTH_PERIOD, Health
+from gantry_common.interface import DIAGNOSTICS, EXECUTORS
+from gantry_common.qos import diagnostics_qos
 from gantry_common.spec import ConfigError
 
 
@@ -75,6 +85,41 @@ def declare_node_options(node: Node) -> None:
 def node_instance(node: Node) -> str:
     """Return the node's ``instance`` parameter, or a new random id when it is empty."""
     return str(node.get_parameter('instance').value) or uuid.uuid4().hex[:12]
+
+
+def steady_timer(node: Node, period: float, callback: Callable[[], None]) -> Timer:
+    """Return a timer of ``node`` every ``period`` seconds of the steady (monotonic) clock."""
+    return node.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def health_message(health: Health, stamp) -> DiagnosticArray:
+    """Return ``health`` as the one status of a DiagnosticArray stamped ``stamp`` (Time)."""
+    status = DiagnosticStatus(level=bytes([health.level]), name=health.name,
+                              message=health.message, hardware_id=health.hardware_id,
+                              values=[KeyValue(key=k, value=v) for k, v in health.values])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg
+
+
+def start_health(node: Node, report: Callable[[], Health], lock=None) -> Timer:
+    """
+    Publish ``report()`` on /diagnostics every HEALTH_PERIOD (steady clock); return the timer.
+
+    Stamped with the node's ROS clock: the plant's /clock with ``use_sim_time``. ``lock``,
+    if given, is held while ``report`` reads the node's state.
+    """
+    publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS, diagnostics_qos())
+
+    def publish() -> None:
+        if lock is None:
+            health = report()
+        else:
+            with lock:
+                health = report()
+        publisher.publish(health_message(health, node.get_clock().now().to_msg()))
+
+    return steady_timer(node, HEALTH_PERIOD, publish)
 
 
 SPIN_TIMEOUT = 1e9
@@ -127,10 +172,10 @@ class StopSignals:
         return bool(self.received)
 
     def attach(self, node: Node) -> None:
-        """Check for a signal 20 times a second on ``node``."""
+        """Check for a signal 20 times a second (steady clock) on ``node``."""
         self._node = node
         self._last_check = time.monotonic()
-        node.create_timer(CHECK_PERIOD, self._check)
+        steady_timer(node, CHECK_PERIOD, self._check)
 
     def install(self) -> None:
         """Handle :attr:`SIGNALS` by recording them."""

@@ -30,6 +30,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
+from gantry_common.health import Health, manager_health
 from gantry_common.integrity import Publisher, foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
@@ -99,6 +100,13 @@ class GraphCalls:
     ``participants``, the nodes each DDS participant was seen to host;
     :meth:`wake` ends a spin slice). :meth:`attach` before use.
     """
+
+    def health(self) -> Health:
+        """Return the manager's health (/diagnostics): its attempt, records and failure."""
+        attempt = self.expected
+        return manager_health(attempt and attempt.trial, attempt and attempt.attempt,
+                              self.options.trials, len(self.records),
+                              sum(self.stale.values()), self.record_problems, self.failure)
 
     def announce(self, attempt: AttemptId, memory: LearningMemory,
                  trajectory: JointTrajectory) -> None:
