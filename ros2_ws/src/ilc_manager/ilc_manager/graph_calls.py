@@ -10,10 +10,9 @@ Recovery: a reset always wins over what a node still runs, so a node that missed
 abort catches up; every request and answer names its attempt (``gantry_interfaces``
 Reset and StartTrial), and an answer for another attempt is stale: ignored and counted.
 An unanswered request is sent again every RESEND_PERIOD, a refusal asked again after
-RETRY_PERIOD. A node whose services are there but that does not
-answer for ``service_timeout`` is stalled: the run fails naming it, or, with ``respawn``,
-gantry-experiment is told (a ``ilc_manager stalled:`` line) to kill and restart it, and the
-manager waits for the new one. Fault injection (``fault_pause_at``) holds a trial's first
+RETRY_PERIOD. A node that does not answer for ``service_timeout`` is stalled: the run fails
+naming it, or, with ``respawn``, gantry-experiment is told (``ilc_manager stalled:``) to kill
+and restart it, and the manager waits for the new one. Fault injection (``fault_pause_at``) holds a trial's first
 attempt at a phase until ``~/fault_continue`` is called.
 """
 
@@ -34,9 +33,9 @@ from gantry_common.health import Health, manager_health
 from gantry_common.integrity import Publisher, foreign_publishers
 from gantry_common.messages import announcement_message, status_from_message
 from gantry_common.records import RecordTable
-from gantry_common.wall_figures import WallClockFigures
 from gantry_common.spec import ConfigError
 from gantry_common.status import TrialStatus
+from gantry_common.wall_figures import WallClockFigures
 from gist_controller.memory import LearningMemory, encode_memory
 from ilc_core.experiment import AttemptAborted, TrialFailed
 
