@@ -17,7 +17,7 @@ from gist_controller.laws.gist import LAW as GIST, GistGains
 
 TS = 1e-3
 PAPER = GistGains(lam=5.0, k1=0.1, k2=0.1, kc=0.1, q=1.5, beta=0.1, epsilon=0.001,
-                  u_max=10.0)
+                  u_max=10.0, learning_lead=0)
 
 
 def paper_phi(s, kc):

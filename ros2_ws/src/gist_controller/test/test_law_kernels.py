@@ -26,7 +26,7 @@ from gist_controller.laws.pid import PidGains, kernel_params as pid_kernel_param
 
 TS = 1e-3
 PAPER = GistGains(lam=5.0, k1=0.1, k2=0.1, kc=0.1, q=1.5, beta=0.1, epsilon=1e-3,
-                  u_max=10.0)
+                  u_max=10.0, learning_lead=0)
 GIST_CASES = [{}, {'epsilon': 0.0, 'kc': 0.0}, {'epsilon': 0.05, 'kc': 2.0},
               {'u_max': 0.5}, {'q': 0.0}]
 PID_GAINS = [PidGains(kp=3000.0, ki=5e4, kd=40.0, tau_d=5e-4),

@@ -30,41 +30,61 @@ def design(**change) -> noilc.NormOptimalDesign:
     return dataclasses.replace(DESIGN, **change)
 
 
-def closed_loop_markov(block: noilc.NormOptimalDesign, axis: int, count: int) -> np.ndarray:
+def closed_loop_state_space(block, axis: int, delay: int,
+                            amplifier_bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
     """
-    Return h(0..count-1) of the nominal loop, memory -> y, as C A^(k-1) B by hand.
+    Return (A, B) of the nominal loop, memory -> state, built by hand; y = state[0].
 
-    State (x, v, z, d(k-1), the delay line oldest first); the PID's difference equations
-    of the module docstring of laws/pid.py; the plant by scipy's zero-order hold.
+    State (plant, z, d(k-1), the delay line oldest first); the plant is (x, v), or (x, v, i)
+    with the current loop i' = 2 pi f (u - i), by scipy's zero-order hold; the PID's
+    difference equations of the module docstring of laws/pid.py.
     """
     mass, damping = block.model_mass[axis], block.model_damping[axis]
-    ad, bd, *_ = cont2discrete((np.array([[0.0, 1.0], [0.0, -damping / mass]]),
-                                np.array([[0.0], [block.model_k_f / mass]]),
-                                np.eye(2), np.zeros((2, 1))), TS, method='zoh')
+    if amplifier_bandwidth == 0.0:
+        a_c = np.array([[0.0, 1.0], [0.0, -damping / mass]])
+        b_c = np.array([[0.0], [block.model_k_f / mass]])
+    else:
+        wc = 2.0 * np.pi * amplifier_bandwidth
+        a_c = np.array([[0.0, 1.0, 0.0], [0.0, -damping / mass, block.model_k_f / mass],
+                        [0.0, 0.0, -wc]])
+        b_c = np.array([[0.0], [0.0], [wc]])
+    plant = a_c.shape[0]
+    ad, bd, *_ = cont2discrete((a_c, b_c, np.eye(plant), np.zeros((plant, 1))), TS,
+                               method='zoh')
     g = design_pid_gains(block)[axis]
     alpha = TS / (TS + g.tau_d)
-    delay = block.model_delay
-    size = 4 + delay
+    z_at, d_at = plant, plant + 1
+    size = plant + 2 + delay
     # u(k) = feedback + memory, with d(k) = (1 - alpha) d(k-1) + alpha v(k)
     feedback = np.zeros(size)
-    feedback[:4] = [-g.kp, -g.kd * alpha, -g.ki, -g.kd * (1.0 - alpha)]
+    feedback[[0, 1, z_at, d_at]] = [-g.kp, -g.kd * alpha, -g.ki, -g.kd * (1.0 - alpha)]
     a = np.zeros((size, size))
     b = np.zeros(size)
     applied = np.zeros(size)
     if delay == 0:
         applied, memory_to_applied = feedback, 1.0
     else:
-        applied[4] = 1.0
+        applied[plant + 2] = 1.0
         memory_to_applied = 0.0
-    a[:2, :] = ad @ np.eye(2, size) + np.outer(bd[:, 0], applied)
-    b[:2] = bd[:, 0] * memory_to_applied
-    a[2, 0], a[2, 2] = TS, 1.0
-    a[3, 1], a[3, 3] = alpha, 1.0 - alpha
+    a[:plant, :] = ad @ np.eye(plant, size) + np.outer(bd[:, 0], applied)
+    b[:plant] = bd[:, 0] * memory_to_applied
+    a[z_at, 0], a[z_at, z_at] = TS, 1.0
+    a[d_at, 1], a[d_at, d_at] = alpha, 1.0 - alpha
     for i in range(delay - 1):
-        a[4 + i, 5 + i] = 1.0
+        a[plant + 2 + i, plant + 3 + i] = 1.0
     if delay:
         a[size - 1, :] = feedback
         b[size - 1] = 1.0
+    return a, b
+
+
+def closed_loop_markov(block, axis: int, count: int, delay: int | None = None,
+                       amplifier_bandwidth: float | None = None) -> np.ndarray:
+    """Return h(0..count-1) of the nominal loop, memory -> y, as C A^(k-1) B by hand."""
+    delay = block.model_delay if delay is None else delay
+    bandwidth = (block.model_amplifier_bandwidth if amplifier_bandwidth is None
+                 else amplifier_bandwidth)
+    a, b = closed_loop_state_space(block, axis, delay, bandwidth)
     out = np.zeros(count)
     state = b.copy()
     for k in range(1, count):
@@ -73,10 +93,12 @@ def closed_loop_markov(block: noilc.NormOptimalDesign, axis: int, count: int) ->
     return out
 
 
-@pytest.mark.parametrize('delay', [0, 1])
-def test_lifted_model_is_the_closed_loop_markov_sequence(delay):
+@pytest.mark.parametrize('delay, bandwidth, pid_bandwidth', [
+    (0, 0.0, 30.0), (1, 0.0, 30.0), (1, 1000.0, 30.0), (2, 2000.0, 10.0), (2, 1000.0, 7.8)])
+def test_lifted_model_is_the_closed_loop_markov_sequence(delay, bandwidth, pid_bandwidth):
     """G's first column is h(lead..) of the hand-built closed loop; G is Toeplitz, lower."""
-    block = design(model_delay=delay)
+    block = design(model_delay=delay, model_amplifier_bandwidth=bandwidth,
+                   bandwidth=pid_bandwidth)
     lead = 1 + delay
     for axis in range(3):
         lifted = noilc.lifted_model(block, axis, TS, SHORT)
@@ -247,7 +269,8 @@ def test_sync_weight_speeds_only_the_differential_mode():
 @pytest.mark.parametrize('name, value', [('input_weight', -1.0), ('change_weight', -0.1),
                                          ('sync_weight', -2.0), ('change_weight', 1e12),
                                          ('input_weight', float('nan')),
-                                         ('model_delay', -1), ('model_delay', 1.5)])
+                                         ('model_delay', -1), ('model_delay', 1.5),
+                                         ('model_amplifier_bandwidth', -1.0)])
 def test_bad_weights_are_refused_by_name(name, value):
     """Each weight and the model delay is checked, and the error names it."""
     with pytest.raises(ConfigError, match=rf'noilc\.{name}'):

@@ -59,6 +59,7 @@
       beta: 0.1
       epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
       u_max: 10.0                   # A
+      learning_lead: 0              # samples; > 0 goes beyond the paper (0 = its m_{i+1} = u_ilc)
     st:                             # classic super-twisting (law: st): the paper's gains
       lam: 5.0
       k1: 0.1
@@ -91,6 +92,11 @@
       learning_gain: 1.0            # lp = kp, ld = kd of the PID (5 diverges in 10 trials)
       lead: 1                       # samples: u(k) first shows in y(k + 1)
       q_cutoff: 40.0                # Hz of the zero-phase Q-filter
+      learning_filter: pd           # or 'inverse': the regularised inverse of the loop's PS
+      model_delay: 0                # inverse only: samples of command delay in its model
+      model_amplifier_bandwidth: 0.0  # inverse only: Hz of the model's current loop; 0 = ideal
+      inverse_regularization: 0.001 # inverse only: |PS| inverted well above this x its peak
+      inverse_tail: 100             # inverse only: samples at the end that hold the one before
     noilc:                          # that PID plus norm-optimal ILC (law: noilc)
       bandwidth: 30.0               # the PID and its design model, as pid above
       derivative_filter: 10.0
@@ -105,6 +111,7 @@
       change_weight: 1.0            # s: slows learning where the model gain is small
       sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
       model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
+      model_amplifier_bandwidth: 0.0  # Hz of the model's current loop; 0 = ideal current source
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

@@ -16,6 +16,18 @@ Per sample k, with ``e = y - r`` (the paper's simulation section defines errors 
 u_ilc profile just applied. The law uses no plant model. Its arithmetic is written once, in
 the compiled kernel :func:`gist_controller.kernels.gist_step` (``GANTRY_JIT=0``: plain
 Python). Its gain block is ``controller.*`` of the scenario, beside ``controller.law``.
+
+**Beyond the paper: a lead on the learning term** (``learning_lead`` delta > 0; 0, the
+default, is the paper's update bit for bit). With a command delay the increment a trial
+learns at sample k, ``u_ilc,i(k) - m_i(k)`` (the -2 q beta rho term), answers an error that
+the current of delta samples earlier caused, so the stored memory takes it delta samples
+ahead::
+
+    m_{i+1}(k) = m_i(k) + (u_ilc,i - m_i)(k + delta)     (the last value held at the end)
+
+Its robustness filter is the ``learning`` block's zero-phase Q (``memory_filter_cutoff``),
+which shapes every law's memory. This variant is not the paper's law: a result with it is
+reported next to the paper's (``learning_lead`` 0).
 """
 
 from __future__ import annotations
@@ -41,6 +53,10 @@ class GistGains(SlidingGains):
     epsilon: float = param('Hold band: learning pauses while |s| <= epsilon', 'm/s', low=0.0,
                            read_only=False)
     u_max: float = u_max_field()
+    learning_lead: int = param(
+        'Beyond the paper: lead of the learned increment m_{i+1}(k) = m_i(k) + (u_ilc - m_i)'
+        '(k + lead); 0 = the paper\'s m_{i+1} = u_ilc', 'samples', low=0, high=1000,
+        read_only=False)
 
 
 def kernel_params(gains: GistGains, sample_time: float) -> np.ndarray:
@@ -64,8 +80,13 @@ def kernel(gains: GistGains, axis: int, sample_time: float) -> tuple[int, np.nda
 
 
 def update(gains: GistGains, signals: TrialSignals) -> np.ndarray:
-    """Return m_{i+1}: the paper's, the u_ilc profile trial i applied."""
-    return signals.u_ilc.copy()
+    """Return m_{i+1}: the paper's, the u_ilc profile trial i applied (or led, see above)."""
+    delta = gains.learning_lead
+    if delta == 0:
+        return signals.u_ilc.copy()
+    increment = signals.u_ilc - signals.memory
+    held = np.repeat(increment[-1:], min(delta, increment.shape[0]), axis=0)
+    return signals.memory + np.concatenate([increment[delta:], held])[:increment.shape[0]]
 
 
 LAW = Law('gist', GistGains, update=update, block='controller', kernel=kernel)

@@ -15,17 +15,20 @@ weighs the synchronisation error e1 - e2 in um); Y is always on its own.
 
 **The lifted model G** is the nominal linear loop, not the plant: per axis
 ``m x'' + gamma x' = Kf (u_pid + u_ff)`` with the block's ``model_mass``,
-``model_damping``, ``model_k_f``, discretised exactly with a zero-order hold, the command
-delayed by ``model_delay`` samples, closed by the PID exactly as the kernel computes it:
-:func:`impulse_response` steps the compiled PID kernel with r = 0 and a 1 A impulse in
-the memory (the loop is linear below saturation; a design loop that saturates on it, as
-the default 30 Hz PID does with a delay of 2 samples or more, is unstable and refused).
+``model_damping``, ``model_k_f``, the current through the drive's current loop of
+``model_amplifier_bandwidth`` (0 = ideal), discretised exactly with a zero-order hold, the
+command delayed by ``model_delay`` samples, closed by the PID exactly as the kernel computes
+it: :func:`gist_controller.laws.loop_model.impulse_response` steps the compiled PID kernel
+with r = 0 and a 1 A impulse in the memory (the loop is linear below saturation; a design
+loop that saturates on it, as the default 30 Hz PID does with a delay of 2 samples or more,
+is unstable and refused).
 
 **The lead.** y(k) is measured before u(k) acts, so the first ``lead = 1 + model_delay``
 Markov parameters are zero and the lifted system pairs u(k) with y(k + lead):
 ``G`` is the (N - lead) square lower-triangular Toeplitz matrix of h(lead), h(lead + 1),
-..., invertible since h(lead) = Kf Ts^2 / (2 m) (about) is not zero. The last ``lead``
-samples of u act on no measured sample: they hold u(N - lead - 1).
+..., invertible since h(lead) = Kf Ts^2 / (2 m) (about; with a current loop of bandwidth
+w_c about Kf w_c Ts^3 / (6 m), smaller) is not zero. The last ``lead`` samples of u act on
+no measured sample: they hold u(N - lead - 1).
 
 **Numerics.** Errors are scaled to um and currents are in A: at the defaults the singular
 values of G run from about 0.01 um/A (the loop's zero at z = 1 from the integrator and
@@ -50,13 +53,16 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, expm, toeplitz
+from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from gantry_common.blas_threads import one_blas_thread
 from gantry_common.spec import ConfigError, param, validate_fields
-from gist_controller import kernels
 from gist_controller.laws import pid
 from gist_controller.laws.base import Law, TrialSignals
+from gist_controller.laws.loop_model import discretised_axis, impulse_response
+
+__all__ = ['NormOptimalDesign', 'discretised_axis', 'impulse_response', 'lifted_model',
+           'plans', 'update']
 
 MICROMETRE = 1e-6
 """The error unit of the cost, m: the error weight is 1 on ||e / 1 um||^2."""
@@ -80,60 +86,21 @@ class NormOptimalDesign(pid.PidDesign):
                                       'independent')
     model_delay: int = param('NO-ILC design model: delay of the command', 'samples', low=0,
                              high=1000, read_only=False)
+    model_amplifier_bandwidth: float = param(
+        "NO-ILC design model: bandwidth of the drive's current loop di/dt = 2 pi f (u - i); "
+        '0 = ideal current source', 'Hz', low=0.0, high=1e7, read_only=False)
 
     def __post_init__(self) -> None:
         """Validate every field."""
         validate_fields(self, 'noilc')
 
 
-def discretised_axis(mass: float, damping: float, k_f: float,
-                     sample_time: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return (Ad, Bd) of ``m x'' + gamma x' = Kf u``, state (x, x'), zero-order hold."""
-    augmented = np.zeros((3, 3))
-    augmented[0, 1] = 1.0
-    augmented[1, 1] = -damping / mass
-    augmented[1, 2] = k_f / mass
-    transition = expm(augmented * sample_time)
-    return transition[:2, :2], transition[:2, 2]
-
-
-def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_samples: int,
-                     delay: int = 0) -> np.ndarray:
-    """
-    Return y(k), k = 0..n-1 (m), of the nominal loop after a 1 A memory impulse at k = 0.
-
-    The compiled PID kernel of ``axis`` with r = 0 against the discretised design model,
-    its command applied ``delay`` samples late.
-    """
-    kind, params = pid.kernel(design, axis, sample_time)
-    reset, step = kernels.KERNEL_FUNCTIONS[kind]
-    state = np.zeros(kernels.LAW_STATE_LEN)
-    reset(state)
-    transition, drive = discretised_axis(design.model_mass[axis], design.model_damping[axis],
-                                         design.model_k_f, sample_time)
-    (a11, a12), (a21, a22) = transition.tolist()
-    b1, b2 = drive.tolist()
-    queue = [0.0] * delay  # commands not yet applied, oldest first
-    x, v = 0.0, 0.0
-    out = np.empty(n_samples)
-    for k in range(n_samples):
-        out[k] = x
-        impulse = 1.0 if k == 0 else 0.0
-        u_fb, command = step(params, state, x, v, 0.0, 0.0, impulse)[4::2]
-        if abs(u_fb + impulse) >= design.u_max:  # saturated: no longer the linear loop
-            raise ConfigError(f'noilc.model_delay = {delay}: the PID on the design model of '
-                              f'axis {axis} saturates on a 1 A impulse (the loop is unstable)')
-        queue.append(command)
-        applied = queue.pop(0)
-        x, v = a11 * x + a12 * v + b1 * applied, a21 * x + a22 * v + b2 * applied
-    return out
-
-
 def lifted_model(design: NormOptimalDesign, axis: int, sample_time: float,
                  n_samples: int) -> np.ndarray:
     """Return G (n x n, m/A), n = N - lead: u(0..n-1) to y(lead..N-1) of the nominal loop."""
     lead = 1 + design.model_delay
-    markov = impulse_response(design, axis, sample_time, n_samples, design.model_delay)
+    markov = impulse_response(design, axis, sample_time, n_samples, design.model_delay,
+                              design.model_amplifier_bandwidth)
     column = markov[lead:]
     return toeplitz(column, np.zeros_like(column))
 

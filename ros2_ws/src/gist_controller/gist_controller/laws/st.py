@@ -28,7 +28,7 @@ class StGains(SlidingGains):
 def as_gist(gains: SlidingGains, kc: float = 0.0) -> gist.GistGains:
     """Return the GIST gains of a super-twisting law (st, gst): no learning, q = beta = eps = 0."""
     return gist.GistGains(lam=gains.lam, k1=gains.k1, k2=gains.k2, kc=kc, q=0.0, beta=0.0,
-                          epsilon=0.0, u_max=gains.u_max)
+                          epsilon=0.0, u_max=gains.u_max, learning_lead=0)
 
 
 def kernel(gains: StGains, axis: int, sample_time: float) -> tuple[int, np.ndarray]:

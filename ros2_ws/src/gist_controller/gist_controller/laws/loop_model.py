@@ -1,0 +1,92 @@
+"""
+The design model of the model-based learning laws: the PID's loop on a stated nominal axis.
+
+Per axis ``m x'' + gamma x' = Kf i`` with the block's ``model_mass``, ``model_damping``,
+``model_k_f``; the current ``i`` follows the command ``u`` through the drive's current loop
+``i' = 2 pi f_c (u - i)`` (``model_amplifier_bandwidth`` f_c; 0 = an ideal current source,
+i = u), and the command acts ``model_delay`` samples late, as the plant's
+``amplifier_bandwidth`` and ``command_delay`` do (:mod:`gantry_sim.plant`). The axis is
+discretised exactly with a zero-order hold on u and closed by the PID exactly as the
+compiled kernel computes it: :func:`impulse_response` steps that kernel with r = 0 and a
+1 A impulse in the memory. Its output, the Markov parameters of the process sensitivity
+PS = P / (1 + C P) from the feedforward current to the measured position, is what NO-ILC
+lifts (:mod:`gist_controller.laws.noilc`) and what PD-ILC's inverse learning filter
+inverts (:mod:`gist_controller.laws.pid_ilc`). Pure numpy and scipy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from gantry_common.spec import ConfigError
+from gist_controller import kernels
+from gist_controller.laws import pid
+
+
+def discretised_axis(mass: float, damping: float, k_f: float, sample_time: float,
+                     amplifier_bandwidth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return (Ad, Bd) of one axis under a zero-order hold on the command u.
+
+    State (x, x') of ``m x'' + gamma x' = Kf u`` for ``amplifier_bandwidth`` 0; otherwise
+    (x, x', i) with the current loop ``i' = 2 pi f_c (u - i)`` (f_c in Hz).
+    """
+    size = 2 if amplifier_bandwidth == 0.0 else 3
+    augmented = np.zeros((size + 1, size + 1))
+    augmented[0, 1] = 1.0
+    augmented[1, 1] = -damping / mass
+    augmented[1, 2] = k_f / mass
+    if size == 3:
+        wc = 2.0 * math.pi * amplifier_bandwidth
+        augmented[2, 2] = -wc
+        augmented[2, 3] = wc
+    transition = expm(augmented * sample_time)
+    return transition[:size, :size], transition[:size, size]
+
+
+def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_samples: int,
+                     delay: int = 0, amplifier_bandwidth: float = 0.0,
+                     block: str = 'noilc') -> np.ndarray:
+    """
+    Return y(k), k = 0..n-1 (m), of the design loop after a 1 A memory impulse at k = 0.
+
+    The compiled PID kernel of ``axis`` with r = 0 against the discretised design model,
+    its command applied ``delay`` samples late through the current loop of
+    ``amplifier_bandwidth`` (Hz; 0 = none). A loop that saturates is unstable: ConfigError
+    naming ``block``.
+    """
+    kind, params = pid.kernel(design, axis, sample_time)
+    reset, step = kernels.KERNEL_FUNCTIONS[kind]
+    state = np.zeros(kernels.LAW_STATE_LEN)
+    reset(state)
+    transition, drive = discretised_axis(design.model_mass[axis], design.model_damping[axis],
+                                         design.model_k_f, sample_time, amplifier_bandwidth)
+    queue = [0.0] * delay  # commands not yet applied, oldest first
+    out = np.empty(n_samples)
+    if amplifier_bandwidth == 0.0:  # two states, written out (NO-ILC's recorded floats)
+        (a11, a12), (a21, a22) = transition.tolist()
+        b1, b2 = drive.tolist()
+        x, v = 0.0, 0.0
+    else:  # three states, written out too (a matrix product per sample is 10x slower)
+        (a11, a12, a13), (a21, a22, a23), (a31, a32, a33) = transition.tolist()
+        b1, b2, b3 = drive.tolist()
+        x, v, i = 0.0, 0.0, 0.0
+    for k in range(n_samples):
+        out[k] = x
+        impulse = 1.0 if k == 0 else 0.0
+        u_fb, command = step(params, state, x, v, 0.0, 0.0, impulse)[4::2]
+        if abs(u_fb + impulse) >= design.u_max:  # saturated: no longer the linear loop
+            raise ConfigError(f'{block}.model_delay = {delay}: the PID on the design model of '
+                              f'axis {axis} saturates on a 1 A impulse (the loop is unstable)')
+        queue.append(command)
+        applied = queue.pop(0)
+        if amplifier_bandwidth == 0.0:
+            x, v = a11 * x + a12 * v + b1 * applied, a21 * x + a22 * v + b2 * applied
+        else:
+            x, v, i = (a11 * x + a12 * v + a13 * i + b1 * applied,
+                       a21 * x + a22 * v + a23 * i + b2 * applied,
+                       a31 * x + a32 * v + a33 * i + b3 * applied)
+    return out
