@@ -22,9 +22,10 @@ REALISTIC_PID = dict(bandwidth=7.803908712686429, derivative_filter=2.0154470814
 
 
 def inverse_design(**change) -> pid_ilc.PdIlcDesign:
-    """Return the default pid_ilc block on the realistic PID, inverse filter, with ``change``."""
-    return dataclasses.replace(SCENARIO.gain_blocks['pid_ilc'],
-                               **{**REALISTIC_PID, 'learning_filter': 'inverse', **change})
+    """Return the pid_ilc block on the realistic PID, inverse filter (b: 1e-3), ``change``."""
+    return dataclasses.replace(SCENARIO.gain_blocks['pid_ilc'], **{
+        **REALISTIC_PID, 'learning_filter': 'inverse', 'inverse_regularization': 1e-3,
+        **change})
 
 
 def process_sensitivity(block, axis: int, delay: int, bandwidth: float,

@@ -95,7 +95,7 @@
       learning_filter: pd           # or 'inverse': the regularised inverse of the loop's PS
       model_delay: 0                # inverse only: samples of command delay in its model
       model_amplifier_bandwidth: 0.0  # inverse only: Hz of the model's current loop; 0 = ideal
-      inverse_regularization: 0.001 # inverse only: |PS| inverted well above this x its peak
+      inverse_regularization: 0.1   # inverse only: |PS| inverted well above this x its peak
       inverse_tail: 100             # inverse only: samples at the end that hold the one before
     noilc:                          # that PID plus norm-optimal ILC (law: noilc)
       bandwidth: 30.0               # the PID and its design model, as pid above

@@ -32,8 +32,16 @@ leaves 7 times more residual error). ``lead`` is the PD filter's only (the inver
 The last ``inverse_tail`` samples of the trial hold the feedforward of the sample before them:
 a sample near the end acts on few (or no) measured samples, and the non-causal inverse,
 truncated there, makes the end of the memory grow from trial to trial (measured: a 1 kHz
-current loop, q_cutoff 8 Hz, the tail 0: the stage trips the travel limit in trial 8; 100
-samples hold it).
+current loop, q_cutoff 8 Hz, inverse_regularization 1e-3, the tail 0: the stage trips the
+travel limit in trial 8; 100 samples hold it).
+
+**Its limit.** With the PID's integrator PS is zero at DC, so L's low-frequency part is a
+near-integrator whose taps reach far beyond the trial; within a finite trial the product of
+the two truncated operators is then not close to I at low frequency, and a small
+``inverse_regularization`` lets the memory's low-frequency content drift from trial to
+trial (measured on the realistic PID, a 50 Hz mode and no delay, model_delay 1, 1 kHz,
+q_cutoff 12 Hz, learning_gain 0.5: 0.01 diverges within 50 trials, 0.1 holds, at the
+price of inverting less below a few Hz). NO-ILC's lifted inverse has no such edge.
 """
 
 from __future__ import annotations
