@@ -13,6 +13,7 @@ from gantry_experiments.cli import compare, report, tune
 from gantry_experiments.studies import gains, scenarios, scores
 from gantry_experiments.tune import objective as tune_objective
 from gantry_experiments.tune import study as tune_study
+from gantry_experiments.tune import two_stage
 from ilc_core.scenario_file import load_scenario
 from gantry_experiments.tune.objective import Settings
 
@@ -104,7 +105,7 @@ def test_space_and_settings_are_checked(tmp_path):
                       '--evaluation-seed', '3']) == 2
     assert tune.main(['--law', 'nope', '--out', out]) == 2
     assert tune.main(['--law', 'pid', '--out', out, '--space', 'no_such_gain:1:2']) == 2
-    with pytest.raises(ConfigError, match='not a float gain of law pid'):
+    with pytest.raises(ConfigError, match='not a float or integer gain of law pid'):
         tune.settings_from(tune.build_parser().parse_args(
             ['--law', 'pid', '--out', out, '--space', 'no_such_gain:1:2']))
     assert not (tmp_path / 'x').exists()
@@ -314,3 +315,182 @@ def test_the_outputs_say_candidate_for_an_optuna_trial(tmp_path, capsys):
     assert '2 finished candidates (Optuna trials) of 4 experiment trials' in text
     assert 'tv_u_sum = tv_u summed over the 3 axes' in text
     assert '(candidate ' in (out / 'gains.yaml').read_text()
+
+
+def parsed(*argv):
+    """Return the settings gantry-tune makes of these arguments."""
+    return tune.settings_from(tune.build_parser().parse_args(['--out', 'x', *argv]))
+
+
+def test_a_learning_law_searches_only_its_learning_by_default():
+    """Two-stage spaces: the learning parameters only, integer leads and delays, wide weights."""
+    expected = {'pid_ilc': ['learning_gain', 'lead', 'q_cutoff'],
+                'noilc': ['model_delay', 'input_weight', 'change_weight'],
+                'gist': ['q', 'epsilon', 'learning.memory_filter_cutoff',
+                         'learning.gain_decay']}
+    for law, names in expected.items():
+        space = {name: (low, high, log) for name, low, high, log in parsed('--law', law).space}
+        assert list(space) == names
+        assert not set(space) & set(two_stage.feedback_fields(law))
+        joint = parsed('--law', law, '--joint').space
+        assert joint == tune_objective.DEFAULT_SPACES[law]
+    assert two_stage.feedback_fields('pid_ilc') == two_stage.feedback_fields('noilc') == (
+        'bandwidth', 'derivative_filter', 'u_max', 'lam', 'model_mass', 'model_damping',
+        'model_k_f')
+    # GIST-ILC's sliding feedback is the GST law's; q, beta, epsilon are its learning.
+    assert two_stage.feedback_fields('gist') == ('lam', 'k1', 'k2', 'kc', 'u_max')
+    space = {name: (low, high, log) for name, low, high, log in parsed('--law', 'noilc').space}
+    assert space['input_weight'][1] >= 1e5 and space['input_weight'][2]
+    assert space['model_delay'] == (0, 4, False)
+    # The ranges docs/tuning.md states (the two-stage table).
+    assert {law: {n: (lo, hi) for n, lo, hi, _ in space}
+            for law, space in two_stage.LEARNING_SPACES.items()} == {
+        'pid_ilc': {'learning_gain': (0.05, 2.0), 'lead': (0, 5), 'q_cutoff': (2.0, 200.0)},
+        'noilc': {'model_delay': (0, 4), 'input_weight': (1e-4, 1e6),
+                  'change_weight': (1e-3, 1e5)},
+        'gist': {'q': (0.01, 10.0), 'epsilon': (1e-6, 1e-2),
+                 'learning.memory_filter_cutoff': (1.0, 100.0),
+                 'learning.gain_decay': (0.3, 1.0)}}
+    assert two_stage.integer_names('noilc') >= {'model_delay', 'learning.start_trial'}
+    assert 'lead' in two_stage.integer_names('pid_ilc')
+    assert 'input_weight' not in two_stage.integer_names('noilc')
+    for law in ('pid', 'st', 'gst'):  # no separate feedback: tuned as one space, as before
+        settings = parsed('--law', law)
+        assert settings.space == tune_objective.DEFAULT_SPACES[law]
+        assert type(settings) is Settings
+
+
+def test_the_two_stage_options_are_checked():
+    """A feedback range, a non-integer lead, --joint or --feedback where they mean nothing."""
+    with pytest.raises(ConfigError, match='bandwidth: a feedback gain of pid_ilc'):
+        parsed('--law', 'pid_ilc', '--space', 'bandwidth:5:80:log')
+    assert parsed('--law', 'pid_ilc', '--joint', '--space', 'bandwidth:5:80:log').space == (
+        ('bandwidth', 5.0, 80.0, True),)
+    with pytest.raises(ConfigError, match='lead: an integer gain'):
+        parsed('--law', 'pid_ilc', '--space', 'lead:0.5:3')
+    with pytest.raises(ConfigError, match='--joint: law pid has no separate feedback'):
+        parsed('--law', 'pid', '--joint')
+    with pytest.raises(ConfigError, match='--feedback: the fixed feedback'):
+        parsed('--law', 'pid', '--feedback', 'pid.yaml')
+    with pytest.raises(ConfigError, match='--feedback: the fixed feedback'):
+        parsed('--law', 'noilc', '--joint', '--feedback', 'pid.yaml')
+
+
+class Recorder:
+    """Wraps the study's evaluate: records (law, gains) of every call, then runs it."""
+
+    def __init__(self, evaluate):
+        self.calls = []
+        self.evaluate = evaluate
+
+    def __call__(self, law, gains, scenarios, trials, runner):
+        self.calls.append((law, gains))
+        return self.evaluate(law, gains, scenarios, trials, runner)
+
+
+def pid_file(path, bandwidth):
+    """Write a PID gain file of this bandwidth; return its path."""
+    path.write_text('/**:\n  ros__parameters:\n    controller:\n      law: pid\n'
+                    f'    pid:\n      bandwidth: {bandwidth}\n      derivative_filter: 3.0\n')
+    return path
+
+
+def test_the_candidates_run_on_the_feedback_file_exactly(tmp_path, monkeypatch):
+    """Every candidate of a two-stage study has the feedback file's gains, bit for bit."""
+    base = load_scenario(None, TINY)
+    packaged = gains.read_gain_file(gains.packaged_tuned_folder() / 'pid.yaml', base)[1].gains
+    own = gains.read_gain_file(pid_file(tmp_path / 'pid.yaml', 12.5), base)[1].gains
+    assert packaged.bandwidth != 30.0 and own.bandwidth == 12.5  # neither is the scenario's
+    for law, extra, feedback in (('pid_ilc', [], packaged),
+                                 ('noilc', ['--feedback', str(tmp_path / 'pid.yaml')], own)):
+        recorder = Recorder(tune_study.evaluate)
+        monkeypatch.setattr(tune_study, 'evaluate', recorder)
+        out = tmp_path / law
+        assert tune.main(['--law', law, '--out', str(out), '--budget', '3', '--force', *extra,
+                          *SMALL]) == 0
+        runs = [g for called, g in recorder.calls if called == law and g is not None]
+        assert len(runs) == 3 + 1  # the candidates, then the tuned gains on the held-out
+        alone = [g for called, g in recorder.calls if called == 'pid']
+        assert len(alone) == 1  # the feedback alone, on the held-out scenarios
+        for candidate in runs + alone:
+            for name in two_stage.feedback_fields(law):
+                assert getattr(candidate.gains, name) == getattr(feedback, name), name
+        integer = 'lead' if law == 'pid_ilc' else 'model_delay'
+        assert all(isinstance(getattr(g.gains, integer), int) for g in runs)
+        report = json.loads((out / 'tune.json').read_text())
+        assert report['design']['kind'] == 'two-stage'
+        assert report['design']['feedback']['bandwidth'] == feedback.bandwidth
+        assert set(report['evaluation']) == {'start', 'tuned', 'feedback'}
+        assert 'worst_maxae feedback alone' in (out / 'tune.md').read_text()
+        written = gains.read_gain_file(out / 'gains.yaml', base)[1].gains
+        assert all(getattr(written, name) == getattr(feedback, name)
+                   for name in two_stage.feedback_fields(law))
+
+
+def test_a_feedback_gain_set_by_hand_or_a_wrong_feedback_file_is_refused(tmp_path, capsys):
+    """--set of a feedback gain would be overridden by the feedback file: refused, by name."""
+    out = str(tmp_path / 'x')
+    assert tune.main(['--law', 'pid_ilc', '--out', out, '--set',
+                      'pid_ilc.bandwidth:=20.0']) == 2
+    assert 'pid_ilc.bandwidth is a feedback gain' in capsys.readouterr().err
+    st_file = tmp_path / 'st.yaml'
+    st_file.write_text('/**:\n  ros__parameters:\n    controller:\n      law: st\n')
+    assert tune.main(['--law', 'gist', '--out', out, '--feedback', str(st_file)]) == 2
+    assert 'holds law st; the feedback of gist is a gain file of law gst' in \
+        capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()
+
+
+def test_screened_out_candidates_are_not_run_and_are_reported(tmp_path, monkeypatch, capsys):
+    """A screen's rejections are not run, not in the budget, and reported apart from divergence."""
+    def screen(scenario):
+        lead = scenario.law_gains.lead
+        return lead < 3, f'lead {lead} is 3 samples or more'
+
+    monkeypatch.setattr(tune.two_stage, 'screen_for', lambda settings: screen)
+    recorder = Recorder(tune_study.evaluate)
+    monkeypatch.setattr(tune_study, 'evaluate', recorder)
+    out = tmp_path / 'screened'
+    loud = [a for a in SMALL if a != '--quiet']
+    assert tune.main(['--law', 'pid_ilc', '--out', str(out), '--budget', '4', '--force',
+                      *loud]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    screened = report['screened']
+    assert len(screened) >= 1 and report['finished_candidates'] == 4
+    assert all(s['params']['lead'] >= 3 and s['reason'] == f'lead {s["params"]["lead"]} is '
+               '3 samples or more' for s in screened)
+    ran = [g.gains.lead for law, g in recorder.calls if law == 'pid_ilc' and g is not None]
+    assert len(ran) == 4 + 1 and max(ran) < 3  # the candidates that ran, then the tuned
+    diverged = sum(1 for t in training_values(out) if t == tune_objective.DIVERGED)
+    assert report['diverged_candidates'] == diverged
+    with sqlite3.connect(out / 'study.db') as db:
+        states = [s for (s,) in db.execute('select state from trials')]
+    assert states.count('PRUNED') == len(screened) and states.count('COMPLETE') == 4
+    assert f'{len(screened)} were screened out before running' in (out / 'tune.md').read_text()
+    assert 'screened out, not run: lead' in capsys.readouterr().out
+
+
+def training_values(out):
+    """Return the objective of every finished candidate of the study in ``out``."""
+    with sqlite3.connect(out / 'study.db') as db:
+        return [v for (v,) in db.execute('select value from trial_values')]
+
+
+def test_a_study_whose_every_candidate_is_screened_out_writes_no_gain_file(tmp_path,
+                                                                             monkeypatch):
+    """Nothing ran: status 4, the screened candidates in tune.json, no gain file."""
+    monkeypatch.setattr(tune.two_stage, 'screen_for',
+                        lambda settings: lambda scenario: (False, 'never converges'))
+
+    def never(*_):
+        raise AssertionError('a screened-out candidate ran')
+
+    monkeypatch.setattr(tune_study, 'evaluate', never)
+    out = tmp_path / 'none'
+    assert tune.main(['--law', 'noilc', '--out', str(out), '--budget', '2', *SMALL]) == \
+        tune_study.ALL_SCREENED == 4
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['finished_candidates'] == 0
+    assert len(report['screened']) == two_stage.SCREENED_LIMIT_FACTOR * 2
+    assert {s['reason'] for s in report['screened']} == {'never converges'}
+    assert not (out / 'gains.yaml').exists() and not (out / 'tuned.yaml').exists()

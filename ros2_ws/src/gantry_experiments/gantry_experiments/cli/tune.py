@@ -22,11 +22,29 @@ candidate that violates one scores :data:`PENALTY` plus the relative violation; 
 diverges or trips the plant's envelope scores :data:`DIVERGED`. Both samplers (TPE, CMA-ES)
 see the same number.
 
-**Search space.** Ranges of the law's float gains, :data:`DEFAULT_SPACES` for the built-in
-laws, or ``--space NAME:LOW:HIGH[:log]`` (repeatable; a plugin law needs it); a name
-``learning.memory_filter_cutoff`` or ``learning.gain_decay`` tunes the memory shaping along
-with the gains. Every other value keeps the scenario's. The scenario's own gains (the
-*start*) are the first candidate.
+**Two-stage design** (the learning laws pid_ilc, noilc and gist, by default). The feedback
+is designed first and kept fixed: the candidate's feedback gains are those of the gain file
+``--feedback FILE`` exactly (default: the packaged realistic-tuned ``pid.yaml`` for pid_ilc
+and noilc, ``gst.yaml``, GIST-ILC's own sliding feedback without learning, for gist), and
+only the learning parameters are searched
+(:data:`gantry_experiments.tune.two_stage.LEARNING_SPACES`): pid_ilc its learning gain, lead
+and Q cutoff; noilc its model delay and weights r (up to 1e6) and s; gist q, epsilon and
+the memory shaping. The held-out evaluation also scores the feedback alone. ``--joint``
+searches the feedback with the learning instead (:data:`DEFAULT_SPACES`, the search that
+tuned the packaged learning gain files), for comparison.
+
+**Search space.** Ranges of the law's float and integer gains (an integer gain, such as
+lead, is searched over the integers), the built-in space of the law, or ``--space
+NAME:LOW:HIGH[:log]`` (repeatable; a plugin law needs it); a name ``learning.*``
+(``memory_filter_cutoff``, ``gain_decay``, ``start_trial``) tunes the memory shaping along
+with the gains. Every other value keeps the scenario's (in the two-stage design, the
+feedback file's). The scenario's own gains (the *start*) are the first candidate.
+
+**Screening.** A study may screen each candidate before it runs: a rejected one is not run,
+not counted in the budget, and reported as screened out with its reason (progress line,
+tune.json ``screened``, tune.md), apart from the candidates that ran and diverged. If every
+candidate is screened out (at most 10 per candidate of the budget), no gain file is written
+and the exit status is 4.
 
 **Study.** It lives in ``--storage`` (default: ``sqlite:///OUT/study.db``) under
 ``--study-name`` (default ``tune-<law>``): running the same command again continues it up to
@@ -61,17 +79,28 @@ from gantry_common.spec import ConfigError
 from gantry_experiments.cli import new_parser, refuse
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import LEARNING_PREFIX, gain_set
-from gantry_experiments.tune import notes, study as tune_study
+from gantry_experiments.tune import notes, study as tune_study, two_stage
 from gantry_experiments.tune.objective import DEFAULT_SPACES, Settings, parse_space
 from gist_controller.laws import law_named
 from ilc_core.learning import LearningOptions
 from ilc_core.parameters import check_read
+from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import check_new_folder, load_scenario, user_settings
+
+EPILOG = (
+    'Learning laws (pid_ilc, noilc, gist) are tuned in two stages by default: the feedback '
+    'gains are those of --feedback FILE, fixed (default: the packaged realistic-tuned pid.yaml '
+    'for pid_ilc and noilc, gst.yaml for gist), and only the learning parameters are searched '
+    '(pid_ilc: learning_gain, lead, q_cutoff; noilc: model_delay, input_weight, change_weight; '
+    'gist: q, epsilon, learning.memory_filter_cutoff, learning.gain_decay). --joint searches '
+    'the feedback with the learning instead. Candidates a screen rejects are not run, and '
+    'are reported as screened out; exit status 4 when every one was.')
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = new_parser('gantry-tune', 'Tune a law\'s gains with Optuna (offline backend).')
+    parser = new_parser('gantry-tune', 'Tune a law\'s gains with Optuna (offline backend).',
+                        epilog=EPILOG)
     parser.add_argument('--law', required=True, help='the law to tune (gist, st, gst, pid, '
                         'pid_ilc, noilc, or a plugin)')
     parser.add_argument('--out', type=Path, required=True,
@@ -102,7 +131,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help='seed of the evaluation draws; must differ from '
                         '--training-seed (202)')
     parser.add_argument('--space', action='append', default=[], metavar='NAME:LOW:HIGH[:log]',
-                        help='search range of one gain (default: the law\'s built-in space)')
+                        help='search range of one gain (default: the law\'s built-in space; '
+                        'in the two-stage design, learning parameters only)')
+    parser.add_argument('--feedback', type=Path, default=None, metavar='FILE',
+                        help='two-stage design: the gain file of the fixed feedback (default: '
+                        'the packaged realistic-tuned pid.yaml for pid_ilc and noilc, gst.yaml '
+                        'for gist)')
+    parser.add_argument('--joint', action='store_true',
+                        help='search a learning law\'s feedback gains with its learning, in '
+                        'one space (the search of the packaged learning gain files), instead '
+                        'of the two-stage design')
     parser.add_argument('--max-tv-u', type=float, default=None, metavar='A',
                         help='constraint: tv_u summed over the 3 axes, of every iteration, '
                         'at most A (none)')
@@ -131,17 +169,29 @@ def build_parser() -> argparse.ArgumentParser:
 def settings_from(args: argparse.Namespace) -> Settings:
     """Return the study's settings; ConfigError names what is wrong."""
     law = law_named(args.law).name
-    space = parse_space(args.space) if args.space else DEFAULT_SPACES.get(law)
+    staged = two_stage.is_learning_law(law) and not args.joint
+    if args.joint and not two_stage.is_learning_law(law):
+        raise ConfigError(f'--joint: law {law} has no separate feedback to search jointly')
+    if args.feedback is not None and not staged:
+        raise ConfigError('--feedback: the fixed feedback of the two-stage design, for the '
+                          f'learning laws ({", ".join(two_stage.FEEDBACK_LAWS)}) without '
+                          f'--joint; here --law {law}' + (' --joint' if args.joint else ''))
+    built_in = (two_stage.LEARNING_SPACES if staged else DEFAULT_SPACES).get(law)
+    space = parse_space(args.space) if args.space else built_in
     if not space:
         raise ConfigError(f'--law {law}: no built-in search space; give --space')
+    kinds = ('float', 'int')
     gains = [f.name for f in dataclasses.fields(law_named(law).gains_type)
-             if 'spec' in f.metadata and f.type == 'float']
+             if 'spec' in f.metadata and f.type in kinds]
     shaping = [LEARNING_PREFIX + f.name for f in dataclasses.fields(LearningOptions)
-               if 'spec' in f.metadata and f.type == 'float']
+               if 'spec' in f.metadata and f.type in kinds]
     for name, *_ in space:
         if name not in gains + shaping:
-            raise ConfigError(f'--space {name}: not a float gain of law {law} '
+            raise ConfigError(f'--space {name}: not a float or integer gain of law {law} '
                               f'({", ".join(gains + shaping)})')
+    two_stage.check_integer_ranges(space, two_stage.integer_names(law))
+    if staged:
+        two_stage.check_space(law, space)
     if args.trials < 1 or args.budget < 1 or args.training_draws < 0 or args.evaluation_draws < 0:
         raise ConfigError('need --trials >= 1, --budget >= 1 and draws >= 0')
     if args.training_seed == args.evaluation_seed and args.evaluation_draws > 0:
@@ -152,6 +202,23 @@ def settings_from(args: argparse.Namespace) -> Settings:
     return Settings(law, space, args.trials, args.training_draws, args.training_seed,
                     args.training_encoder, args.evaluation_draws, args.evaluation_seed,
                     args.max_tv_u, args.max_peak, args.max_tv_drift, args.training_limits)
+
+
+def design_from(args: argparse.Namespace, settings: Settings,
+                base: Scenario) -> tuple[Settings, Scenario]:
+    """
+    Return the settings and base scenario of the study's design.
+
+    Two-stage (a learning law without ``--joint``): the settings name the feedback file and
+    its gains, and the base carries them in the law's block. Otherwise both are unchanged.
+    """
+    if not two_stage.is_learning_law(settings.law) or args.joint:
+        return settings, base
+    two_stage.check_not_set(settings.law, user_settings(args.config, args.overrides))
+    path = args.feedback or two_stage.default_feedback_file(settings.law)
+    feedback = two_stage.read_feedback(path, settings.law, base)
+    return (two_stage.settings_of(settings, path, feedback),
+            two_stage.with_feedback(base, settings.law, feedback))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -168,6 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_read(user_settings(args.config, args.overrides), settings.law,
                    f'--law is {settings.law}', '--law {law}')
         gain_set(base, settings.law, {})  # the base has the law's block
+        settings, base = design_from(args, settings, base)
         if not tune_study.is_own_study(args.out, settings):
             check_new_folder(args.out, 'gantry-tune')
     except ConfigError as exc:
@@ -176,7 +244,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # One progress line per candidate, not a bar per batch of scenarios.
         with private_outputs(args.out, markers=(tune_study.SETTINGS_FILE,)), \
                 parallel.connect(dataclasses.replace(plan, quiet=True)) as runner:
-            return tune_study.run(args, settings, base, runner)
+            return tune_study.run(args, settings, base, runner,
+                                  screen=two_stage.screen_for(settings))
     except KeyboardInterrupt:
         print('gantry-tune: interrupted; the study keeps every finished candidate (run '
               'the same command to continue)', file=sys.stderr)

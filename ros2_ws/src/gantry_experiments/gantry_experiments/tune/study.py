@@ -27,6 +27,7 @@ from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import GainSet, gain_set
 from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, write_table
 from ilc_core.scenario_file import SHARED_BLOCK, default_scenario_path, load_yaml, parse_override
+from gantry_experiments.tune import two_stage
 from gantry_experiments.tune.objective import (DIVERGED, Settings, evaluate,
                                                evaluation_scenarios, objective_value,
                                                start_values, training_scenarios)
@@ -36,6 +37,8 @@ SETTINGS_FILE = 'tune-settings.json'
 GAIN_FILES = ('gains.yaml', 'tuned.yaml')
 WORSE_THAN_START = 3
 """Exit status when the tuned gains are worse than the start on the held-out scenarios."""
+ALL_SCREENED = 4
+"""Exit status when the screen rejected every candidate: none ran, no gain file is written."""
 
 
 def settings_record(settings: Settings) -> dict[str, Any]:
@@ -97,8 +100,13 @@ def held_out_worst(scores: list[dict[str, Any]]) -> float:
 
 
 def run(args: argparse.Namespace, settings: Settings, base: Scenario,
-        runner: parallel.Runner) -> int:
-    """Run (or continue) the study, evaluate, write the outputs; return the exit status."""
+        runner: parallel.Runner, screen: two_stage.Screen | None = None) -> int:
+    """
+    Run (or continue) the study, evaluate, write the outputs; return the exit status.
+
+    ``screen`` judges each candidate before it runs; one it rejects is not run and not
+    counted in the budget, but recorded as screened out (:mod:`.two_stage`).
+    """
     import optuna
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out = Path(args.out)
@@ -113,15 +121,20 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     study.enqueue_trial({name: start[name] for name, low, high, _ in settings.space
                          if low <= start[name] <= high}, skip_if_exists=True)
     training = training_scenarios(base, settings)
+    integers = two_stage.integer_names(settings.law)
 
     def objective(candidate: Any) -> float:
-        params = {name: candidate.suggest_float(name, low, high, log=log)
-                  for name, low, high, log in settings.space}
+        params = two_stage.suggest(candidate, settings.space, integers)
         try:
             gains = gain_set(base, settings.law, params)
         except ConfigError as exc:
             candidate.set_user_attr('refused', str(exc))
             return DIVERGED
+        if screen is not None:
+            ok, reason = screen(gains.apply(base, settings.law))
+            if not ok:
+                candidate.set_user_attr(two_stage.SCREENED, reason)
+                raise optuna.TrialPruned(reason)
         scores = evaluate(settings.law, gains, training, settings.trials, runner)
         candidate.set_user_attr('scores', scores)
         return objective_value(scores, settings)
@@ -129,32 +142,53 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     started = time.perf_counter()
 
     def progress(study: Any, candidate: Any) -> None:
-        if not args.quiet and candidate.value is not None:
+        if args.quiet:
+            return
+        elapsed = f'elapsed {time.perf_counter() - started:.1f} s'
+        if candidate.value is not None:
             print(f'candidate {candidate.number + 1}/{args.budget}: objective '
-                  f'{candidate.value:.3e} m (best {study.best_value:.3e} m), elapsed '
-                  f'{time.perf_counter() - started:.1f} s', flush=True)
+                  f'{candidate.value:.3e} m (best {study.best_value:.3e} m), {elapsed}',
+                  flush=True)
+        elif two_stage.SCREENED in candidate.user_attrs:
+            print(f'candidate {candidate.number + 1}: screened out, not run: '
+                  f'{candidate.user_attrs[two_stage.SCREENED]}; {elapsed}', flush=True)
 
-    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    remaining = args.budget - len(finished)
+    complete = (optuna.trial.TrialState.COMPLETE,)
+    remaining = args.budget - len(study.get_trials(deepcopy=False, states=complete))
     if remaining > 0:
         # Other processes may share the study: stop when it holds the budget, whoever ran it.
-        budget = optuna.study.MaxTrialsCallback(
-            args.budget, states=(optuna.trial.TrialState.COMPLETE,))
-        study.optimize(objective, n_trials=remaining, callbacks=[progress, budget])
+        # Screened-out candidates are not in the budget, but a limit of their own.
+        budget = optuna.study.MaxTrialsCallback(args.budget, states=complete)
+        limit = two_stage.ScreenLimit(two_stage.SCREENED_LIMIT_FACTOR * args.budget, len(
+            two_stage.screened_record(study.get_trials(deepcopy=False))))
+        study.optimize(objective, n_trials=remaining + limit.left,
+                       callbacks=[progress, budget, limit])
+    screened_out = two_stage.screened_record(study.get_trials(deepcopy=False))
+    finished_values = [t.value for t in study.get_trials(deepcopy=False, states=complete)]
+    if not finished_values:
+        return all_screened(out, settings, screened_out)
     best = study.best_trial
     tuned = gain_set(base, settings.law, best.params)
     held_out = evaluation_scenarios(base, settings)
     evaluation = {
         'start': evaluate(settings.law, None, held_out, settings.trials, runner),
         'tuned': evaluate(settings.law, tuned, held_out, settings.trials, runner)}
+    if isinstance(settings, two_stage.TwoStageSettings):  # the fixed feedback alone
+        fixed = {name: getattr(base.with_law(settings.law).law_gains, name)
+                 for name in two_stage.feedback_fields(settings.law)}
+        evaluation['feedback'] = evaluate(
+            settings.feedback_law, two_stage.feedback_gain_set(base, settings.law, fixed),
+            held_out, settings.trials, runner)
     worst = {side: held_out_worst(scores) for side, scores in evaluation.items()}
-    worse = worst['tuned'] > worst['start']
+    worse = bool(worst['tuned'] > worst['start'])
     report = {
         'format': 'gist-ilc-tune/2', 'settings': settings_record(settings),
         'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'storage': storage,
         'study_name': study.study_name, 'sampler': args.sampler, 'seed': args.seed,
-        'finished_candidates': len([t for t in study.trials
-                                    if t.state == optuna.trial.TrialState.COMPLETE]),
+        'finished_candidates': len(finished_values),
+        'diverged_candidates': two_stage.diverged_count(finished_values),
+        'screened': screened_out,
+        'design': design_record(settings),
         'best': {'candidate': best.number + 1, 'number': best.number, 'value': best.value,
                  'params': best.params},
         'start': start,
@@ -181,6 +215,28 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
         return 0
     print(f'report: {out / "tune.md"}')
     return WORSE_THAN_START
+
+
+def design_record(settings: Settings) -> dict[str, Any]:
+    """Return how the study designs: two-stage on a fixed feedback, or one joint search."""
+    if not isinstance(settings, two_stage.TwoStageSettings):
+        return {'kind': 'joint', 'feedback_law': '', 'feedback_file': '', 'feedback': {}}
+    return {'kind': 'two-stage', 'feedback_law': settings.feedback_law,
+            'feedback_file': settings.feedback_file, 'feedback': dict(settings.feedback)}
+
+
+def all_screened(out: Path, settings: Settings, screened: list[dict[str, Any]]) -> int:
+    """Report a study whose every candidate was screened out; return :data:`ALL_SCREENED`."""
+    for name in GAIN_FILES:
+        (out / name).unlink(missing_ok=True)
+    report = {'format': 'gist-ilc-tune/2', 'settings': settings_record(settings),
+              'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'finished_candidates': 0,
+              'screened': screened, 'design': design_record(settings)}
+    (out / 'tune.json').write_text(json.dumps(report, indent=1) + '\n')
+    reasons = '; '.join(sorted({s['reason'] for s in screened})[:3])
+    print(f'gantry-tune: every candidate ({len(screened)}) was screened out, none ran '
+          f'({reasons}); no gain file written', file=sys.stderr, flush=True)
+    return ALL_SCREENED
 
 
 def gain_block(law_name: str, base: Scenario, tuned: GainSet) -> dict[str, Any]:
@@ -242,12 +298,15 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
                 [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []],
                 note=TV_U_SUM_NOTE)
     start, tuned = report['evaluation']['start'], report['evaluation']['tuned']
+    alone = report['evaluation'].get('feedback')  # two-stage: the fixed feedback alone
     write_table(out, 'tune_evaluation',
                 ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max_tv_u_sum start',
-                 'max_tv_u_sum tuned', 'peak start', 'peak tuned'],
+                 'max_tv_u_sum tuned', 'peak start', 'peak tuned',
+                 *(['worst_maxae feedback alone'] if alone else [])],
                 [[a['scenario'], a['worst_maxae'], b['worst_maxae'], a['max_tv_u'],
-                  b['max_tv_u'], a['peak_current'], b['peak_current']]
-                 for a, b in zip(start, tuned)])
+                  b['max_tv_u'], a['peak_current'], b['peak_current'],
+                  *([alone[i]['worst_maxae']] if alone else [])]
+                 for i, (a, b) in enumerate(zip(start, tuned))])
     worst = [report['held_out_worst_maxae'][side] for side in ('start', 'tuned')]
     verdict = ('**The tuned gains are worse than the start here**: '
                + ('gains.yaml and tuned.yaml were written anyway (--force).'
@@ -262,6 +321,7 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
             f'{report["best"]["value"]:.3e} m (candidate {report["best"]["candidate"]}): the '
             f'worst MaxAE over trials 4..{settings["trials"]} across the training scenarios.',
             '',
+            *two_stage.report_lines(report),
             '## Gains', '', (out / 'tune_params.md').read_text(), '## Training scenarios', '',
             (out / 'tune_training.md').read_text(),
             '## Held-out evaluation (never used in tuning)', '',
