@@ -39,7 +39,7 @@ from ilc_manager.manager_node import ManagerNode
 
 pytestmark = pytest.mark.graph
 
-SHORT = ['samples_per_trial:=5']
+SHORT = ['samples_per_trial:=5', 'timing.allow_short_trial:=true']
 # The plant here starts without the three controllers a trial needs matched.
 NO_MATCH = ['expected_controllers:=0']
 FUZZ = settings(max_examples=150, deadline=None,
@@ -289,7 +289,8 @@ def test_output_folders_are_not_world_writable(tmp_path):
     old = os.umask(0)  # even with a permissive umask
     try:
         assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(out),
-                         '--quiet', '--set', 'samples_per_trial:=50']) == 0
+                         '--quiet', '--set', 'samples_per_trial:=50', '--set',
+                         'timing.allow_short_trial:=true']) == 0
     finally:
         os.umask(old)
     for folder in (out, out / 'series', out / 'memory'):

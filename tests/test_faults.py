@@ -205,7 +205,8 @@ def test_the_console_names_the_reason_of_a_failed_run(domain_id, tmp_path):
     """A manager that fails (a corrupted memory on resume) has its reason on the console."""
     out = tmp_path / 'run'
     assert cli.main(['--backend', 'offline', '--trials', '2', '--out', str(out), '--quiet',
-                     '--set', 'samples_per_trial:=50']) == 0
+                     '--set', 'samples_per_trial:=50', '--set',
+                     'timing.allow_short_trial:=true']) == 0
     summary = summary_of(out)
     summary['iterations'].pop()
     summary['status'] = 'running'
@@ -214,7 +215,8 @@ def test_the_console_names_the_reason_of_a_failed_run(domain_id, tmp_path):
     memory.write_text(memory.read_text().replace('"trial": 2', '"trial": 3'))
     done = subprocess.run(
         [str(Path(sys.prefix) / 'bin' / 'gantry-experiment'), '--trials', '2', '--out',
-         str(out), '--resume', '--domain-id', str(domain_id), '--set', 'samples_per_trial:=50'],
+         str(out), '--resume', '--domain-id', str(domain_id), '--set', 'samples_per_trial:=50',
+         '--set', 'timing.allow_short_trial:=true'],
         capture_output=True, text=True, timeout=run_deadline(1) + deadline(3 * STOP_GRACE))
     assert done.returncode != 0
     line = [x for x in done.stderr.splitlines() if 'the graph failed' in x]

@@ -128,10 +128,10 @@ def test_every_trial_has_a_bag_that_round_trips(offline_run, tmp_path, domain_id
 
 def test_single_threaded_executor_gives_the_same_numbers(tmp_path, domain_id):
     """The executor is a parameter; the results do not depend on it."""
-    overrides = ['samples_per_trial:=300']
+    overrides = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
     offline = tmp_path / 'offline'
     assert cli.main(['--backend', 'offline', '--trials', '2', '--out', str(offline),
-                     '--quiet', '--set', overrides[0]]) == 0
+                     '--quiet', '--set', overrides[0], '--set', overrides[1]]) == 0
     graph = tmp_path / 'graph'
     assert run_graph(default_scenario_path(), overrides, 2, graph, 'one_process',
                      executor='single_threaded', domain_id=domain_id,
@@ -162,14 +162,15 @@ def test_cli_refuses_a_used_output_folder(tmp_path):
 
 def test_learning_options_act_the_same_on_the_graph(tmp_path, domain_id):
     """With memory shaping on, the manager node and the offline runner agree bit for bit."""
-    overrides = ['samples_per_trial:=300', 'learning.memory_filter_cutoff:=10.0',
+    overrides = ['samples_per_trial:=300', 'timing.allow_short_trial:=true',
+                 'learning.memory_filter_cutoff:=10.0',
                  'learning.gain_decay:=0.7', 'learning.start_trial:=2']
     offline = tmp_path / 'offline'
     args = ['--backend', 'offline', '--trials', '4', '--out', str(offline), '--quiet']
     assert cli.main(args + [x for o in overrides for x in ('--set', o)]) == 0
     paper = tmp_path / 'paper'
     assert cli.main(['--backend', 'offline', '--trials', '4', '--out', str(paper), '--quiet',
-                     '--set', overrides[0]]) == 0
+                     '--set', overrides[0], '--set', overrides[1]]) == 0
     assert iterations(offline)[3] != iterations(paper)[3]  # the options do change trial 4
     graph = tmp_path / 'graph'
     assert run_graph(default_scenario_path(), overrides, 4, graph, 'one_process',
@@ -191,10 +192,10 @@ def test_live_diagnostics_publish_every_sample_and_change_nothing(ros, tmp_path,
     for axis in api.AXES:
         watcher.create_subscription(AxisDiagnostics, api.diagnostics_topic(axis),
                                     seen[axis].append, sample_qos())
-    overrides = ['samples_per_trial:=300']
+    overrides = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
     offline = tmp_path / 'offline'
     assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(offline), '--quiet',
-                     '--set', overrides[0]]) == 0
+                     '--set', overrides[0], '--set', overrides[1]]) == 0
     import threading
     live = tmp_path / 'live'
     stop = threading.Event()

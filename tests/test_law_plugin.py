@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / 'examples' / 'gantry_law_example'
 TRIALS = 3
 LAW = ['controller.law:=pd_learn', 'pd_learn.kp:=2000.0', 'pd_learn.kd:=20.0',
-       'pd_learn.gamma:=1000.0', 'pd_learn.u_max:=10.0', 'samples_per_trial:=300']
+       'pd_learn.gamma:=1000.0', 'pd_learn.u_max:=10.0', 'samples_per_trial:=300',
+       'timing.allow_short_trial:=true']
 BUILD_WALL = 30.0
 """colcon build of the example here, s (a deadline times the slowdown)."""
 

@@ -20,7 +20,7 @@ from gantry_experiments.runner.supervisor import run_graph
 pytestmark = pytest.mark.graph
 
 TRIALS = 3
-SHORT = ['samples_per_trial:=300']
+SHORT = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 
 
 def summary(folder: Path) -> dict:

@@ -20,7 +20,7 @@ from ilc_core.scenario_file import default_scenario_path
 pytestmark = pytest.mark.graph
 
 TRIALS = 2
-LIMITS = ['samples_per_trial:=300', 'plant.command_delay:=2',
+LIMITS = ['samples_per_trial:=300', 'timing.allow_short_trial:=true', 'plant.command_delay:=2',
           'plant.amplifier_bandwidth:=2000.0', 'plant.encoder_noise:=1.6e-09',
           'plant.encoder_resolution:=2.5e-09', 'plant.mode_frequency:=[400.0, 350.0, 300.0]',
           'plant.mode_damping:=[0.02, 0.03, 0.05]', 'plant.mode_mass_fraction:=[0.3, 0.2, 0.4]']
@@ -53,5 +53,6 @@ def test_every_limit_on_the_graph_equals_offline(tmp_path, domain_id):
         assert (graph / 'memory' / name).read_bytes() == (offline / 'memory' / name).read_bytes()
     default = tmp_path / 'default'
     assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(default), '--quiet',
-                     '--set', 'samples_per_trial:=300']) == 0
+                     '--set', 'samples_per_trial:=300', '--set',
+                     'timing.allow_short_trial:=true']) == 0
     assert summary(default)['iterations'][0]['rmse'] != off['iterations'][0]['rmse']

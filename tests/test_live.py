@@ -34,7 +34,7 @@ from graph_harness import START_WALL, GraphRun, deadline
 
 LAYOUT = (Path(__file__).resolve().parents[1] / 'ros2_ws' / 'src' / 'gantry_experiments'
           / 'config' / 'foxglove_layout.json')
-SHORT = ['samples_per_trial:=300']
+SHORT = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 """A short trial (0.3 s simulated): enough samples to compare, quick to run."""
 SAMPLES = 300
 MESSAGE_DATA = 1

@@ -36,7 +36,7 @@ from ilc_core.scenario_file import load_scenario
 
 pytestmark = pytest.mark.graph
 
-SHORT = ['samples_per_trial:=5']
+SHORT = ['samples_per_trial:=5', 'timing.allow_short_trial:=true']
 STATE = JointStateLayout(api.AXES, 3, 3, 3)
 REFERENCE = JointStateLayout(api.AXES, 3, 3)
 

@@ -42,7 +42,7 @@ from gantry_experiments.runner.supervisor import RunReport, run_graph
 pytestmark = pytest.mark.graph
 
 TRIALS = 3
-SHORT = ['samples_per_trial:=300']
+SHORT = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 """0.3 s trials: the faults, not the trials, take the time."""
 STALL_AT = (2, 100)
 """The trial and sample at which a node is stopped: early in a default (1500-sample)

@@ -21,7 +21,7 @@ pytestmark = pytest.mark.graph
 
 def test_short_soak_loses_nothing_and_stays_bounded(tmp_path, domain_id):
     """20 trials: no missed or duplicated sample, every bag complete, memory bounded."""
-    overrides = ['samples_per_trial:=300']
+    overrides = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
     report = soak.soak(20, tmp_path / 'soak', overrides, domain_id)
     assert report['status'] == 0 and report['summary_status'] == 'complete'
     assert report['completed'] == 20
@@ -29,7 +29,7 @@ def test_short_soak_loses_nothing_and_stays_bounded(tmp_path, domain_id):
     # A trial the watchdog aborted is run again; the numbers must not show it.
     offline = tmp_path / 'offline'
     assert cli.main(['--backend', 'offline', '--trials', '20', '--out', str(offline),
-                     '--quiet', '--set', overrides[0]]) == 0
+                     '--quiet', '--set', overrides[0], '--set', overrides[1]]) == 0
     expected = json.loads((offline / 'summary.json').read_text())['iterations']
     got = json.loads((tmp_path / 'soak' / 'summary.json').read_text())['iterations']
     assert got == expected

@@ -64,7 +64,7 @@ CLOCK_MODES = (LOCKSTEP, WALL)
 
 @dataclass(frozen=True)
 class ClockOptions:
-    """How the plant paces a trial (the scenario's ``timing`` block)."""
+    """How the plant paces a trial, and whether it may end early (the ``timing`` block)."""
 
     mode: str = param(
         'lockstep: the plant steps a sample once it holds every command (bit-exact, the '
@@ -74,6 +74,9 @@ class ClockOptions:
     max_overrun_fraction: float = param(
         'Wall clock: an axis whose overruns pass this share of the samples aborts the '
         'attempt, which is run again and never stored', '', low=0.0, high=1.0)
+    allow_short_trial: bool = param(
+        'true lets a trial end before the reference has moved and settled (N Ts shorter '
+        'than reference.move_time plus its settle): a quick run of the start of the move')
 
     def __post_init__(self) -> None:
         """Validate every field."""
@@ -85,5 +88,6 @@ class ClockOptions:
         return self.mode == WALL
 
 
-LOCKSTEP_CLOCK = ClockOptions(mode=LOCKSTEP, max_overrun_fraction=0.02)
-"""The default: lock-step (the overrun limit acts only on the wall clock)."""
+LOCKSTEP_CLOCK = ClockOptions(mode=LOCKSTEP, max_overrun_fraction=0.02,
+                              allow_short_trial=False)
+"""The default: lock-step (the overrun limit acts only on the wall clock), whole trials."""

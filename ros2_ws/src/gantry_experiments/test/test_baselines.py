@@ -24,7 +24,7 @@ from ilc_core.memory import LearningMemory
 from ilc_core.offline import run_offline
 
 TS = 1e-3
-TINY = ['samples_per_trial:=300']
+TINY = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 
 
 def test_pole_placement_gives_a_triple_pole():
@@ -195,8 +195,8 @@ def test_compare_writes_tables_and_figures(tmp_path):
     """gantry-compare on tiny settings: every method, one table and figure per metric."""
     out = tmp_path / 'cmp'
     # --jobs 0: serially, as before the Dask runner (test_dask_sweep runs compare on Dask).
-    assert compare.main(['--out', str(out), '--trials', '2', '--set', TINY[0], '--jobs', '0',
-                         '--quiet']) == 0
+    assert compare.main(['--out', str(out), '--trials', '2', '--set', TINY[0], '--set', TINY[1],
+                         '--jobs', '0', '--quiet']) == 0
     for name in ('accuracy_rmse', 'accuracy_maxae', 'chattering', 'peak_current',
                  'convergence'):
         assert (out / f'{name}.md').is_file() and (out / f'{name}.csv').is_file()
@@ -217,7 +217,7 @@ def test_sweep_runs_in_parallel_and_writes_its_table(tmp_path):
     """gantry-sweep on tiny settings with 2 jobs: one row per scenario."""
     out = tmp_path / 'sweep'
     assert sweep_cli.main(['--out', str(out), '--trials', '2', '--jobs', '2',
-                           '--set', TINY[0], '--quiet']) == 0
+                           '--set', TINY[0], '--set', TINY[1], '--quiet']) == 0
     rows = _read_csv(out / 'sweep.csv')
     # The numbers themselves are checked in tests/test_readme_tables.py (the manual's sweep table, docs/tuning.md).
     assert [r['scenario'] for r in rows] == list(scenarios.PERTURBATIONS)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from gantry_experiments.studies import boundary, gains
 from ilc_core.scenario_file import load_scenario
 
-TINY = ['samples_per_trial:=300']
+TINY = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 
 
 def test_first_win_is_the_first_step_with_the_factor():

@@ -25,7 +25,7 @@ from gantry_experiments.cli import sweep as sweep_cli
 from gantry_experiments.studies import methods, montecarlo, outputs, parallel, scenarios, sweep
 from ilc_core.scenario_file import load_scenario
 
-TINY = ['samples_per_trial:=300']
+TINY = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 
 
 @pytest.fixture(scope='module')
@@ -169,7 +169,8 @@ def test_monte_carlo_outputs_parse_back(runner, tmp_path):
     out = tmp_path / 'mc'
     address = runner.client.scheduler.address
     assert sweep_cli.main(['--out', str(out), '--monte-carlo', '6', '--seed', '2', '--trials', '2',
-                           '--set', TINY[0], '--scheduler', address, '--quiet']) == 0
+                           '--set', TINY[0], '--set', TINY[1], '--scheduler', address,
+                           '--quiet']) == 0
     rows = _csv(out / 'montecarlo.csv')
     assert [r['statistic'] for r in rows] == list(montecarlo.STATISTICS)
     plants = _csv(out / 'montecarlo_plants.csv')
@@ -197,6 +198,7 @@ def test_diverging_plants_are_counted_and_listed(runner, tmp_path):
     out = tmp_path / 'mc'
     assert sweep_cli.main(['--out', str(out), '--monte-carlo', '3', '--trials', '1',
                            '--set', 'samples_per_trial:=600', '--set',
+                           'timing.allow_short_trial:=true', '--set',
                            'plant.flexure_sign:=literal', '--scheduler',
                            runner.client.scheduler.address, '--quiet', '--no-figures']) == 0
     summary = json.loads((out / 'montecarlo.json').read_text())['summary']

@@ -39,7 +39,8 @@ def run_dir(tmp_path_factory) -> Path:
     """
     out = tmp_path_factory.mktemp('report') / 'run'
     code = experiment_main(['--backend', 'offline', '--trials', str(TRIALS), '--out', str(out),
-                            '--quiet', '--set', f'samples_per_trial:={SAMPLES}'])
+                            '--quiet', '--set', f'samples_per_trial:={SAMPLES}', '--set',
+                            'timing.allow_short_trial:=true'])
     assert code == 0
     return out
 
@@ -329,7 +330,8 @@ def test_fig4_and_fig5_detail_show_iteration_6_when_the_run_has_it(tmp_path):
     """
     out = tmp_path / 'eight'
     assert experiment_main(['--backend', 'offline', '--trials', '8', '--out', str(out),
-                            '--quiet', '--set', f'samples_per_trial:={SAMPLES}']) == 0
+                            '--quiet', '--set', f'samples_per_trial:={SAMPLES}', '--set',
+                            'timing.allow_short_trial:=true']) == 0
     run = report.load_run(out)
     assert run.last == 8 and run.detail == 6
     figures = report.make_figures(run)

@@ -18,6 +18,7 @@ TOOLS = {'gantry-experiment': experiment, 'gantry-compare': compare, 'gantry-swe
          'gantry-tune': tune, 'gantry-report': report, 'gantry-bag': bag,
          'gantry-params': params}
 TINY = 'samples_per_trial:=300'
+SHORT_OK = 'timing.allow_short_trial:=true'
 PACKAGE_XML = Path(__file__).resolve().parents[1] / 'package.xml'
 
 
@@ -95,7 +96,7 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
     """
     run = tmp_path / 'run'
     assert experiment.main(['--backend', 'offline', '--trials', '2', '--out', str(run),
-                            '--set', TINY]) == 0
+                            '--set', TINY, '--set', SHORT_OK]) == 0
     printed = capsys.readouterr().out
     assert re.search(r'trial 2/2: .*tv_u \(x1, x2, y\) .*, elapsed \d+\.\d\d s$', printed,
                      re.MULTILINE), printed
@@ -103,7 +104,7 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
     assert list(run.glob('*.png'))
     compared = tmp_path / 'compare'
     assert compare.main(['--out', str(compared), '--trials', '2', '--methods', 'pid',
-                         '--jobs', '0', '--quiet', '--set', TINY]) == 0
+                         '--jobs', '0', '--quiet', '--set', TINY, '--set', SHORT_OK]) == 0
     assert list(compared.glob('*.png'))
     printed = capsys.readouterr().out
     assert 'tv_u_sum (3 axes) ' in printed and ' tv_u ' not in printed
@@ -112,7 +113,7 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
     tuned = tmp_path / 'tune'
     assert tune.main(['--law', 'pid', '--budget', '1', '--out', str(tuned), '--trials', '4',
                       '--training-draws', '0', '--evaluation-draws', '0', '--jobs', '0',
-                      '--set', TINY, '--quiet']) == 0
+                      '--set', TINY, '--set', SHORT_OK, '--quiet']) == 0
     assert (tuned / 'study.db').is_file() and (tuned / 'history.png').is_file()
     for root in (run, compared, tuned):
         assert not modes_under(root), modes_under(root)
@@ -121,7 +122,7 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
 def test_resume_renders_the_report_again(tmp_path, capsys):
     """--resume extends a run; a report rendered before it is rendered again, figures too."""
     out = tmp_path / 'run'
-    args = ['--backend', 'offline', '--out', str(out), '--quiet', '--set', TINY]
+    args = ['--backend', 'offline', '--out', str(out), '--quiet', '--set', TINY, '--set', SHORT_OK]
     assert experiment.main([*args, '--trials', '2']) == 0
     assert report.main([str(out)]) == 0
     before = (out / 'report.md').read_text()

@@ -16,9 +16,9 @@ from gantry_experiments.tune import study as tune_study
 from ilc_core.scenario_file import load_scenario
 from gantry_experiments.tune.objective import Settings
 
-TINY = ['samples_per_trial:=300']
+TINY = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 SMALL = ['--trials', '4', '--training-draws', '1', '--evaluation-draws', '1', '--jobs', '0',
-         '--set', TINY[0], '--quiet', '--no-figures']
+         '--set', TINY[0], '--set', TINY[1], '--quiet', '--no-figures']
 
 
 def rows(maxae, tv_u):
@@ -186,7 +186,7 @@ def test_matrix_runs_every_cell(tmp_path):
     out = tmp_path / 'm'
     assert compare.main(['--matrix', '--out', str(out), '--trials', '2', '--methods',
                          'pid,st', '--tuned', str(tuned_dir), '--jobs', '0', '--quiet',
-                         '--set', TINY[0]]) == 0
+                         '--set', TINY[0], '--set', TINY[1]]) == 0
     cells = json.loads((out / 'matrix.json').read_text())['cells']
     n = len(scenarios.MATRIX_SCENARIOS)
     assert [(c['method'], c['gains']) for c in cells[::n]] == [

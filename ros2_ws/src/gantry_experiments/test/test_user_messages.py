@@ -18,7 +18,7 @@ from gantry_experiments.tune import notes
 from ilc_core.scenario_file import (SHARED_BLOCK, default_scenario_path, load_scenario,
                                     parse_override)
 
-TINY = ['--set', 'samples_per_trial:=50']
+TINY = ['--set', 'samples_per_trial:=50', '--set', 'timing.allow_short_trial:=true']
 
 
 def refusal(main, argv, capsys):
@@ -59,6 +59,32 @@ def test_a_bad_value_in_the_users_file_names_that_file(tmp_path, capsys):
     path = copy_of_scenario(tmp_path, lambda p: p['plant'].update(k_v=-1.0))
     err = refusal(experiment.main, offline(tmp_path, '--config', str(path)), capsys)
     assert err.startswith(f'gantry-experiment: {path}: plant.k_v = -1.0: must be')
+
+
+def test_a_trial_shorter_than_the_move_and_its_settle_is_refused(tmp_path, capsys):
+    """
+    Halving Ts alone halves the trial (N stays 1500): refused, naming Ts, N and the move.
+
+    0.0005 s x 1500 = 0.75 s < 1.0 s x 1.1; N = 2200 reaches 1.1 s exactly and runs, and so
+    does the short trial when timing.allow_short_trial says it is meant.
+    """
+    argv = ['--backend', 'offline', '--trials', '1', '--quiet', '--out', str(tmp_path / 'a'),
+            '--set', 'sample_time:=0.0005']
+    err = refusal(experiment.main, argv, capsys)
+    assert err == ('gantry-experiment: --set sample_time:=0.0005: samples_per_trial = 1500 '
+                   'at sample_time = 0.0005 s is a 0.75 s trial, shorter than the move '
+                   '(reference.move_time = 1.0 s) and a settle of 0.1 s: set '
+                   'samples_per_trial to at least 2200, or timing.allow_short_trial:=true '
+                   'to run only its first 0.75 s')
+    assert load_scenario(None, ['sample_time:=0.0005', 'samples_per_trial:=2200']) \
+        .timing.duration == pytest.approx(1.1)
+    with pytest.raises(ConfigError, match='at least 2200'):
+        load_scenario(None, ['sample_time:=0.0005', 'samples_per_trial:=2199'])
+    with pytest.raises(ConfigError, match=r'--set reference.move_time:=2.0: samples_per_trial '
+                       r'= 1500 at sample_time = 0.001 s is a 1.5 s trial.*at least 2200'):
+        load_scenario(None, ['reference.move_time:=2.0'])
+    assert load_scenario(None, ['sample_time:=0.0005', 'timing.allow_short_trial:=true']) \
+        .timing.duration == 0.75
 
 
 def test_an_unknown_name_gets_the_closest_names(tmp_path, capsys):
@@ -145,7 +171,8 @@ def test_gantry_tune_turns_optunas_warnings_into_notes(tmp_path):
     done = subprocess.run(
         [sys.executable, '-m', 'gantry_experiments.cli.tune', '--law', 'pid', '--out',
          str(tmp_path / 'tune'), '--budget', '1', '--trials', '2', '--training-draws', '1',
-         '--evaluation-draws', '1', '--jobs', '0', '--set', 'samples_per_trial:=300'],
+         '--evaluation-draws', '1', '--jobs', '0', '--set', 'samples_per_trial:=300', '--set',
+         'timing.allow_short_trial:=true'],
         capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert 'Warning' not in done.stderr + done.stdout, done.stderr

@@ -9,7 +9,7 @@ from gantry_sim.session import STEPPED, PlantSession
 
 def session() -> PlantSession:
     """Return an idle plant session of a 5-sample scenario."""
-    scenario = load_scenario(overrides=['samples_per_trial:=5'])
+    scenario = load_scenario(overrides=['samples_per_trial:=5', 'timing.allow_short_trial:=true'])
     return PlantSession(GantryPlant(scenario.plant, scenario.timing), scenario.timing, 0.5,
                         'abc')
 

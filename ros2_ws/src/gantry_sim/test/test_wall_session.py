@@ -22,7 +22,8 @@ def started(session):
 
 
 def scenario(samples: int, overrides=()):
-    return load_scenario(overrides=[f'samples_per_trial:={samples}', *overrides])
+    return load_scenario(overrides=[f'samples_per_trial:={samples}',
+                                    'timing.allow_short_trial:=true', *overrides])
 
 
 def wall_session(samples: int, watchdog: float = 0.5, fraction: float = 1.0, overrides=()):

@@ -229,7 +229,8 @@ def test_reset_refused_with_a_memory_of_another_length():
     """
     A memory with another N (here from a scenario with N = 10) is refused, both ways.
     """
-    short = load_scenario(overrides=['samples_per_trial:=10']).timing
+    short = load_scenario(overrides=['samples_per_trial:=10',
+                                     'timing.allow_short_trial:=true']).timing
     assert short.samples_per_trial == 10 != N
     rt = AxisRuntime('x2', GIST, GAINS, TIMING)
     offer_reference(rt)

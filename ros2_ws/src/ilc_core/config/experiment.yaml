@@ -8,6 +8,7 @@
     timing:                         # how the plant paces a trial
       mode: lockstep                # or 'wall': a sample every Ts on the monotonic clock
       max_overrun_fraction: 0.02    # wall: an axis missing more deadlines reruns the attempt
+      allow_short_trial: false      # true: N Ts may end before the move and its settle
     reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
       distance: 0.1                 # D, m
       move_time: 1.0                # T_move, s

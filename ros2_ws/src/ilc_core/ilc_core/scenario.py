@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -23,6 +24,30 @@ from ilc_core.learning import PAPER_LEARNING, LearningOptions
 
 LAW_BLOCK, _, LAW_KEY = LAW_PARAMETER.partition('.')
 """The block of the scenario that names the law (``controller``), and the key (``law``)."""
+
+SETTLE_FRACTION = 0.1
+"""The least rest a trial holds after the move, as a share of ``reference.move_time``."""
+
+
+def check_trial_length(timing: Timing, reference: ReferenceParams, clock: ClockOptions) -> None:
+    """
+    Refuse a trial that ends before the reference has moved and settled.
+
+    N Ts must reach ``move_time (1 + SETTLE_FRACTION)``: a shorter trial scores only part
+    of the move (changing ``sample_time`` alone shortens it). ``timing.allow_short_trial``
+    lets it run.
+    """
+    settle = SETTLE_FRACTION * reference.move_time
+    needed = reference.move_time + settle
+    if clock.allow_short_trial or timing.duration >= needed * (1 - 1e-12):
+        return
+    least = math.ceil(needed / timing.sample_time * (1 - 1e-12))
+    raise ConfigError(
+        f'samples_per_trial = {timing.samples_per_trial} at sample_time = '
+        f'{timing.sample_time!r} s is a {timing.duration:g} s trial, shorter than the move '
+        f'(reference.move_time = {reference.move_time!r} s) and a settle of {settle:g} s: '
+        f'set samples_per_trial to at least {least}, or timing.allow_short_trial:=true to '
+        f'run only its first {timing.duration:g} s')
 
 
 @dataclass(frozen=True)
@@ -46,7 +71,8 @@ class Scenario:
     clock: ClockOptions = LOCKSTEP_CLOCK
 
     def __post_init__(self) -> None:
-        """Check the plant's modes against Ts, the law, and that its gain block is given."""
+        """Check the trial's length, the modes against Ts, the law and its gain block."""
+        check_trial_length(self.timing, self.reference, self.clock)
         check_modes(self.plant, self.timing.sample_time)
         law = law_named(self.law)
         gains = self.gain_blocks.get(law.block)

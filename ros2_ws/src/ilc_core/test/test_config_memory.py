@@ -55,7 +55,7 @@ def test_overrides_apply():
     name:=value overrides replace scenario values (read as YAML; name=value is refused).
     """
     scenario = load_scenario(overrides=['controller.q:=1.0', 'plant.k_v:=4000',
-                                        'samples_per_trial:=200',
+                                        'samples_per_trial:=200', 'timing.allow_short_trial:=true',
                                         'plant.flexure_sign:=literal'])
     assert scenario.law_gains.q == 1.0
     assert scenario.plant.k_v == 4000.0 and isinstance(scenario.plant.k_v, float)
@@ -73,7 +73,8 @@ def test_the_clock_mode_is_a_scenario_option_outside_the_memory_fingerprint():
     assert default.clock.mode == 'lockstep' and not default.clock.wall
     wall = load_scenario(overrides=['timing.mode:=wall', 'timing.max_overrun_fraction:=0.1'])
     assert wall.clock.wall and wall.clock.max_overrun_fraction == 0.1
-    assert wall.to_dict()['timing'] == {'mode': 'wall', 'max_overrun_fraction': 0.1}
+    assert wall.to_dict()['timing'] == {'mode': 'wall', 'max_overrun_fraction': 0.1,
+                                        'allow_short_trial': False}
     assert default.to_dict()['timing']['mode'] == 'lockstep'
     assert wall.learning_fingerprint() == default.learning_fingerprint()
     with pytest.raises(ConfigError, match="timing.mode = 'free': must be one of lockstep, wall"):
@@ -444,7 +445,8 @@ def test_fingerprint_tracks_learning_configuration():
         != FINGERPRINT
     assert load_scenario(overrides=['sample_time:=0.002']).learning_fingerprint() \
         != FINGERPRINT
-    assert load_scenario(overrides=['samples_per_trial:=1000']).learning_fingerprint() \
+    assert load_scenario(overrides=['samples_per_trial:=1000',
+                                    'timing.allow_short_trial:=true']).learning_fingerprint() \
         != FINGERPRINT
     assert load_scenario(overrides=['plant.k_v:=1.0']).learning_fingerprint() == FINGERPRINT
     assert base.learning_fingerprint() == FINGERPRINT

@@ -17,7 +17,7 @@ from gantry_experiments.cli import experiment as cli
 from ilc_core import memory as memory_module
 from ilc_core import results
 
-SHORT = ['--set', 'samples_per_trial:=200']
+SHORT = ['--set', 'samples_per_trial:=200', '--set', 'timing.allow_short_trial:=true']
 TRIALS = 3
 
 

@@ -4,7 +4,7 @@
 Example::
 
     gantry-compare --out results/compare --trials 20
-    gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
+    gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=1100
     gantry-compare --matrix --out results/matrix --trials 20
 
 The methods, the PID tuning and the convergence rule are those of
