@@ -4,23 +4,23 @@ The parameter listing: every scenario parameter with its default, unit, range an
 ``gantry-params`` and ``gantry-experiment --list-params`` print it; ``gantry-params --format
 markdown`` is the manual's parameter reference page. :func:`parameter_rows` is the listing
 as data (for the docs and the tests); the specs are walked by
-:mod:`ilc_core.parameters`, the defaults read from the packaged ``experiment.yaml`` (or a
-``--config`` file).
+:mod:`ilc_core.parameters`, the defaults read from the packaged ``experiment.yaml`` (with each
+``--config`` file and ``--set`` layered on it, each value marked with where it is from).
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Iterable, Sequence
 
 from gantry_common.spec import ConfigError
 from gist_controller.laws import law_named, law_names
 from ilc_core.parameters import format_range, format_value, learning_laws, parameter_blocks
-from ilc_core.scenario_file import (SCENARIO_FILE, SHARED_BLOCK, default_scenario_path,
-                                    read_parameter_file)
+from ilc_core.scenario_file import PACKAGED_SOURCE, SCENARIO_FILE, scenario_values
 
 FORMATS = ('text', 'markdown')
 
@@ -36,6 +36,8 @@ class ParameterRow:
     range: str
     laws: str
     description: str
+    source: str = PACKAGED_SOURCE
+    """Where the default shown comes from: the packaged file, a --config file or --set."""
 
 
 def readers(laws: Sequence[str]) -> str:
@@ -52,17 +54,17 @@ def block_heading(block: str) -> str:
     return f'{block}.*' if block else 'sample_time, samples_per_trial'
 
 
-def parameter_rows(law: str | None = None, config: Path | None = None) -> list[ParameterRow]:
+def parameter_rows(law: str | None = None,
+                   configs: Path | Sequence[Path] | None = None,
+                   overrides: Iterable[str] = ()) -> list[ParameterRow]:
     """
     Return the listing's rows in file order: every parameter, or those law ``law`` reads.
 
-    The defaults are the ``/**`` values of ``config`` (default: the packaged scenario file);
-    a plugin's block that the file lacks has none.
+    The defaults are the ``/**`` values of the packaged scenario file, with each of
+    ``configs`` layered on it in order and then ``overrides``; each row says which gave its
+    value. A plugin's block that no file holds has none.
     """
-    path = Path(config) if config is not None else default_scenario_path()
-    defaults = read_parameter_file(path).get(SHARED_BLOCK)
-    if defaults is None:
-        raise ConfigError(f'{path}: no {SHARED_BLOCK} block with the shared scenario')
+    defaults, sources = scenario_values(configs, overrides)
     chosen = None
     if law is not None:
         if law not in law_names():
@@ -76,7 +78,8 @@ def parameter_rows(law: str | None = None, config: Path | None = None) -> list[P
             rows.append(ParameterRow(
                 block_heading(block.name), p.name,
                 format_value(defaults[p.name]) if p.name in defaults else '',
-                p.spec.unit, format_range(p), readers(p.laws), p.spec.description))
+                p.spec.unit, format_range(p), readers(p.laws), p.spec.description,
+                sources.get(p.name, PACKAGED_SOURCE)))
     return rows
 
 
@@ -91,18 +94,43 @@ def grouped(rows: Sequence[ParameterRow]) -> list[tuple[str, str, list[Parameter
     return out
 
 
+TEXT_WIDTH = 99
+"""The listing's widest line, in columns."""
+COLUMN_CAP = {'name': 30, 'default': 20, 'unit': 14, 'range': 24}
+"""The widest a column is padded to; a longer cell pushes the rest of its line right."""
+
+
+def _row_lines(row: ParameterRow, widths: dict[str, int], laws: str) -> list[str]:
+    """Return a parameter's lines: its cells, its description, where its value is from."""
+    cells = '  '.join(getattr(row, c).ljust(w) for c, w in widths.items()).rstrip()
+    lines = textwrap.wrap(cells, TEXT_WIDTH, initial_indent='  ',
+                          subsequent_indent=' ' * (4 + widths['name']))
+    note = '' if row.laws == laws else f' [read by {row.laws}]'
+    lines += textwrap.wrap(row.description + note, TEXT_WIDTH, initial_indent=' ' * 6,
+                           subsequent_indent=' ' * 6)
+    if row.source != PACKAGED_SOURCE:
+        lines += textwrap.wrap(f'value from {row.source}', TEXT_WIDTH, initial_indent=' ' * 6,
+                               subsequent_indent=' ' * 8)
+    return lines
+
+
 def format_text(rows: Sequence[ParameterRow]) -> str:
-    """Return the listing for a terminal: a heading per block, aligned columns."""
+    """
+    Return the listing for a terminal, at most TEXT_WIDTH columns wide.
+
+    A heading per block; per parameter a line of columns (aligned within the block), then
+    its description, wrapped and indented, and, for a value that is not the packaged
+    file's, where it is from.
+    """
     columns = ('name', 'default', 'unit', 'range')
-    widths = {c: max(len(getattr(r, c)) for r in rows) for c in columns}
-    lines = [f'{len(rows)} parameters; set one with --set NAME:=VALUE. Columns: '
-             + ', '.join(columns) + ', description.']
+    lines = textwrap.wrap(f'{len(rows)} parameters; set one with --set NAME:=VALUE. Each: '
+                          + ', '.join(columns) + ', then what it is.', TEXT_WIDTH)
     for block, laws, members in grouped(rows):
-        lines += ['', f'{block} (read by {laws})']
+        widths = {c: min(COLUMN_CAP[c], max(len(getattr(r, c)) for r in members))
+                  for c in columns}
+        lines += ['', *textwrap.wrap(f'{block} (read by {laws})', TEXT_WIDTH)]
         for row in members:
-            cells = '  '.join(getattr(row, c).ljust(widths[c]) for c in columns)
-            note = '' if row.laws == laws else f' [read by {row.laws}]'
-            lines.append(f'  {cells}  {row.description}{note}')
+            lines += _row_lines(row, widths, laws)
     return '\n'.join(lines) + '\n'
 
 
@@ -148,5 +176,6 @@ def add_arguments(parser: argparse.ArgumentParser, flag: str = '') -> None:
 
 def listing(args: argparse.Namespace) -> str:
     """Return the listing that ``args`` (--law, --format, --config) ask for."""
-    rows = parameter_rows(args.law, getattr(args, 'config', None))
+    rows = parameter_rows(args.law, getattr(args, 'config', None),
+                          getattr(args, 'overrides', ()))
     return format_markdown(rows) if args.list_format == 'markdown' else format_text(rows)

@@ -114,3 +114,32 @@ def test_law_without_list_params_is_refused(capsys, tmp_path):
     assert '--set controller.law:=NAME' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         experiment.main([])  # --out is still required to run
+
+
+def test_the_listing_fits_99_columns_and_shows_floats_for_reading():
+    """Every line of the listing is at most 99 columns; a float shows 12 digits, no artefact."""
+    text = params.format_text(params.parameter_rows())
+    assert max(len(line) for line in text.splitlines()) <= params.TEXT_WIDTH == 99
+    assert format_value(9.669500000000001) == '9.6695'
+    assert (format_value(0.001), format_value(1.0), format_value(1500)) == ('0.001', '1.0', '1500')
+    assert format_value(1e-9) == '1e-09' and format_value(0.1 + 0.2) == '0.3'
+    row = {r.name: r for r in params.parameter_rows()}['pid.model_mass']
+    assert row.default == '[9.6695, 9.5275, 11.512]'
+
+
+TUNED_PID = default_scenario_path().parent / 'tuned' / 'pid.yaml'
+
+
+def test_gantry_params_layers_files_and_says_where_each_value_is_from(capsys, tmp_path):
+    """--config pid.yaml --set ...: the tuned values shown, each marked with its source."""
+    assert params_cli.main(['--law', 'pid', '--config', str(TUNED_PID), '--set',
+                            'pid.u_max:=8.0']) == 0
+    text = capsys.readouterr().out
+    tuned = read_parameter_file(TUNED_PID)[SHARED_BLOCK]
+    rows = {r.name: r for r in params.parameter_rows('pid', [TUNED_PID], ['pid.u_max:=8.0'])}
+    assert rows['pid.bandwidth'].default == format_value(tuned['pid.bandwidth'])
+    assert rows['pid.bandwidth'].source == str(TUNED_PID)
+    assert rows['pid.u_max'].source == '--set pid.u_max:=8.0'
+    assert rows['plant.k_v'].source == 'experiment.yaml (packaged)'
+    assert f'value from {TUNED_PID}' in text and 'value from --set pid.u_max:=8.0' in text
+    assert text.count('value from') == len(tuned)  # pid.u_max's: --set, not the file

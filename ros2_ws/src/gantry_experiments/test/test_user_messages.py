@@ -6,6 +6,7 @@ a single ``=`` gets the syntax, a block of another law is refused where one law 
 gantry-compare names the unknown method, and no third-party warning reaches the console.
 """
 
+import json
 import subprocess
 import sys
 
@@ -85,6 +86,34 @@ def test_a_trial_shorter_than_the_move_and_its_settle_is_refused(tmp_path, capsy
         load_scenario(None, ['reference.move_time:=2.0'])
     assert load_scenario(None, ['sample_time:=0.0005', 'timing.allow_short_trial:=true']) \
         .timing.duration == 0.75
+
+
+def test_a_packaged_tuned_gain_file_runs_as_it_is(tmp_path, capsys):
+    """
+    --config tuned/pid.yaml layers the tuned law and gains on the packaged scenario; the
+    results folder says where each value came from.
+    """
+    tuned = default_scenario_path().parent / 'tuned' / 'pid.yaml'
+    out = tmp_path / 'run'
+    assert experiment.main(['--backend', 'offline', '--trials', '1', '--quiet', '--out',
+                            str(out), *TINY, '--config', str(tuned), '--set',
+                            'controller.law:=pid']) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    file_values = yaml.safe_load(tuned.read_text())[SHARED_BLOCK]['ros__parameters']
+    assert summary['config']['pid'] == file_values['pid']
+    sources = json.loads((out / 'scenario_sources.json').read_text())
+    assert sources['pid.bandwidth'] == str(tuned)
+    assert sources['controller.law'] == '--set controller.law:=pid'
+    assert sources['samples_per_trial'] == '--set samples_per_trial:=50'
+    assert sources['plant.k_v'] == 'experiment.yaml (packaged)'
+    # Its own law is named in the file: --set controller.law is not needed, and the tuned
+    # block under another law is refused as every block of another law is.
+    assert experiment.main(['--backend', 'offline', '--trials', '1', '--quiet', '--out',
+                            str(tmp_path / 'b'), *TINY, '--config', str(tuned)]) == 0
+    err = refusal(experiment.main, ['--backend', 'offline', '--trials', '1', '--quiet',
+                                    '--out', str(tmp_path / 'c'), *TINY, '--config',
+                                    str(tuned), '--set', 'controller.law:=gist'], capsys)
+    assert f'{tuned}: pid.' in err and 'read by law pid, but controller.law is gist' in err
 
 
 def test_an_unknown_name_gets_the_closest_names(tmp_path, capsys):

@@ -187,10 +187,20 @@ def format_range(parameter: Parameter) -> str:
     return interval
 
 
+DISPLAY_DIGITS = 12
+"""Significant digits a listed float shows: 9.669500000000001 (a sum in binary) as 9.6695."""
+
+
 def format_value(value: Any) -> str:
-    """Return a parameter value as the scenario file writes it (``true``, ``[1.0, 2.0]``)."""
+    """
+    Return a parameter value as a file writes it (``true``, ``[1.0, 2.0]``), for reading.
+
+    A float shows DISPLAY_DIGITS significant digits, as its shortest form (``1.0``, ``0.001``).
+    """
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, (list, tuple)):
         return '[' + ', '.join(format_value(v) for v in value) + ']'
+    if isinstance(value, float):
+        return repr(float(f'{value:.{DISPLAY_DIGITS}g}'))
     return str(value)

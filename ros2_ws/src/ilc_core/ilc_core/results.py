@@ -34,6 +34,8 @@ METRICS = 'metrics.csv'
 SERIES_DIR = 'series'
 MEMORY_DIR = 'memory'
 ALLOWED_BEFORE = ('logs',)
+SOURCES = 'scenario_sources.json'
+"""Where each scenario value came from: {name: packaged file, --config file or --set}."""
 """What a new results folder may already hold: the node logs of its own run."""
 
 
@@ -239,6 +241,13 @@ class ResultsFolder:
 def load_summary(root: Path) -> dict[str, Any]:
     """Read a results folder's summary.json."""
     return json.loads((Path(root) / SUMMARY).read_text())
+
+
+def write_sources(root: Path, sources: dict[str, str]) -> Path:
+    """Write ``scenario_sources.json``: where each value of the run's scenario came from."""
+    path = Path(root) / SOURCES
+    atomic_write_text(path, json.dumps(dict(sorted(sources.items())), indent=1) + '\n')
+    return path
 
 
 def progress_line(entry: dict, trials: int, elapsed: float) -> str:

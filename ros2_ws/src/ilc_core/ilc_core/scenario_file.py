@@ -2,8 +2,9 @@
 The scenario file: one ROS 2 parameter YAML, read as rcl reads it, into a Scenario.
 
 The file ``config/experiment.yaml`` of this package is the single source of the
-scenario. Its ``/**`` block holds every value that more than one node needs (timing,
-reference, plant, controller gains, learning); the per-node blocks hold node options.
+scenario; ``--config`` files layer on it in order (a later file wins), then ``--set``. Its
+``/**`` block holds every value that more than one node needs (timing, reference, plant,
+controller gains, learning); the per-node blocks hold node options.
 The offline backend reads the ``/**`` block; the nodes receive the same file as
 ``--params-file`` and build the same :class:`ilc_core.scenario.Scenario`.
 """
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
@@ -168,45 +169,97 @@ def _overrides(values: Mapping[str, Any], overrides: Iterable[str]) -> dict[str,
     return out
 
 
-def _blame(message: str, path: Path, file_values: Mapping[str, Any],
-           given: Mapping[str, tuple]) -> str:
+PACKAGED_SOURCE = f'{SCENARIO_FILE} (packaged)'
+"""Where a value of the packaged scenario comes from, as the provenance names it."""
+
+
+def config_layers(configs: Path | str | Sequence[Path | str] | None) -> list[Path]:
     """
-    Return who made a scenario fail: the override the message names, else file or overrides.
+    Return the scenario's files in the order they apply: the packaged one, then each given.
+
+    A later file wins, as with repeated ``--params-file``: a file need hold only what it
+    changes (a tuned gain file, say).
+    """
+    if configs is None:
+        given: list[Path] = []
+    elif isinstance(configs, (str, Path)):
+        given = [Path(configs)]
+    else:
+        given = [Path(c) for c in configs]
+    return [default_scenario_path(), *given]
+
+
+def _layered(layers: Sequence[Path]) -> tuple[dict[str, Any], dict[str, str]]:
+    """Return the ``/**`` values of ``layers`` merged in order, and the file each came from."""
+    values: dict[str, Any] = {}
+    sources: dict[str, str] = {}
+    for index, path in enumerate(layers):
+        for name, value in _shared_values(path).items():
+            values[name] = value
+            sources[name] = PACKAGED_SOURCE if index == 0 else str(path)
+    return values, sources
+
+
+def _blame(message: str, layers: Sequence[Path], given: Mapping[str, tuple]) -> str:
+    """
+    Return who made a scenario fail: the override the message names, else a file, else all.
 
     Every scenario message starts with the dotted name it is about (``name = value: ...``,
-    ``name: ...``, ``name[i] ...``). A message about no overridden name is the file's when
-    the file alone fails too, else that of the overrides together.
+    ``name: ...``, ``name[i] ...``). A message about no overridden name is that of the first
+    file whose layer fails (the files before it load), else that of the overrides together.
     """
     for name, (_, source) in reversed(list(given.items())):
         if re.match(re.escape(name) + r'(?:[ :\[]|$)', message):
             return source
-    if not given:
-        return str(path)
-    try:
-        Scenario.from_parameters(file_values)
-    except ConfigError:
-        return str(path)
-    return ' '.join(source for _, source in given.values())
+    for count in range(1, len(layers) + 1):
+        try:
+            Scenario.from_parameters(_layered(layers[:count])[0])
+        except ConfigError:
+            return str(layers[count - 1])
+    return ' '.join(source for _, source in given.values()) or str(layers[-1])
 
 
-def load_scenario(path: Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
+def load_scenario(configs: Path | str | Sequence[Path | str] | None = None,
+                  overrides: Iterable[str] = ()) -> Scenario:
     """
-    Load the ``/**`` block of a parameter file, apply ``name:=value`` overrides.
+    Load the packaged scenario, then each ``--config`` file in order, then the overrides.
 
     An error names what the user gave that is wrong: the ``--set NAME:=VALUE`` it is about,
     or the file.
     """
-    path = Path(path) if path is not None else default_scenario_path()
-    file_values = _shared_values(path)
+    layers = config_layers(configs)
+    file_values, _ = _layered(layers)
     given = _overrides(file_values, overrides)
     values = {**file_values, **{name: value for name, (value, _) in given.items()}}
     try:
         return Scenario.from_parameters(values)
     except ConfigError as exc:
-        raise ConfigError(f'{_blame(str(exc), path, file_values, given)}: {exc}') from None
+        raise ConfigError(f'{_blame(str(exc), layers, given)}: {exc}') from None
 
 
-def user_settings(path: Path | None, overrides: Iterable[str]) -> dict[str, str]:
+def scenario_values(configs: Path | str | Sequence[Path | str] | None,
+                    overrides: Iterable[str] = ()) -> tuple[dict[str, Any], dict[str, str]]:
+    """
+    Return the scenario's values, unvalidated, and {name: where its value came from}.
+
+    That is the packaged file, the last ``--config`` file that holds it, or its
+    ``--set NAME:=VALUE`` (an unknown name is refused).
+    """
+    values, sources = _layered(config_layers(configs))
+    for name, (value, source) in _overrides(values, overrides).items():
+        values[name] = value
+        sources[name] = source
+    return values, sources
+
+
+def scenario_sources(configs: Path | str | Sequence[Path | str] | None,
+                     overrides: Iterable[str]) -> dict[str, str]:
+    """Return {name: where its value came from} for every value of the scenario."""
+    return scenario_values(configs, overrides)[1]
+
+
+def user_settings(configs: Path | str | Sequence[Path | str] | None,
+                  overrides: Iterable[str]) -> dict[str, str]:
     """
     Return {name: where the user set it} for every value beyond the packaged scenario.
 
@@ -214,12 +267,12 @@ def user_settings(path: Path | None, overrides: Iterable[str]) -> dict[str, str]
     differs from the packaged file's (the packaged file holds every law's block, so a copy
     of it sets nothing). Call after :func:`load_scenario` accepted the same input.
     """
-    out: dict[str, str] = {}
-    packaged = _shared_values(default_scenario_path())
-    if path is not None:
-        for name, value in _shared_values(Path(path)).items():
-            if name not in packaged or packaged[name] != value:
-                out[name] = str(path)
+    layers = config_layers(configs)
+    packaged = _shared_values(layers[0])
+    values, sources = _layered(layers)
+    out = {name: sources[name] for name, value in values.items()
+           if sources[name] != PACKAGED_SOURCE
+           and (name not in packaged or packaged[name] != value)}
     for text in overrides:
         name, _ = parse_override(text)
         out[name] = f'--set {text}'

@@ -12,8 +12,10 @@ import yaml
 
 from gantry_common.spec import ConfigError
 from gist_controller.memory import encode_memory
-from ilc_core.scenario_file import (SHARED_BLOCK, default_scenario_path, load_scenario,
-                                    parse_override, read_parameter_file)
+from ilc_core.scenario import Scenario
+from ilc_core.scenario_file import (PACKAGED_SOURCE, SHARED_BLOCK, default_scenario_path,
+                                    load_scenario, parse_override, read_parameter_file,
+                                    scenario_sources, user_settings)
 from ilc_core.memory import (
     atomic_write_text, InvalidMemory, LearningMemory, load_memory, memory_file_name,
     save_memory)
@@ -141,15 +143,47 @@ def test_unknown_group_in_yaml(tmp_path):
         load_scenario(path)
 
 
-def test_missing_key_in_yaml(tmp_path):
+def test_a_file_layers_on_the_packaged_one(tmp_path):
     """
-    A missing parameter is an error naming it.
+    A --config file need not hold every value: the packaged file gives the rest, a later
+    file wins over an earlier one, --set over both; the sources say which gave each value.
     """
     path = write_scenario(tmp_path, lambda params: params['controller'].pop('epsilon'))
+    assert load_scenario(path) == load_scenario()
+    first, second = tmp_path / 'first.yaml', tmp_path / 'second.yaml'
+    first.write_text('/**:\n  ros__parameters:\n    plant:\n      k_v: 4000.0\n'
+                     '      m_e: 12.0\n')
+    second.write_text('/**:\n  ros__parameters:\n    plant:\n      k_v: 5000.0\n')
+    scenario = load_scenario([first, second], ['plant.m_e:=13.0'])
+    assert (scenario.plant.k_v, scenario.plant.m_e) == (5000.0, 13.0)
+    assert load_scenario([second, first]).plant.k_v == 4000.0
+    sources = scenario_sources([first, second], ['plant.m_e:=13.0'])
+    assert sources['plant.k_v'] == str(second)
+    assert sources['plant.m_e'] == '--set plant.m_e:=13.0'
+    assert sources['plant.m_c'] == PACKAGED_SOURCE
+    assert user_settings([first, second], []) == {'plant.k_v': str(second),
+                                                  'plant.m_e': str(first)}
+
+
+def test_a_missing_key_is_an_error_naming_it():
+    """
+    Without the packaged file beneath, a missing parameter is an error naming it.
+    """
+    values = read_parameter_file(default_scenario_path())[SHARED_BLOCK]
+    del values['controller.epsilon']
     with pytest.raises(ConfigError) as info:
-        load_scenario(path)
+        Scenario.from_parameters(values)
     assert 'missing' in str(info.value)
     assert 'controller.epsilon' in str(info.value)
+
+
+def test_a_bad_value_in_a_later_layer_names_that_file(tmp_path):
+    """The first file whose layer fails is named, not the packaged one or an earlier file."""
+    good, bad = tmp_path / 'good.yaml', tmp_path / 'bad.yaml'
+    good.write_text('/**:\n  ros__parameters:\n    plant:\n      k_v: 4000.0\n')
+    bad.write_text('/**:\n  ros__parameters:\n    plant:\n      m_e: -1.0\n')
+    with pytest.raises(ConfigError, match=f'^{bad}: plant.m_e = -1.0: must be'):
+        load_scenario([good, bad])
 
 
 def test_bad_yaml_file(tmp_path):

@@ -38,7 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
-    parser.add_argument('--config', type=Path, default=None, help='scenario YAML')
+    parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
+                        help='a scenario parameter file layered on the packaged '
+                        'experiment.yaml (repeatable: a later one wins; --set wins over all)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--no-figures', action='store_true', help='tables only')

@@ -27,7 +27,8 @@ from gantry_experiments.cli import (description_of, done, interrupted, new_parse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from gist_controller.laws import LAW_PARAMETER
 from ilc_core.parameters import check_read
-from ilc_core.scenario_file import default_scenario_path, load_scenario, user_settings
+from ilc_core.scenario_file import (config_layers, load_scenario, scenario_sources,
+                                    user_settings)
 from ilc_manager.bag_writer import BAG_STORAGES
 from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, MAX_RESPAWNS,
                                                   GraphError, LiveOptions, RunReport,
@@ -35,7 +36,7 @@ from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG
 from ilc_core.experiment import TrialFailed
 from ilc_core.memory import InvalidMemory
 from ilc_core.offline import run_offline_experiment
-from ilc_core.results import SUMMARY, ResultsError, check_output_folder
+from ilc_core.results import SUMMARY, ResultsError, check_output_folder, write_sources
 
 BACKENDS = ('graph', 'offline')
 
@@ -61,8 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', type=Path, default=None,
                         help='results folder; must be new or empty (required unless '
                         '--list-params)')
-    parser.add_argument('--config', type=Path, default=None,
-                        help='scenario YAML (default: the packaged experiment.yaml)')
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        metavar='FILE', help='a scenario parameter file layered on the '
+                        'packaged experiment.yaml; repeat it for several, a later one wins, '
+                        '--set wins over all (a tuned gain file holds only its law)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--resume', action='store_true',
@@ -158,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
             if not args.resume:
                 check_output_folder(args.out)
             report = RunReport()
-            status = run_graph(args.config or default_scenario_path(), args.overrides,
+            status = run_graph(config_layers(args.config), args.overrides,
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn, report=report,
@@ -171,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
                       f'{failure_reason(status, report, args.out)}; node logs: '
                       f'{args.out / LOG_DIR}', file=sys.stderr)
                 return status
+        write_sources(args.out, scenario_sources(args.config, args.overrides))
     except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialFailed) as exc:
         return refuse('gantry-experiment', exc)
     except Terminated as exc:

@@ -27,9 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = new_parser('gantry-params', 'List every scenario parameter: name (as --set '
                         'takes it), default, unit, range, the laws that read it, and what it is.')
     params.add_arguments(parser)
-    parser.add_argument('--config', type=Path, default=None,
-                        help='take the defaults from this scenario YAML (default: the '
-                        'packaged experiment.yaml)')
+    parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
+                        help='layer this scenario parameter file on the packaged '
+                        'experiment.yaml (repeatable: a later one wins) and show its values')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME:=VALUE', help='and show this value (as gantry-experiment '
+                        'takes it)')
     return parser
 
 

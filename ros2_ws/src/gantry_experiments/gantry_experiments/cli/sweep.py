@@ -42,7 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run N random plants instead of the fixed scenarios')
     parser.add_argument('--seed', type=int, default=None,
                         help='seed of the --monte-carlo draw (default 0)')
-    parser.add_argument('--config', type=Path, default=None, help='base scenario YAML')
+    parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
+                        help='a scenario parameter file layered on the packaged '
+                        'experiment.yaml (repeatable: a later one wins; --set wins over all)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one base scenario parameter')
     parser.add_argument('--no-figures', action='store_true', help='no --monte-carlo figure')

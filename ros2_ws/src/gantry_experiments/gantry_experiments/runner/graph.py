@@ -130,16 +130,23 @@ class NodeSpec:
         return self.hosts or (self.node,)
 
 
-def graph_nodes(params_file: Path, overrides: Sequence[str], executor: str,
+def params_file_args(params_files: Path | Sequence[Path]) -> list[str]:
+    """Return ``--params-file F`` for each file in order (rcl: a later file wins)."""
+    files = [params_files] if isinstance(params_files, (str, Path)) else list(params_files)
+    return [arg for path in files for arg in ('--params-file', str(path))]
+
+
+def graph_nodes(params_file: Path | Sequence[Path], overrides: Sequence[str], executor: str,
                 manager_args: Sequence[str], controller_args: Sequence[str] = (),
                 composed: bool = False) -> list[NodeSpec]:
     """
     Return the five nodes of :func:`gantry_common.interface.expected_graph` with arguments.
 
+    ``params_file`` is the scenario's file, or its layers in order (each a ``--params-file``).
     With ``composed``, the three controllers are one process (``gist_controller
     controllers``), in the place of the first.
     """
-    common = ['--params-file', str(params_file), '-p', f'executor:={executor}']
+    common = [*params_file_args(params_file), '-p', f'executor:={executor}']
     for text in overrides:
         common += ['-p', text]
     nodes = []

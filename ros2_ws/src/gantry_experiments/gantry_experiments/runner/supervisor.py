@@ -33,7 +33,7 @@ from gantry_experiments.runner.graph import (DEFAULT_EXECUTOR, LAYOUTS, LIVE_NOD
                                              MAX_RESPAWNS, STOP_GRACE, GraphError, LiveOptions,
                                              NodeSpec, default_domain_id, executable_path,
                                              graph_environment, graph_nodes, live_node_spec,
-                                             parse_stall)
+                                             params_file_args, parse_stall)
 from ilc_core.results import load_summary
 
 __all__ = ['DEFAULT_EXECUTOR', 'LAYOUTS', 'LOG_DIR', 'MAX_RESPAWNS', 'GraphError',
@@ -212,8 +212,8 @@ def run_processes(nodes: list[NodeSpec], env: dict[str, str], log_dir: Path,
             log.close()
 
 
-def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: str,
-                    manager_args: Sequence[str], domain_id: int,
+def run_one_process(params_file: Path | Sequence[Path], overrides: Sequence[str],
+                    executor_kind: str, manager_args: Sequence[str], domain_id: int,
                     report: RunReport | None = None, live_diagnostics: bool = False,
                     live: LiveOptions | None = None) -> int:
     """
@@ -232,8 +232,7 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     from ilc_manager.manager_node import ManagerNode, run_manager
 
     os.environ.update(graph_environment(domain_id))
-    args = ['--ros-args', '--params-file', str(params_file), '-p',
-            f'executor:={executor_kind}']
+    args = ['--ros-args', *params_file_args(params_file), '-p', f'executor:={executor_kind}']
     for text in overrides:
         args += ['-p', text]
     context = Context()
@@ -284,7 +283,7 @@ def viewer_died(viewer) -> bool:
     return viewer is not None and not viewer.thread.is_alive()
 
 
-def run_graph(params_file: Path, overrides: Sequence[str], trials: int, out: Path,
+def run_graph(params_file: Path | Sequence[Path], overrides: Sequence[str], trials: int, out: Path,
               layout: str = 'processes', executor: str = DEFAULT_EXECUTOR,
               domain_id: int | None = None, bag_storage: str = 'mcap',
               timeout: float = 3600.0, resume: bool = False, respawn: bool = False,
