@@ -40,7 +40,7 @@ def k1_field() -> Any:
 
 def k2_field() -> Any:
     """Return the field of the super-twisting gain k2."""
-    return param('Super-twisting gain k2 on the integral state v', 'A', low=0.0,
+    return param('Super-twisting gain k2 on the integral state v (in s)', 'A/s', low=0.0,
                  low_open=True, read_only=False)
 
 

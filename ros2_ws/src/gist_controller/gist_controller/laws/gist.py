@@ -36,8 +36,10 @@ class GistGains(SlidingGains):
 
     BLOCK: ClassVar[str] = 'controller'
     kc: float = kc_field()
-    q: float = param('Learning gain q', '', low=0.0, read_only=False)
-    beta: float = param('Learning gain beta', '', low=0.0, read_only=False)
+    q: float = param('Learning gain q (u_ilc steps by 2 q beta rho, rho without unit)', '',
+                     low=0.0, read_only=False)
+    beta: float = param('Learning gain beta (the product q beta is a current)', 'A', low=0.0,
+                        read_only=False)
     epsilon: float = param('Hold band: learning pauses while |s| <= epsilon', 'm/s', low=0.0,
                            read_only=False)
     u_max: float = u_max_field()
