@@ -368,6 +368,38 @@ def test_ci_runs_the_readmes_test_command():
     assert 'make test' in [line.strip() for line in ci]
 
 
+TYPE_TABLES = {'graph.md': 1, 'live-view.md': 1}
+"""The pages whose topic tables name each topic's type, and the column that holds it."""
+
+
+def documented_types(page: str) -> dict[str, str]:
+    """Return {topic: type} of the table rows of ``page`` that name one topic and one type."""
+    out = {}
+    for line in (DOCS / page).read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        topics = re.findall(r'`(/[^`]+)`', cells[0]) if line.startswith('| `/') else []
+        types = re.findall(r'([a-z_]+/(?:msg/)?[A-Z]\w+)', cells[TYPE_TABLES[page]]
+                           if len(cells) > 1 else '')
+        if len(topics) == 1 and len(types) == 1:
+            out[topics[0]] = types[0].replace('/msg/', '/')
+    return out
+
+
+def test_the_pages_name_the_types_the_graph_publishes():
+    """graph.md and live-view.md give each topic the type of the publisher and of the bags."""
+    from gantry_experiments.live.channels import FORWARDED
+    from gantry_common import interface as api
+    published = {f.topic: f.msgtype.replace('/msg/', '/') for f in FORWARDED}
+    published.update({api.diagnostics_topic('<axis>'): published[api.diagnostics_topic('x1')],
+                      api.record_topic('<axis>'): published[api.record_topic('x1')]})
+    for page in TYPE_TABLES:
+        documented = documented_types(page)
+        assert api.diagnostics_topic('<axis>') in documented, page
+        for topic, msgtype in documented.items():
+            if topic in published:
+                assert msgtype == published[topic], (page, topic)
+
+
 def test_history_words_stay_out():
     """No page tells the project's history or an issue's."""
     banned = re.compile(r"it was \d|the issue's|before this change|an earlier run|"
