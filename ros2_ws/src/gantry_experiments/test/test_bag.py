@@ -17,6 +17,7 @@ import hashlib
 import io
 import json
 import math
+import os
 import random
 import sqlite3
 import subprocess
@@ -578,3 +579,74 @@ def test_gantry_types_are_written_read_and_exported(tmp_path, storage):
         [('2', '0'), ('2', '1')]
     assert rows[1]['reason'] == 'command rejected, a, b' and rows[1]['samples_done'] == '9'
     assert rows[0]['wall.mode'] == 'lockstep' and rows[0]['wall.samples'] == '7'
+
+
+def write_command_bag(path: Path, samples: int = 3) -> None:
+    """Write /gantry/command as the graph does: one JointState per axis and sample."""
+    with TrialBagWriter(path, storage='mcap') as bag:
+        bag.add_topic('/gantry/command', 'sensor_msgs/msg/JointState')
+        for k in range(samples):
+            for j, axis in enumerate(('x1', 'x2', 'y')):
+                msg = JointState(name=[axis], effort=[0.5 * k + j])
+                msg.header.stamp.nanosec = 1_000_000 * k
+                bag.write('/gantry/command', 1_000_000 * k + j, serialize_message(msg))
+        again = JointState(name=['x1'], effort=[9.0])  # the same axis and stamp again
+        again.header.stamp.nanosec = 0
+        bag.write('/gantry/command', 5_000_000, serialize_message(again))
+
+
+def test_the_command_exports_one_row_per_sample_with_a_column_per_axis(tmp_path):
+    """Three one-axis messages of a stamp are one row; a repeated axis starts a new row."""
+    path = tmp_path / 'trial_0001'
+    write_command_bag(path)
+    table = export_rows(path, '/gantry/command')
+    assert table[0] == ['stamp_ns', 'x1.effort', 'x2.effort', 'y.effort']  # no empty columns
+    assert table[1:] == [['0', '0.0', '1.0', '2.0'], ['1000000', '0.5', '1.5', '2.5'],
+                         ['2000000', '1.0', '2.0', '3.0'], ['0', '9.0', '', '']]
+
+
+def test_info_on_a_folder_of_bags_lists_them_and_export_names_one(tmp_path, capsys):
+    """bags/ is not a bag: info lists its bags, export names the bag to give instead."""
+    for name in ('trial_0001', 'trial_0002'):
+        write_command_bag(tmp_path / 'bags' / name, samples=1)
+    folder = tmp_path / 'bags'
+    assert bag_cli.main(['info', str(folder)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == (f'Folder:       {folder} (2 bags; gantry-bag info '
+                      f'{folder / "trial_0001"} for one)')
+    assert out[1:] == ['  trial_0001  4 msgs, 1 topics, 0.005000000 s',
+                       '  trial_0002  4 msgs, 1 topics, 0.005000000 s']
+    assert bag_cli.main(['export', str(folder), '/gantry/command']) == 2
+    assert capsys.readouterr().err == (
+        f'gantry-bag: error: {folder}: a folder of 2 bags, not a bag; name one: '
+        f'{folder / "trial_0001"} ... trial_0002\n')
+
+
+def test_a_closed_pipe_ends_the_export_quietly(tmp_path):
+    """gantry-bag export ... | head: no traceback when the reader has gone (status 141)."""
+    path = tmp_path / 'trial_0001'
+    write_command_bag(path)
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first row is written
+    done = subprocess.run([sys.executable, '-m', 'gantry_experiments.cli.bag', 'export',
+                           str(path), '/gantry/command'], stdout=write_end,
+                          stderr=subprocess.PIPE, text=True, timeout=120)
+    os.close(write_end)
+    assert done.stderr == '' and done.returncode == 141
+
+
+def test_the_export_help_names_the_bags_own_topics_and_types(capsys):
+    """gantry-bag export --help: every topic a trial bag holds, with its type; examples too."""
+    from gantry_common import interface as api
+    from ilc_manager.graph_backend import BAG_TOPICS
+    with pytest.raises(SystemExit):
+        bag_cli.build_parser().parse_args(['export', '--help'])
+    text = ' '.join(capsys.readouterr().out.split())
+    for topic, msgtype, _ in BAG_TOPICS:
+        shown = topic.replace('/x1/', '/<axis>/').replace('/x2/', '/<axis>/').replace(
+            '/y/', '/<axis>/')
+        assert shown in text, topic
+        assert msgtype in text, msgtype
+    assert '/joint_states' not in text.replace(api.JOINT_STATES, '')
+    assert all(word.startswith(('/gantry/', '/clock')) for word in bag_cli.__doc__.split()
+               if word.startswith('/'))

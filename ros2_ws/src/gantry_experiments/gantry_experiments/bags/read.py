@@ -45,7 +45,22 @@ def _check_bag(path: Path) -> None:
         raise BagError(f'{path}: not a bag folder (a rosbag2 bag is a folder with '
                        f'{METADATA_FILE})')
     if not (path / METADATA_FILE).is_file():
+        inside = bags_in(path)
+        if inside:
+            raise BagError(f'{path}: a folder of {len(inside)} bags, not a bag; name one: '
+                           f'{path / inside[0].name}' + (f' ... {inside[-1].name}'
+                                                         if len(inside) > 1 else ''))
         raise BagError(f'{path}: not a complete rosbag2 bag (no {METADATA_FILE})')
+
+
+def bags_in(folder: Path | str) -> list[Path]:
+    """Return the complete bags directly inside ``folder`` (a run's ``bags/``), by name."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(child for child in folder.iterdir()
+                  if child.is_dir() and (child / METADATA_FILE).is_file()
+                  and not child.name.endswith(PARTIAL_SUFFIX))
 
 
 @contextmanager
@@ -153,7 +168,13 @@ def _float(value: Any) -> str:
 
 
 def _joint_state_table(messages: Sequence[tuple[int, Any]]) -> Table:
-    """Flatten JointState: stamp_ns (header.stamp), then position/velocity/effort per joint."""
+    """
+    Flatten JointState: stamp_ns (header.stamp), then position/velocity/effort per joint.
+
+    Messages of one stamp that name different joints are one row (``/gantry/command``: a
+    message per axis and sample, so a row per sample with a column per axis); a field that
+    no message holds has no column.
+    """
     names: dict[str, None] = {}
     for _, msg in messages:
         if len(set(msg.name)) != len(msg.name):
@@ -161,8 +182,8 @@ def _joint_state_table(messages: Sequence[tuple[int, Any]]) -> Table:
                            f'joint name: {list(msg.name)}')
         names.update(dict.fromkeys(msg.name))
     fields = ('position', 'velocity', 'effort')
-    header = ['stamp_ns'] + [f'{name}.{field}' for name in names for field in fields]
-    rows = []
+    rows: list[tuple[int, dict[str, str], set[str]]] = []  # stamp, cells, joints named
+    latest: dict[int, tuple[int, dict[str, str], set[str]]] = {}  # the last row of a stamp
     for _, msg in messages:
         stamp = _stamp_ns(msg.header.stamp)
         cells: dict[str, str] = {}
@@ -175,8 +196,18 @@ def _joint_state_table(messages: Sequence[tuple[int, Any]]) -> Table:
                                f'{len(msg.name)} names')
             for name, value in zip(msg.name, values):
                 cells[f'{name}.{field}'] = _float(value)
-        rows.append([str(stamp)] + [cells.get(column, '') for column in header[1:]])
-    return header, rows
+        row = latest.get(stamp)
+        if row is None or row[2] & set(msg.name) or not msg.name:  # a joint again: a new row
+            row = (stamp, {}, set())
+            latest[stamp] = row
+            rows.append(row)
+        row[1].update(cells)
+        row[2].update(msg.name)
+    held = {column for _, cells, _ in rows for column in cells}
+    header = ['stamp_ns'] + [f'{name}.{field}' for name in names for field in fields
+                             if f'{name}.{field}' in held]
+    return header, [[str(stamp)] + [cells.get(column, '') for column in header[1:]]
+                    for stamp, cells, _ in rows]
 
 
 def _clock_table(messages: Sequence[tuple[int, Any]]) -> Table:
@@ -286,7 +317,8 @@ def export_csv(path: Path | str, topic: str, out_file: Path | str | TextIO) -> i
 
     Columns: ``sensor_msgs/msg/JointState``: stamp_ns (header.stamp), then
     ``<name>.position``, ``<name>.velocity``, ``<name>.effort`` per joint name (in order of
-    first appearance; a cell is empty where a message has no such value);
+    first appearance; a cell is empty where a message has no such value, a field no message
+    holds has no column; the messages of one stamp naming different joints are one row);
     ``rosgraph_msgs/msg/Clock``: stamp_ns (the clock value); ``std_msgs/msg/String``:
     stamp_ns (bag time), data; ``diagnostic_msgs/msg/DiagnosticStatus``: stamp_ns (bag time),
     level, name, message and one column per key of ``values``;

@@ -3,22 +3,26 @@
 
 Example::
 
+    gantry-bag info results/run1/bags                 # the run's bags
     gantry-bag info results/run1/bags/trial_0001
-    gantry-bag export results/run1/bags/trial_0001 /joint_states --out trial_0001.csv
-    gantry-bag export results/run1/bags/trial_0001 /gantry/trial_status
+    gantry-bag export results/run1/bags/trial_0001 /gantry/joint_states --out states.csv
+    gantry-bag export results/run1/bags/trial_0001 /gantry/command | head -3
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from gantry_common import interface as api
 from gantry_common.files import make_private
-from gantry_experiments.bags.read import bag_info, export_csv, EXPORTERS
+from gantry_experiments.bags.read import bag_info, bags_in, export_csv, EXPORTERS
 from gantry_experiments.cli import new_parser
-from ilc_manager.bag_writer import BagError
+from ilc_manager.bag_writer import METADATA_FILE, BagError
 
 DESCRIPTION = (
     'Inspect a rosbag2 bag (mcap or sqlite3) and export a topic to CSV. The bag is read with '
@@ -56,6 +60,28 @@ def info_text(info: dict[str, Any]) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def folder_text(folder: Path, bags: Sequence[Path]) -> str:
+    """Return the report of ``gantry-bag info`` on a folder of bags: one line per bag."""
+    lines = [f'Folder:       {folder} ({len(bags)} bags; gantry-bag info {folder / bags[0].name} '
+             'for one)']
+    width = max(len(bag.name) for bag in bags)
+    for bag in bags:
+        info = bag_info(bag)
+        lines.append(f'  {bag.name:<{width}}  {info["message_count"]} msgs, '
+                     f'{len(info["topics"])} topics, {format_ns(info["duration_ns"])}')
+    return '\n'.join(lines) + '\n'
+
+
+BAG_TOPICS_HELP = (
+    f'A trial bag holds {api.JOINT_STATES}, {api.REFERENCE} and {api.COMMAND} '
+    '(sensor_msgs/msg/JointState; the command is a message per axis, exported as one row per '
+    f'sample with a column per axis), {api.diagnostics_topic("<axis>")} '
+    f'(gantry_interfaces/msg/AxisDiagnostics), {api.TRIAL_STATUS} '
+    f'(gantry_interfaces/msg/TrialStatus) and {api.TRIAL_SUMMARY} (std_msgs/msg/String); '
+    'gantry-bag info lists those of a bag.')
+"""The topics of the trial bags (ilc_manager.graph_backend.BAG_TOPICS), for the help."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = new_parser('gantry-bag', DESCRIPTION)
@@ -63,14 +89,19 @@ def build_parser() -> argparse.ArgumentParser:
                                   help='info: a summary of the bag; export: one topic as CSV')
     info = verbs.add_parser('info', help='print topics, types, counts, duration, storage',
                             description='Print the topics (with types and message counts), '
-                                        'time span and storage id of a bag. ' + DESCRIPTION)
-    info.add_argument('bag', type=Path, metavar='BAG', help='bag folder')
+                                        'time span and storage id of a bag; of a folder of '
+                                        "bags (a run's bags/), each bag's counts and "
+                                        'duration. ' + DESCRIPTION)
+    info.add_argument('bag', type=Path, metavar='BAG',
+                      help="bag folder (trial_NNNN), or a folder of bags (a run's bags/)")
     export = verbs.add_parser(
         'export', help='write the messages of one topic as CSV',
         description='Write the messages of one topic as CSV (floats exact, with repr). '
-                    f'Supported types: {", ".join(EXPORTERS)}. ' + DESCRIPTION)
-    export.add_argument('bag', type=Path, metavar='BAG', help='bag folder')
-    export.add_argument('topic', metavar='TOPIC', help='topic name, e.g. /joint_states')
+                    f'{BAG_TOPICS_HELP} Types it can export: {", ".join(EXPORTERS)}. '
+                    + DESCRIPTION)
+    export.add_argument('bag', type=Path, metavar='BAG', help='bag folder (trial_NNNN)')
+    export.add_argument('topic', metavar='TOPIC',
+                        help='topic name, e.g. /gantry/joint_states or /gantry/command')
     export.add_argument('--out', type=Path, metavar='FILE.csv', default=None,
                         help='output file, which must not exist (default: standard output)')
     return parser
@@ -85,7 +116,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         if args.verb == 'info':
-            sys.stdout.write(info_text(bag_info(args.bag)))
+            inside = [] if (args.bag / METADATA_FILE).is_file() else bags_in(args.bag)
+            sys.stdout.write(folder_text(args.bag, inside) if inside
+                             else info_text(bag_info(args.bag)))
         else:
             rows = export_csv(args.bag, args.topic,
                               args.out if args.out is not None else sys.stdout)
@@ -93,6 +126,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 make_private(args.out)
                 print(f'gantry-bag: wrote {rows} rows of {args.topic} to {args.out}',
                       file=sys.stderr)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader left (| head): no traceback, and none at exit when Python flushes again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except BagError as exc:
         print(f'gantry-bag: error: {exc}', file=sys.stderr)
         return 2
