@@ -165,26 +165,63 @@ def figure_tracking(records: dict[int, TrialRecord], selected: Sequence[int],
     return fig
 
 
+ENVELOPE_WINDOW = 0.02
+"""The window of Fig. 6's envelopes, s: the band of a chattering signal's min and max."""
+
+
+def envelope(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the moving minimum, mean and maximum of ``values`` over ``window`` samples.
+
+    Centred on each sample (the window is made odd); at the ends it holds the edge values.
+    """
+    half = max(int(window), 1) // 2
+    padded = np.pad(np.asarray(values, dtype=float), half, mode='edge')
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1)
+    return windows.min(axis=-1), windows.mean(axis=-1), windows.max(axis=-1)
+
+
+def _band(ax: Any, record: TrialRecord, values: np.ndarray, n: int) -> None:
+    """Draw one iteration's envelope of ``values``: its min-max band and its moving mean."""
+    window = round(ENVELOPE_WINDOW / (record.time[1] - record.time[0]))
+    low, mean, high = envelope(values, window)
+    colour = _style(n)['color']
+    ax.fill_between(record.time, low, high, color=colour, alpha=0.25, linewidth=0,
+                    label=f'iteration {record.trial}')
+    ax.plot(record.time, mean, color=colour, linewidth=1.0)
+
+
 def figure_sliding(records: dict[int, TrialRecord], selected: Sequence[int]) -> Figure:
-    """Return Fig. 6: sliding variable s (left) and input u (right) of each carriage."""
-    fig = _new_figure(11.0, 9.5)
-    axes = fig.subplots(3, 2, sharex=True)
+    """
+    Return Fig. 6: the sliding variable s and the input u of each carriage.
+
+    Per carriage: s of every selected iteration (the first dwarfs the others), s of the
+    later ones on their own scale, and u; a chattering signal is drawn as its envelope over
+    ENVELOPE_WINDOW (the band from its moving min to max, and its moving mean), so no
+    iteration hides another.
+    """
+    fig = _new_figure(14.0, 9.5)
+    axes = fig.subplots(3, 3, sharex=True)
+    later = list(selected[1:]) or list(selected)
     for n, iteration in enumerate(selected):
         record = records[iteration]
         s, u = record.diagnostic('s'), record.diagnostic('u')
         for row in range(len(AXES)):
             axes[row, 0].plot(record.time, s[:, row], label=f'iteration {iteration}',
                               **_style(n))
-            # u chatters: thin solid lines, the earlier (smoother) iterations on top.
-            axes[row, 1].plot(record.time, u[:, row], label=f'iteration {iteration}',
-                              color=_style(n)['color'], linewidth=0.6, alpha=0.8,
-                              zorder=len(selected) - n)
+            if iteration in later:
+                _band(axes[row, 1], record, s[:, row], n)
+            _band(axes[row, 2], record, u[:, row], n)
+    window = f'{ENVELOPE_WINDOW * 1e3:g} ms'
     for row, (axis, name) in enumerate(zip(AXES, CARRIAGES)):
         xlabel = 'time t [s]' if row == len(AXES) - 1 else ''
         index = {'x1': '1', 'x2': '2', 'y': 'y'}[axis]
         _finish_axes(axes[row, 0], f'Sliding variable ({name}-carriage)',
                      f'$s_{index}$ [m/s]', xlabel=xlabel)
-        _finish_axes(axes[row, 1], f'Control input ({name}-carriage)',
+        _finish_axes(axes[row, 1], f'{name}-carriage: s of iterations '
+                     f'{", ".join(map(str, later))} ({window} band, mean)',
+                     f'$s_{index}$ [m/s]', xlabel=xlabel)
+        _finish_axes(axes[row, 2], f'Control input ({name}-carriage; {window} band, mean)',
                      f'$u_{index}$ [A]', xlabel=xlabel)
     fig.suptitle('Fig. 6 - Sliding variables and control inputs in iterations '
                  + ', '.join(map(str, selected)))
