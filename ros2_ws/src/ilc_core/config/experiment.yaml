@@ -102,9 +102,9 @@
       model_k_f: 100.0
       # J = ||e/1um||^2 + sync_weight ||(e1 - e2)/1um||^2 + input_weight ||u/1A||^2
       #     + change_weight ||(u_{j+1} - u_j)/1A||^2, on the lifted design model
-      input_weight: 0.0             # r: 0 = learn to zero error on the model
-      change_weight: 1.0            # s: slows learning where the model gain is small
-      sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
+      input_weight: 0.0             # 0 = learn to zero error on the model
+      change_weight: 1.0            # slows learning where the model gain is small
+      sync_weight: 0.0              # 0 = X1 and X2 learn independently
       model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
