@@ -24,7 +24,8 @@ from ilc_core.scenario_file import default_scenario_path, load_scenario
 from gantry_experiments.runner.supervisor import (graph_environment, graph_nodes, run_graph,
                                                   run_processes)
 
-PROGRESS = re.compile(r'trial (\d+)/(\d+): .*\[([0-9.]+) s\]')
+PROGRESS = re.compile(r'trial (\d+)/(\d+): .*, elapsed since the first trial ([0-9.]+) s$',
+                      re.MULTILINE)
 CLOCK_TICKS = 100.0
 
 

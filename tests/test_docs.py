@@ -412,6 +412,22 @@ def test_tools_md_says_which_tools_are_in_the_venv():
     assert {tool for tool, _ in rows} >= linked
 
 
+def test_tools_md_states_each_tools_trials_default():
+    """The --trials defaults tools.md lists are those of the parsers."""
+    text = ' '.join((DOCS / 'tools.md').read_text().split())
+    stated = re.search(r'each `--help` states it: (.*?)\.', text).group(1)
+    defaults = {}
+    for number, tools in re.findall(r'(\d+) for ((?:`[\w-]+`(?: and )?)+)', stated):
+        defaults.update({tool: int(number) for tool in re.findall(r'`([\w-]+)`', tools)})
+    assert set(defaults) == {'gantry-experiment', 'gantry-compare', 'gantry-sweep',
+                             'gantry-tune'}
+    for tool, number in defaults.items():
+        parser = importlib.import_module(
+            f'gantry_experiments.cli.{tool.removeprefix("gantry-")}').build_parser()
+        action = next(a for a in parser._actions if '--trials' in a.option_strings)
+        assert action.default == number, tool
+
+
 def test_history_words_stay_out():
     """No page tells the project's history or an issue's."""
     banned = re.compile(r"it was \d|the issue's|before this change|an earlier run|"

@@ -98,7 +98,8 @@ def test_every_file_and_folder_follows_one_mode_rule(tmp_path, permissive_umask,
     assert experiment.main(['--backend', 'offline', '--trials', '2', '--out', str(run),
                             '--set', TINY, '--set', SHORT_OK]) == 0
     printed = capsys.readouterr().out
-    assert re.search(r'trial 2/2: .*tv_u \(x1, x2, y\) .*, elapsed \d+\.\d\d s$', printed,
+    assert re.search(r'trial 2/2: .*tv_u \(x1, x2, y\) .*, elapsed since the first trial '
+                     r'\d+\.\d\d s$', printed,
                      re.MULTILINE), printed
     assert report.main([str(run)]) == 0  # PNGs and report.md
     assert list(run.glob('*.png'))

@@ -217,3 +217,30 @@ def test_only_the_known_warnings_are_rerouted():
         'importance.png: the importance of bandwidth is rough (fewer than 2 candidates in a '
         'regime)')
     assert notes.note_for('something else') is None
+
+
+def test_a_saturation_above_the_plants_current_limit_is_warned_of(tmp_path, capsys):
+    """controller.u_max:=1e9 above plant.current_limit (10 A): the run warns, and still runs."""
+    assert experiment.main(offline(tmp_path, '--set', 'controller.u_max:=1e9')) == 0
+    assert capsys.readouterr().err == (
+        'gantry-experiment: warning: controller.u_max = 1000000000.0 A is above '
+        'plant.current_limit = 10.0 A: a command beyond the limit trips the trial instead of '
+        'saturating (set controller.u_max to at most 10.0)\n')
+    assert experiment.main(offline(tmp_path / 'equal', '--set', 'controller.u_max:=10.0')) == 0
+    assert capsys.readouterr().err == ''
+
+
+def test_the_usage_line_says_a_run_needs_out():
+    """--out is required unless --list-params: the usage shows both forms, --out unbracketed."""
+    usage = experiment.build_parser().format_usage()
+    first, second = usage.splitlines()
+    assert first.startswith('usage: gantry-experiment --out DIR ') and '[--out' not in usage
+    assert second.strip().startswith('gantry-experiment --list-params')
+    assert max(len(line) for line in usage.splitlines()) <= 99
+
+
+@pytest.mark.parametrize('tool', [experiment, compare, sweep, tune])
+def test_each_tool_states_its_trials_default(tool):
+    """--trials defaults differ by tool (8, 20, 10, 10): each help states its own."""
+    action = next(a for a in tool.build_parser()._actions if '--trials' in a.option_strings)
+    assert f'(default {action.default})' in action.help

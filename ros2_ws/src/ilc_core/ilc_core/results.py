@@ -251,12 +251,13 @@ def write_sources(root: Path, sources: dict[str, str]) -> Path:
 
 
 def progress_line(entry: dict, trials: int, elapsed: float) -> str:
-    """Return the one-line progress report of a finished trial."""
+    """Return the progress line of a finished trial; ``elapsed``: s since the first began."""
     return (f'trial {entry["iteration"]}/{trials}: RMSE {entry["rmse"]:.3e} m, '
             f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
             f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
             f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
-            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}, elapsed {elapsed:.2f} s')
+            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}, elapsed since the first trial '
+            f'{elapsed:.2f} s')
 
 
 def _wall_note(entry: dict) -> str:

@@ -50,6 +50,24 @@ def check_trial_length(timing: Timing, reference: ReferenceParams, clock: ClockO
         f'run only its first {timing.duration:g} s')
 
 
+def command_limit_note(scenario: 'Scenario') -> str | None:
+    """
+    Return why the law's saturation cannot act, or None: its u_max above the plant's limit.
+
+    A command beyond ``plant.current_limit`` trips the trial (zero force) before the law's
+    own saturation ``u_max`` would hold it; a scenario may mean that (a trip test), so this
+    is a note, not an error.
+    """
+    u_max = getattr(scenario.law_gains, 'u_max', None)
+    limit = scenario.plant.current_limit
+    if u_max is None or u_max <= limit:
+        return None
+    block = scenario.law_definition.block
+    return (f'{block}.u_max = {u_max!r} A is above plant.current_limit = {limit!r} A: a command '
+            f'beyond the limit trips the trial instead of saturating (set {block}.u_max to at '
+            f'most {limit!r})')
+
+
 @dataclass(frozen=True)
 class Scenario:
     """

@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'Run the baselines and GIST-ILC offline on the same scenario.')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
-    parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
+    parser.add_argument('--trials', type=int, default=20, help='trials per method (default 20)')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
     parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',

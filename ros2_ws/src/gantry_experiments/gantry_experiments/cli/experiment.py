@@ -36,14 +36,18 @@ from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG
 from ilc_core.experiment import TrialFailed
 from ilc_core.memory import InvalidMemory
 from ilc_core.offline import run_offline_experiment
+from ilc_core.scenario import command_limit_note
 from ilc_core.results import SUMMARY, ResultsError, check_output_folder, write_sources
 
 BACKENDS = ('graph', 'offline')
+USAGE = ('%(prog)s --out DIR [--backend {graph,offline}] [--trials N] [options]\n'
+         '       %(prog)s --list-params [--law NAME] [--format {text,markdown}]')
+"""The two forms: a run needs --out; --list-params does not (argparse cannot say so)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = new_parser('gantry-experiment', description_of(__doc__))
+    parser = new_parser('gantry-experiment', description_of(__doc__), usage=USAGE)
     parser.add_argument('--backend', choices=BACKENDS, default='graph',
                         help='graph (default): the five ROS 2 nodes; offline: the same cores '
                         'in one loop, no ROS')
@@ -147,6 +151,9 @@ def run(args: argparse.Namespace) -> int:
         # One law runs: a gain block the user set for another law would change nothing.
         check_read(user_settings(args.config, args.overrides), scenario.law,
                    f'{LAW_PARAMETER} is {scenario.law}', f'--set {LAW_PARAMETER}:={{law}}')
+        note = command_limit_note(scenario)
+        if note is not None:
+            print(f'gantry-experiment: warning: {note}', file=sys.stderr)
         if scenario.clock.wall and args.backend == 'offline':
             raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
                               'graph; the offline backend runs lock-step only (use '

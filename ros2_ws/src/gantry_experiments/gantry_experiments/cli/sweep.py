@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = new_parser('gantry-sweep', 'Robustness sweep of GIST-ILC with fixed gains.')
     parser.add_argument('--out', type=Path, required=True, help='output folder (new or empty)')
-    parser.add_argument('--trials', type=int, default=10, help='trials per scenario (10)')
+    parser.add_argument('--trials', type=int, default=10, help='trials per scenario (default 10)')
     parser.add_argument('--method', default='gist_ilc',
                         help='method of gantry_experiments.studies.compare to sweep '
                         '(default gist_ilc)')

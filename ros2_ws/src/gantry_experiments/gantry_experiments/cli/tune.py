@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int, default=0, help='sampler seed (0)')
     parser.add_argument('--trials', type=int, default=10,
                         help='experiment trials (ILC iterations) per scenario and candidate '
-                        '(10)')
+                        '(default 10)')
     parser.add_argument('--training-draws', type=int, default=4, metavar='N',
                         help='random plants to train on besides the nominal one (4)')
     parser.add_argument('--training-seed', type=int, default=101,
