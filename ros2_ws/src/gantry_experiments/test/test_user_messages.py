@@ -6,6 +6,7 @@ a single ``=`` gets the syntax, a block of another law is refused where one law 
 gantry-compare names the unknown method, and no third-party warning reaches the console.
 """
 
+import json
 import subprocess
 import sys
 
@@ -18,7 +19,7 @@ from gantry_experiments.tune import notes
 from ilc_core.scenario_file import (SHARED_BLOCK, default_scenario_path, load_scenario,
                                     parse_override)
 
-TINY = ['--set', 'samples_per_trial:=50']
+TINY = ['--set', 'samples_per_trial:=50', '--set', 'timing.allow_short_trial:=true']
 
 
 def refusal(main, argv, capsys):
@@ -59,6 +60,60 @@ def test_a_bad_value_in_the_users_file_names_that_file(tmp_path, capsys):
     path = copy_of_scenario(tmp_path, lambda p: p['plant'].update(k_v=-1.0))
     err = refusal(experiment.main, offline(tmp_path, '--config', str(path)), capsys)
     assert err.startswith(f'gantry-experiment: {path}: plant.k_v = -1.0: must be')
+
+
+def test_a_trial_shorter_than_the_move_and_its_settle_is_refused(tmp_path, capsys):
+    """
+    Halving Ts alone halves the trial (N stays 1500): refused, naming Ts, N and the move.
+
+    0.0005 s x 1500 = 0.75 s < 1.0 s x 1.1; N = 2200 reaches 1.1 s exactly and runs, and so
+    does the short trial when timing.allow_short_trial says it is meant.
+    """
+    argv = ['--backend', 'offline', '--trials', '1', '--quiet', '--out', str(tmp_path / 'a'),
+            '--set', 'sample_time:=0.0005']
+    err = refusal(experiment.main, argv, capsys)
+    assert err == ('gantry-experiment: --set sample_time:=0.0005: samples_per_trial = 1500 '
+                   'at sample_time = 0.0005 s is a 0.75 s trial, shorter than the move '
+                   '(reference.move_time = 1.0 s) and a settle of 0.1 s: set '
+                   'samples_per_trial to at least 2200, or timing.allow_short_trial:=true '
+                   'to run only its first 0.75 s')
+    assert load_scenario(None, ['sample_time:=0.0005', 'samples_per_trial:=2200']) \
+        .timing.duration == pytest.approx(1.1)
+    with pytest.raises(ConfigError, match='at least 2200'):
+        load_scenario(None, ['sample_time:=0.0005', 'samples_per_trial:=2199'])
+    with pytest.raises(ConfigError, match=r'--set reference.move_time:=2.0: samples_per_trial '
+                       r'= 1500 at sample_time = 0.001 s is a 1.5 s trial.*at least 2200'):
+        load_scenario(None, ['reference.move_time:=2.0'])
+    assert load_scenario(None, ['sample_time:=0.0005', 'timing.allow_short_trial:=true']) \
+        .timing.duration == 0.75
+
+
+def test_a_packaged_tuned_gain_file_runs_as_it_is(tmp_path, capsys):
+    """
+    --config tuned/pid.yaml layers the tuned law and gains on the packaged scenario; the
+    results folder says where each value came from.
+    """
+    tuned = default_scenario_path().parent / 'tuned' / 'pid.yaml'
+    out = tmp_path / 'run'
+    assert experiment.main(['--backend', 'offline', '--trials', '1', '--quiet', '--out',
+                            str(out), *TINY, '--config', str(tuned), '--set',
+                            'controller.law:=pid']) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    file_values = yaml.safe_load(tuned.read_text())[SHARED_BLOCK]['ros__parameters']
+    assert summary['config']['pid'] == file_values['pid']
+    sources = json.loads((out / 'scenario_sources.json').read_text())
+    assert sources['pid.bandwidth'] == str(tuned)
+    assert sources['controller.law'] == '--set controller.law:=pid'
+    assert sources['samples_per_trial'] == '--set samples_per_trial:=50'
+    assert sources['plant.k_v'] == 'experiment.yaml (packaged)'
+    # Its own law is named in the file: --set controller.law is not needed, and the tuned
+    # block under another law is refused as every block of another law is.
+    assert experiment.main(['--backend', 'offline', '--trials', '1', '--quiet', '--out',
+                            str(tmp_path / 'b'), *TINY, '--config', str(tuned)]) == 0
+    err = refusal(experiment.main, ['--backend', 'offline', '--trials', '1', '--quiet',
+                                    '--out', str(tmp_path / 'c'), *TINY, '--config',
+                                    str(tuned), '--set', 'controller.law:=gist'], capsys)
+    assert f'{tuned}: pid.' in err and 'read by law pid, but controller.law is gist' in err
 
 
 def test_an_unknown_name_gets_the_closest_names(tmp_path, capsys):
@@ -145,7 +200,8 @@ def test_gantry_tune_turns_optunas_warnings_into_notes(tmp_path):
     done = subprocess.run(
         [sys.executable, '-m', 'gantry_experiments.cli.tune', '--law', 'pid', '--out',
          str(tmp_path / 'tune'), '--budget', '1', '--trials', '2', '--training-draws', '1',
-         '--evaluation-draws', '1', '--jobs', '0', '--set', 'samples_per_trial:=300'],
+         '--evaluation-draws', '1', '--jobs', '0', '--set', 'samples_per_trial:=300', '--set',
+         'timing.allow_short_trial:=true'],
         capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert 'Warning' not in done.stderr + done.stdout, done.stderr
@@ -181,3 +237,30 @@ def test_use_sim_time_goes_to_every_node_of_the_graph_only(tmp_path, capsys, mon
     assert experiment.main(['--trials', '1', '--quiet', '--out', str(tmp_path / 'plain'),
                             *TINY]) == 0
     assert given['overrides'] == ['samples_per_trial:=50']
+
+
+def test_a_saturation_above_the_plants_current_limit_is_warned_of(tmp_path, capsys):
+    """controller.u_max:=1e9 above plant.current_limit (10 A): the run warns, and still runs."""
+    assert experiment.main(offline(tmp_path, '--set', 'controller.u_max:=1e9')) == 0
+    assert capsys.readouterr().err == (
+        'gantry-experiment: warning: controller.u_max = 1000000000.0 A is above '
+        'plant.current_limit = 10.0 A: a command beyond the limit trips the trial instead of '
+        'saturating (set controller.u_max to at most 10.0)\n')
+    assert experiment.main(offline(tmp_path / 'equal', '--set', 'controller.u_max:=10.0')) == 0
+    assert capsys.readouterr().err == ''
+
+
+def test_the_usage_line_says_a_run_needs_out():
+    """--out is required unless --list-params: the usage shows both forms, --out unbracketed."""
+    usage = experiment.build_parser().format_usage()
+    first, second = usage.splitlines()
+    assert first.startswith('usage: gantry-experiment --out DIR ') and '[--out' not in usage
+    assert second.strip().startswith('gantry-experiment --list-params')
+    assert max(len(line) for line in usage.splitlines()) <= 99
+
+
+@pytest.mark.parametrize('tool', [experiment, compare, sweep, tune])
+def test_each_tool_states_its_trials_default(tool):
+    """--trials defaults differ by tool (8, 20, 10, 10): each help states its own."""
+    action = next(a for a in tool.build_parser()._actions if '--trials' in a.option_strings)
+    assert f'(default {action.default})' in action.help

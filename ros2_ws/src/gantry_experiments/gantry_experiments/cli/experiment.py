@@ -27,7 +27,8 @@ from gantry_experiments.cli import (description_of, done, interrupted, new_parse
 from gantry_experiments.runner.signals import Terminated, terminate_as_interrupt
 from gist_controller.laws import LAW_PARAMETER
 from ilc_core.parameters import check_read
-from ilc_core.scenario_file import default_scenario_path, load_scenario, user_settings
+from ilc_core.scenario_file import (config_layers, load_scenario, scenario_sources,
+                                    user_settings)
 from ilc_manager.bag_writer import BAG_STORAGES
 from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG_DIR, MAX_RESPAWNS,
                                                   GraphError, LiveOptions, RunReport,
@@ -35,14 +36,18 @@ from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG
 from ilc_core.experiment import TrialFailed
 from ilc_core.memory import InvalidMemory
 from ilc_core.offline import run_offline_experiment
-from ilc_core.results import SUMMARY, ResultsError, check_output_folder
+from ilc_core.scenario import command_limit_note
+from ilc_core.results import SUMMARY, ResultsError, check_output_folder, write_sources
 
 BACKENDS = ('graph', 'offline')
+USAGE = ('%(prog)s --out DIR [--backend {graph,offline}] [--trials N] [options]\n'
+         '       %(prog)s --list-params [--law NAME] [--format {text,markdown}]')
+"""The two forms: a run needs --out; --list-params does not (argparse cannot say so)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = new_parser('gantry-experiment', description_of(__doc__))
+    parser = new_parser('gantry-experiment', description_of(__doc__), usage=USAGE)
     parser.add_argument('--backend', choices=BACKENDS, default='graph',
                         help='graph (default): the five ROS 2 nodes; offline: the same cores '
                         'in one loop, no ROS')
@@ -61,8 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', type=Path, default=None,
                         help='results folder; must be new or empty (required unless '
                         '--list-params)')
-    parser.add_argument('--config', type=Path, default=None,
-                        help='scenario YAML (default: the packaged experiment.yaml)')
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        metavar='FILE', help='a scenario parameter file layered on the '
+                        'packaged experiment.yaml; repeat it for several, a later one wins, '
+                        '--set wins over all (a tuned gain file holds only its law)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--resume', action='store_true',
@@ -150,6 +157,9 @@ def run(args: argparse.Namespace) -> int:
         # One law runs: a gain block the user set for another law would change nothing.
         check_read(user_settings(args.config, args.overrides), scenario.law,
                    f'{LAW_PARAMETER} is {scenario.law}', f'--set {LAW_PARAMETER}:={{law}}')
+        note = command_limit_note(scenario)
+        if note is not None:
+            print(f'gantry-experiment: warning: {note}', file=sys.stderr)
         if scenario.clock.wall and args.backend == 'offline':
             raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
                               'graph; the offline backend runs lock-step only (use '
@@ -166,8 +176,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             report = RunReport()
             sim_time = [SIM_TIME_OVERRIDE] if args.use_sim_time else []
-            status = run_graph(args.config or default_scenario_path(),
-                               [*args.overrides, *sim_time],
+            status = run_graph(config_layers(args.config), [*args.overrides, *sim_time],
                                args.trials, args.out, args.layout, args.executor,
                                args.domain_id, args.bag_storage, resume=args.resume,
                                respawn=args.respawn, report=report,
@@ -182,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
                       f'{failure_reason(status, report, args.out)}; node logs: '
                       f'{args.out / LOG_DIR}', file=sys.stderr)
                 return status
+        write_sources(args.out, scenario_sources(args.config, args.overrides))
     except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialFailed) as exc:
         return refuse('gantry-experiment', exc)
     except Terminated as exc:

@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = new_parser('gantry-sweep', 'Robustness sweep of GIST-ILC with fixed gains.')
     parser.add_argument('--out', type=Path, required=True, help='output folder (new or empty)')
-    parser.add_argument('--trials', type=int, default=10, help='trials per scenario (10)')
+    parser.add_argument('--trials', type=int, default=10, help='trials per scenario (default 10)')
     parser.add_argument('--method', default='gist_ilc',
                         help='method of gantry_experiments.studies.compare to sweep '
                         '(default gist_ilc)')
@@ -42,7 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run N random plants instead of the fixed scenarios')
     parser.add_argument('--seed', type=int, default=None,
                         help='seed of the --monte-carlo draw (default 0)')
-    parser.add_argument('--config', type=Path, default=None, help='base scenario YAML')
+    parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
+                        help='a scenario parameter file layered on the packaged '
+                        'experiment.yaml (repeatable: a later one wins; --set wins over all)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one base scenario parameter')
     parser.add_argument('--no-figures', action='store_true', help='no --monte-carlo figure')
