@@ -8,6 +8,7 @@
     timing:                         # how the plant paces a trial
       mode: lockstep                # or 'wall': a sample every Ts on the monotonic clock
       max_overrun_fraction: 0.02    # wall: an axis missing more deadlines reruns the attempt
+      allow_short_trial: false      # true: N Ts may end before the move and its settle
     reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
       distance: 0.1                 # D, m
       move_time: 1.0                # T_move, s
@@ -107,9 +108,9 @@
       model_k_f: 100.0
       # J = ||e/1um||^2 + sync_weight ||(e1 - e2)/1um||^2 + input_weight ||u/1A||^2
       #     + change_weight ||(u_{j+1} - u_j)/1A||^2, on the lifted design model
-      input_weight: 0.0             # r: 0 = learn to zero error on the model
-      change_weight: 1.0            # s: slows learning where the model gain is small
-      sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
+      input_weight: 0.0             # 0 = learn to zero error on the model
+      change_weight: 1.0            # slows learning where the model gain is small
+      sync_weight: 0.0              # 0 = X1 and X2 learn independently
       model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
       model_amplifier_bandwidth: 0.0  # Hz of the model's current loop; 0 = ideal current source
     learning:                       # memory shaping between trials (beyond the paper)

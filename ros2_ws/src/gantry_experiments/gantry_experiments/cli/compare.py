@@ -4,7 +4,7 @@
 Example::
 
     gantry-compare --out results/compare --trials 20
-    gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
+    gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=1100
     gantry-compare --matrix --out results/matrix --trials 20
 
 The methods, the PID tuning and the convergence rule are those of
@@ -35,10 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
                         'Run the baselines and GIST-ILC offline on the same scenario.')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
-    parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
+    parser.add_argument('--trials', type=int, default=20, help='trials per method (default 20)')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
-    parser.add_argument('--config', type=Path, default=None, help='scenario YAML')
+    parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
+                        help='a scenario parameter file layered on the packaged '
+                        'experiment.yaml (repeatable: a later one wins; --set wins over all)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='override one scenario parameter')
     parser.add_argument('--no-figures', action='store_true', help='tables only')
