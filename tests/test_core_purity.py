@@ -26,7 +26,8 @@ CORES = [
     'ilc_core.scenario', 'ilc_core.scenario_file', 'ilc_core.offline', 'ilc_core.results',
     'ilc_core.memory', 'gantry_common.jit', 'gantry_sim.kernels', 'gist_controller.kernels',
     'ilc_core.trial_kernel', 'gantry_common.wall_figures', 'ilc_core.parameters',
-    'ilc_core.identify', 'ilc_core.frf_model',
+    'ilc_core.identify', 'ilc_core.frf_model', 'ilc_core.convergence',
+    'ilc_core.convergence_lifted',
     'gantry_experiments.params', 'ilc_manager.run_options',
 ]
 
