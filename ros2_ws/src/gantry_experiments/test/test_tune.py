@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
+import types
 
 import pytest
 
@@ -494,3 +495,24 @@ def test_a_study_whose_every_candidate_is_screened_out_writes_no_gain_file(tmp_p
     assert len(report['screened']) == two_stage.SCREENED_LIMIT_FACTOR * 2
     assert {s['reason'] for s in report['screened']} == {'never converges'}
     assert not (out / 'gains.yaml').exists() and not (out / 'tuned.yaml').exists()
+
+
+def test_the_convergence_screen_runs_only_designs_the_condition_accepts(tmp_path, monkeypatch,
+                                                                        capsys):
+    """PD-ILC candidates with a divergent condition are screened out, named with their bands."""
+    recorder = Recorder(tune_study.evaluate)
+    monkeypatch.setattr(tune_study, 'evaluate', recorder)
+    out = tmp_path / 'screen'
+    loud = [a for a in SMALL if a != '--quiet']
+    assert tune.main(['--law', 'pid_ilc', '--out', str(out), '--budget', '3', '--force',
+                      '--space', 'learning_gain:0.3:2.0', '--space', 'q_cutoff:5:200:log',
+                      *loud]) == 0
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['screened'], 'no candidate of this space was screened out'
+    assert all(s['reason'].startswith('convergence condition: pid_ilc: |Q (1 - L PS)|')
+               and ' Hz (peak ' in s['reason'] for s in report['screened'])
+    ran = [g for law, g in recorder.calls if law == 'pid_ilc' and g is not None]
+    base = load_scenario(None, TINY)
+    assert ran and all(two_stage.convergence_screen(g.apply(base, 'pid_ilc'))[0] for g in ran)
+    assert 'screened out, not run: convergence condition: pid_ilc' in capsys.readouterr().out
+    assert two_stage.screen_for(types.SimpleNamespace(law='gist')) is None  # not covered

@@ -7,6 +7,7 @@ gantry-compare names the unknown method, and no third-party warning reaches the 
 """
 
 import json
+import re
 import subprocess
 import sys
 
@@ -264,3 +265,21 @@ def test_each_tool_states_its_trials_default(tool):
     """--trials defaults differ by tool (8, 20, 10, 10): each help states its own."""
     action = next(a for a in tool.build_parser()._actions if '--trials' in a.option_strings)
     assert f'(default {action.default})' in action.help
+
+
+def test_a_learning_design_that_violates_its_convergence_condition_is_warned_of(tmp_path,
+                                                                                capsys):
+    """PD-ILC with a 200 Hz Q: a warning before the run names the bands in Hz; 8 Hz: none."""
+    design = ['--set', 'controller.law:=pid_ilc', '--set', 'pid_ilc.bandwidth:=7.8', '--set',
+              'pid_ilc.derivative_filter:=2.0', '--set', 'pid_ilc.lead:=2']
+    assert experiment.main(offline(tmp_path, *design, '--set', 'pid_ilc.q_cutoff:=200.0')) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if 'convergence' in line]
+    assert len(lines) == 2, lines  # on the design model and on the scenario's plant
+    assert all(line.startswith('gantry-experiment: warning: the learning design violates its '
+                               'convergence condition: pid_ilc') for line in lines)
+    assert 'on the design model' in lines[0] and "on the scenario's plant" in lines[1]
+    assert all(re.search(r'>= 1 in [XY]\d? \d+(\.\d+)?-\d+(\.\d+)? Hz', line) for line in lines)
+    (tmp_path / 'b').mkdir()
+    assert experiment.main(offline(tmp_path / 'b', *design, '--set',
+                                   'pid_ilc.q_cutoff:=8.0')) == 0
+    assert 'convergence' not in capsys.readouterr().err

@@ -293,3 +293,19 @@ def check(scenario: Scenario, source: str = 'design', frf_path: Path | None = No
         elif source == 'frf':
             note = 'lifted verdict not available on a measured FRF (frequency form only)'
     return ConvergenceCheck(law, label, freqs_hz, condition(q, learned), radius, norm, note)
+
+
+def violations(scenario: Scenario, sources: tuple[str, ...] = ('design', 'plant'),
+               lifted: bool = True) -> list[ConvergenceCheck]:
+    """Return the checks of the scenario's design that fail, on each of ``sources``."""
+    if scenario.law not in LEARNING_LAWS:
+        return []
+    checks = [check(scenario, source, lifted=lifted and source == 'plant') for source in sources]
+    return [c for c in checks if c is not None and not c.converges]
+
+
+def warning_line(failed: ConvergenceCheck) -> str:
+    """Return the warning of a failed check: where, the bands in Hz, what it means."""
+    return (f'the learning design violates its convergence condition: {failed.summary()}; '
+            'its memory grows in those bands from trial to trial (docs/tuning.md, '
+            '"Convergence before any run")')

@@ -11,7 +11,8 @@ learning parameters of :data:`LEARNING_SPACES`.
 **Screening.** A :data:`Screen` judges a candidate before it runs; a rejected candidate is not
 run, not scored and not counted in the budget: it is recorded as *screened out* with its
 reason (an Optuna trial in the PRUNED state, user attribute :data:`SCREENED`).
-:func:`screen_for` gives the study's screen (none yet).
+:func:`screen_for` gives the study's screen: the convergence condition of PD-ILC and NO-ILC
+(:func:`convergence_screen`).
 
 Pure of Optuna but for the ``candidate`` objects :func:`suggest` is handed.
 """
@@ -28,6 +29,7 @@ from gantry_experiments.studies.gains import (LEARNING_PREFIX, GainSet, gain_set
                                               packaged_tuned_folder, read_gain_file)
 from gantry_experiments.tune.objective import DIVERGED, Settings
 from gist_controller.laws import law_named
+from ilc_core.convergence import LEARNING_LAWS, violations
 from ilc_core.learning import LearningOptions
 from ilc_core.scenario import Scenario
 
@@ -172,10 +174,22 @@ def screen_for(settings: Settings) -> Screen | None:
     """
     Return the screen of a study's candidates (None: every candidate runs).
 
-    The place to wire a convergence check of the learning designs in: a function of the
-    candidate's scenario that returns (False, why) for a design that cannot converge.
+    PD-ILC and NO-ILC: the convergence condition (:mod:`ilc_core.convergence`) in its
+    frequency form, on the candidate's design model and on the base scenario's plant
+    linearised; a candidate that fails either is screened out with the bands in Hz.
+    GIST-ILC (not covered by the condition) and the feedback laws: None.
     """
-    return None
+    if settings.law not in LEARNING_LAWS:
+        return None
+    return convergence_screen
+
+
+def convergence_screen(scenario: Scenario) -> tuple[bool, str]:
+    """Return (False, the failed check's summary) for a design the condition rejects."""
+    failed = violations(scenario, lifted=False)
+    if failed:
+        return False, 'convergence condition: ' + failed[0].summary()
+    return True, ''
 
 
 class ScreenLimit:
