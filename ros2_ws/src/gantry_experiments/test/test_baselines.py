@@ -17,7 +17,7 @@ from gist_controller.laws import KernelAxisController
 from gist_controller.laws.pid import kernel_params as pid_kernel_params, pole_placement_pid
 from gist_controller.laws.pid_ilc import lead, pd_ilc_update
 from gantry_experiments.cli import compare, sweep as sweep_cli
-from gantry_experiments.studies import methods, scenarios
+from gantry_experiments.studies import methods, scenarios, scores
 from ilc_core.scenario_file import load_scenario
 from ilc_core.learning import LearningOptions, PAPER_LEARNING
 from ilc_core.memory import LearningMemory
@@ -197,7 +197,8 @@ def test_compare_writes_tables_and_figures(tmp_path):
     # --jobs 0: serially, as before the Dask runner (test_dask_sweep runs compare on Dask).
     assert compare.main(['--out', str(out), '--trials', '2', '--set', TINY[0], '--jobs', '0',
                          '--quiet']) == 0
-    for name in ('accuracy_rmse', 'accuracy_maxae', 'chattering', 'peak_current',
+    for name in ('accuracy_rmse', 'accuracy_maxae', 'accuracy_maxae_ex', 'accuracy_maxae_ey',
+                 'chattering', 'chattering_x1', 'chattering_x2', 'chattering_y', 'peak_current',
                  'convergence'):
         assert (out / f'{name}.md').is_file() and (out / f'{name}.csv').is_file()
     for name in ('accuracy', 'chattering', 'peak_current', 'convergence'):
@@ -210,6 +211,10 @@ def test_compare_writes_tables_and_figures(tmp_path):
     assert float(accuracy[1]['gist_ilc']) < float(accuracy[0]['gist_ilc'])  # it learns
     assert accuracy[0]['st'] == accuracy[1]['st']  # no learning: the same trial twice
     assert 'Convergence rule' in (out / 'convergence.md').read_text()
+    for r in rows:  # the score: the worst of e_d, e_x and e_y over the run, tv_u per axis
+        worst = {e: float(r[k]) for e, k in scores.SCORE_KEYS.items()}
+        assert float(r['worst_error']) == max(worst.values()) == worst[r['judged_by']]
+        assert all(float(r[f'final_tv_u_{a}']) > 0.0 for a in ('x1', 'x2', 'y'))
     assert compare.main(['--out', str(out), '--trials', '2']) == 2  # not empty: refused
 
 

@@ -5,7 +5,7 @@ Example::
 
     gantry-compare --out results/compare --trials 20
     gantry-compare --out results/tiny --trials 2 --set samples_per_trial:=300
-    gantry-compare --matrix --out results/matrix --trials 20
+    gantry-compare --matrix --out results/matrix --trials 50
 
 The methods, the PID tuning and the convergence rule are those of
 :mod:`gantry_experiments.studies.compare`; the matrix is
@@ -28,6 +28,9 @@ from gantry_experiments.studies.methods import METHODS, known_methods
 from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import check_new_folder, load_scenario
 
+COMPARE_TRIALS = 20
+"""Trials per method of the comparison (the matrix: matrix.MATRIX_TRIALS per cell)."""
+
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
@@ -35,7 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'Run the baselines and GIST-ILC offline on the same scenario.')
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
-    parser.add_argument('--trials', type=int, default=20, help='trials per method (20)')
+    parser.add_argument('--trials', type=int, default=None,
+                        help=f'trials per method ({COMPARE_TRIALS}; with --matrix, per cell: '
+                        f'{matrix.MATRIX_TRIALS})')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
     parser.add_argument('--config', type=Path, default=None, help='scenario YAML')
@@ -68,6 +73,8 @@ def method_problem(methods: Sequence[str]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = build_parser().parse_args(argv)
+    if args.trials is None:
+        args.trials = matrix.MATRIX_TRIALS if args.matrix else COMPARE_TRIALS
     methods = [m.strip() for m in args.methods.split(',') if m.strip()]
     plan = parallel.plan_from(args)
     problem = ('need --trials >= 1' if args.trials < 1

@@ -57,12 +57,14 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+from gantry_common.interface import AXES
 from gantry_experiments.studies import matrix
 from gantry_experiments.studies.methods import (CONVERGENCE_FACTOR, CONVERGENCE_NOTE,
                                                 METHOD_LAWS, SHAPED_LEARNING, run_all,
                                                 summary_row)
 from gantry_experiments.studies.outputs import (TV_U_SUM_NOTE, _fmt, per_iteration_table,
                                                 plot_convergence, plot_metric, write_table)
+from gantry_experiments.studies.scores import SCORE_NOTE
 from gist_controller.laws.pid import design_pid_gains
 from ilc_core.scenario import Scenario
 
@@ -76,14 +78,20 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
     summaries = [summary_row(r) for r in results]
     for name, key, note in (
             ('accuracy_rmse', 'rmse', 'Trajectory RMSE (m) per iteration.'),
-            ('accuracy_maxae', 'maxae', 'Trajectory MaxAE (m) per iteration.'),
+            ('accuracy_maxae', 'maxae', 'Trajectory MaxAE (m) per iteration: of e_d.'),
+            ('accuracy_maxae_ex', 'maxae_ex', 'MaxAE of the X tracking error e_x (m) per '
+             'iteration.'),
+            ('accuracy_maxae_ey', 'maxae_ey', 'MaxAE of the Y tracking error e_y (m) per '
+             'iteration.'),
             ('chattering', 'tv_u', 'Chattering per iteration: ' + TV_U_SUM_NOTE),
+            *((f'chattering_{a}', f'tv_u_{a}', f'Chattering of axis {a} per iteration: the '
+               'sum over k of |u(k) - u(k-1)| (A).') for a in AXES),
             ('peak_current', 'peak_current', 'Peak |u| over the 3 axes (A), per iteration.')):
         header, rows = per_iteration_table(results, key)
         write_table(out, name, header, rows, note)
     header = list(summaries[0]) if summaries else []
     write_table(out, 'convergence', header, [[s[h] for h in header] for s in summaries],
-                CONVERGENCE_NOTE)
+                f'{CONVERGENCE_NOTE}\n\n{SCORE_NOTE}.')
     (out / 'compare.json').write_text(json.dumps({
         'format': 'gist-ilc-compare/1', 'trials': trials, 'config': scenario.to_dict(),
         'convergence_rule': CONVERGENCE_NOTE,
@@ -96,8 +104,9 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
         'shaped_learning': dataclasses.asdict(SHAPED_LEARNING),
         'summary': summaries, 'results': list(results)}, indent=1) + '\n')
     if figures:
-        plot_metric(out, 'accuracy', results, [('rmse', 'RMSE (m)'), ('maxae', 'MaxAE (m)')],
-                    True)
+        plot_metric(out, 'accuracy', results,
+                    [('rmse', 'RMSE of e_d (m)'), ('maxae', 'MaxAE of e_d (m)'),
+                     ('maxae_ex', 'MaxAE of e_x (m)'), ('maxae_ey', 'MaxAE of e_y (m)')], True)
         plot_metric(out, 'chattering', results, [('tv_u', 'tv_u summed over the 3 axes (A)')],
                     True)
         plot_metric(out, 'peak_current', results, [('peak_current', 'peak |u| (A)')], False)
@@ -105,10 +114,12 @@ def write_comparison(out: Path, scenario: Scenario, trials: int,
 
 
 def print_summaries(results: Sequence[dict[str, Any]]) -> None:
-    """Print one line per method: convergence, RMSE and MaxAE, summed tv_u, peak current."""
+    """Print one line per method: convergence, RMSE and MaxAE, scores, tv_u, peak current."""
     for s in (summary_row(r) for r in results):
         print(f'{s["method"]:>10}: converge {_fmt(s["iterations_to_converge"]) or "never":>5}, '
               f'final RMSE {s["final_rmse"]:.3e} m, MaxAE {s["final_maxae"]:.3e} m, '
+              f'worst MaxAE e_d / e_x / e_y {s["worst_maxae"]:.3e} / '
+              f'{s["worst_maxae_ex"]:.3e} / {s["worst_maxae_ey"]:.3e} m, '
               f'tv_u_sum (3 axes) {s["final_tv_u"]:.1f} A, peak {s["max_peak_current"]:.2f} A '
               f'[{s["status"]}]')
 
@@ -118,7 +129,8 @@ def write_matrix_outputs(out: Path, scenario: Scenario, trials: int,
                          figures: bool = True) -> None:
     """Write and print the comparison matrix (``gantry-compare --matrix``)."""
     matrix.write_matrix(out, scenario, trials, cells, tuned, figures)
-    labels, grid = matrix.pivot(cells, 'worst_maxae')
+    labels, grid = matrix.pivot(cells, 'worst_error')
     for label, row in zip(labels, grid):
-        print(f'{label:>22}: worst MaxAE ' + ' '.join(f'{v:.2e}' for v in row))
-    print(f'matrix: {out}/matrix.md, matrix_worst_maxae.md, matrix.png')
+        print(f'{label:>22}: worst MaxAE of e_d, e_x, e_y ' + ' '.join(f'{v:.2e}' for v in row))
+    pivots = ', '.join(f'matrix_{key}.md' for key in matrix.PIVOTS)
+    print(f'matrix: {out}/matrix.md, {pivots}, matrix.png')

@@ -8,9 +8,11 @@ paper's gains for the sliding-mode laws, the 30 Hz pole placement for the PIDs) 
 those gains (``tuned``), against the
 scenarios of :data:`~gantry_experiments.studies.scenarios.MATRIX_SCENARIOS`: the controller
 keeps its gains and only the plant changes. Each cell holds the final RMSE and MaxAE, the
-worst MaxAE over iterations :data:`~gantry_experiments.studies.scores.FIRST_SCORED`..N, the
-iterations to converge, the final tv_u of each axis (and their sum, labelled so) and the peak
-current.
+:class:`~gantry_experiments.studies.scores.Score` of the run (the worst MaxAE of e_d, e_x and
+e_y over iterations :data:`~gantry_experiments.studies.scores.FIRST_SCORED`..N, the worst of
+the three and which one it is, the final tv_u of each axis), the iterations to converge, the
+summed tv_u (labelled so), the tv_u drift and the peak current. :data:`MATRIX_TRIALS` trials
+per cell unless told otherwise.
 """
 
 from __future__ import annotations
@@ -28,24 +30,26 @@ from gantry_experiments.studies.gains import GainSet
 from gantry_experiments.studies.methods import METHOD_LAWS, run_method, summary_row
 from gantry_experiments.studies.outputs import write_table
 from gantry_experiments.studies.scenarios import MATRIX_SCENARIOS, named_scenarios
-from gantry_experiments.studies.scores import FIRST_SCORED, tv_u_drift, worst_maxae
+from gantry_experiments.studies.scores import (FIRST_SCORED, SCORE_KEYS, SCORE_NOTE, run_score,
+                                              tv_u_drift)
 from ilc_core.scenario import Scenario
 
 PAPER, IDEAL, TUNED = 'paper', 'tuned_ideal', 'tuned'
 """Gain labels: the scenario file's, tuned on ideal plants, tuned on realistic plants."""
+MATRIX_TRIALS = 50
+"""Trials per cell of ``gantry-compare --matrix`` (and the manual's matrix): enough to show
+a slow drift of a learning law."""
 
 
 def cell(result: Mapping[str, Any]) -> dict[str, Any]:
     """Return the numbers of one matrix cell from a :func:`run_method` result."""
     s = summary_row(result)
     rows = result['rows']
-    complete = result['status'] == 'complete'
+    score = run_score(rows, result['status'] == 'complete')
     return {'status': result['status'], 'final_rmse': s['final_rmse'],
-            'final_maxae': s['final_maxae'],
-            'worst_maxae': worst_maxae(rows) if complete else math.inf,
+            'final_maxae': s['final_maxae'], **score.as_dict(),
             'iterations_to_converge': s['iterations_to_converge'],
             'final_tv_u_sum': s['final_tv_u'],
-            **{f'final_tv_u_{a}': rows[-1][f'tv_u_{a}'] if rows else math.nan for a in AXES},
             'tv_u_drift': tv_u_drift(rows), 'max_peak_current': s['max_peak_current']}
 
 
@@ -90,12 +94,15 @@ def run_matrix(base: Scenario, methods: Sequence[str], tuned: Mapping[str, Any],
     return runner.map(run_cell, matrix_jobs(base, methods, tuned, trials, ideal), 'cells')
 
 
-CELL_COLUMNS = ('final_rmse', 'final_maxae', 'worst_maxae', 'iterations_to_converge',
-                *(f'final_tv_u_{a}' for a in AXES), 'final_tv_u_sum', 'tv_u_drift',
-                'max_peak_current', 'status')
+CELL_COLUMNS = ('final_rmse', 'final_maxae', *SCORE_KEYS.values(), 'worst_error', 'judged_by',
+                'iterations_to_converge', *(f'final_tv_u_{a}' for a in AXES), 'final_tv_u_sum',
+                'tv_u_drift', 'max_peak_current', 'status')
+PIVOTS = {'worst_maxae': 'e_d', 'worst_maxae_ex': 'e_x', 'worst_maxae_ey': 'e_y',
+          'worst_error': 'the worst of e_d, e_x, e_y'}
+"""The pivot tables of a matrix folder: the key of each and the error it shows."""
 MATRIX_NOTE = (
-    f'One row per method, gain set and scenario; the controller keeps its gains and only the '
-    f'plant changes. worst_maxae = the highest MaxAE over iterations {FIRST_SCORED}..N (m); '
+    'One row per method, gain set and scenario; the controller keeps its gains and only the '
+    f'plant changes. {SCORE_NOTE}; '
     f'tv_u_drift = max over iterations >= {FIRST_SCORED} of tv_u / tv_u({FIRST_SCORED}) - 1; '
     'final_tv_u_<axis> = sum over k of |u(k) - u(k-1)| of that axis in the last iteration (A), '
     'final_tv_u_sum = their sum over the 3 axes; max_peak_current = the '
@@ -105,17 +112,22 @@ MATRIX_NOTE = (
 
 def write_matrix(out: Path, base: Scenario, trials: int, cells: Sequence[Mapping[str, Any]],
                  tuned: Mapping[str, Any], figure: bool = True) -> None:
-    """Write matrix.md/.csv (long form), matrix_worst_maxae.md (pivot), .json, .png."""
+    """
+    Write matrix.md/.csv (long form), one pivot per judged error (matrix_worst_maxae.md of
+    e_d, matrix_worst_maxae_ex.md, matrix_worst_maxae_ey.md, matrix_worst_error.md), .json, .png.
+    """
     out.mkdir(parents=True, exist_ok=True)
     header = ['method', 'gains', 'scenario', *CELL_COLUMNS]
     write_table(out, 'matrix', header,
                 [[c['method'], c['gains'], c['scenario'], *(c[k] for k in CELL_COLUMNS)]
                  for c in cells], MATRIX_NOTE)
-    labels, grid = pivot(cells, 'worst_maxae')
-    write_table(out, 'matrix_worst_maxae', ['method / gains', *MATRIX_SCENARIOS],
-                [[label, *row] for label, row in zip(labels, grid)],
-                f'Worst MaxAE over iterations {FIRST_SCORED}..{trials} (m); inf = diverged '
-                'or tripped.')
+    for key, what in PIVOTS.items():
+        labels, grid = pivot(cells, key)
+        write_table(out, f'matrix_{key}', ['method / gains', *MATRIX_SCENARIOS],
+                    [[label, *row] for label, row in zip(labels, grid)],
+                    f'Worst MaxAE of {what} over iterations {FIRST_SCORED}..{trials} (m); '
+                    'inf = diverged or tripped.')
+    labels, grid = pivot(cells, 'worst_error')
     (out / 'matrix.json').write_text(json.dumps({
         'format': 'gist-ilc-matrix/1', 'trials': trials, 'first_scored': FIRST_SCORED,
         'scenarios': list(MATRIX_SCENARIOS), 'base_config': base.to_dict(),
@@ -136,8 +148,9 @@ def write_matrix_report(out: Path) -> Path:
     tuned = ', '.join(sorted(record['tuned'])) or 'none'
     text = '\n'.join([
         f'# Comparison matrix ({record["trials"]} trials per cell)', '',
-        f'Tuned gain files for: {tuned}.', '', '## Worst MaxAE', '',
-        (out / 'matrix_worst_maxae.md').read_text(),
+        f'Tuned gain files for: {tuned}.', '',
+        *(line for key, what in PIVOTS.items() if (out / f'matrix_{key}.md').is_file()
+          for line in (f'## Worst MaxAE of {what}', '', (out / f'matrix_{key}.md').read_text())),
         '![matrix](matrix.png)' if (out / 'matrix.png').is_file() else '', '',
         '## Every cell', '', (out / 'matrix.md').read_text()])
     (out / 'report.md').write_text(text)
@@ -159,7 +172,7 @@ def pivot(cells: Sequence[Mapping[str, Any]], key: str) -> tuple[list[str], list
 
 def plot_matrix(out: Path, labels: Sequence[str], grid: Sequence[Sequence[Any]],
                 trials: int) -> None:
-    """Write matrix.png: log10 of the worst MaxAE per method / gains and scenario."""
+    """Write matrix.png: log10 of the worst error (of e_d, e_x, e_y) per cell."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -175,8 +188,9 @@ def plot_matrix(out: Path, labels: Sequence[str], grid: Sequence[Sequence[Any]],
         for j, v in enumerate(row):
             text = f'{v * 1e6:.2g}' if math.isfinite(v) else 'div.'
             ax.text(j, i, text, ha='center', va='center', fontsize=7, color='white')
-    fig.colorbar(image, ax=ax, label='log10 worst MaxAE (m)')
-    ax.set_title(f'Worst MaxAE over iterations {FIRST_SCORED}-{trials} (cells in um)')
+    fig.colorbar(image, ax=ax, label='log10 worst MaxAE of e_d, e_x, e_y (m)')
+    ax.set_title(f'Worst MaxAE of e_d, e_x, e_y over iterations {FIRST_SCORED}-{trials} '
+                 '(cells in um)')
     fig.tight_layout()
     fig.savefig(out / 'matrix.png', dpi=110)
     plt.close(fig)

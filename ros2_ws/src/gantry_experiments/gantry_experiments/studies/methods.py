@@ -19,6 +19,7 @@ import numpy as np
 
 from gantry_common.interface import AXES
 from gantry_experiments.studies import parallel
+from gantry_experiments.studies.scores import run_score
 from ilc_core.offline import TrialAborted, run_offline
 from gist_controller.laws import BUILT_IN_LAWS, law_names
 from ilc_core.learning import LearningOptions
@@ -63,6 +64,7 @@ def iteration_row(record: TrialRecord) -> dict[str, float]:
     return {
         'iteration': record.trial, 'rmse': m['rmse'], 'maxae': m['maxae'],
         'rmse_ex': m['rmse_ex'], 'rmse_ey': m['rmse_ey'],
+        'maxae_ex': m['maxae_ex'], 'maxae_ey': m['maxae_ey'],
         'tv_u': m['tv_u_x1'] + m['tv_u_x2'] + m['tv_u_y'],
         **{f'tv_u_{a}': m[f'tv_u_{a}'] for a in AXES},
         'peak_current': float(np.max(np.abs(u))),
@@ -120,7 +122,7 @@ def iterations_to_converge(rmse: Sequence[float],
 
 
 def summary_row(result: dict[str, Any]) -> dict[str, Any]:
-    """Return the one-line summary of a method's run."""
+    """Return the one-line summary of a method's run, with its :class:`~.scores.Score`."""
     rows = result['rows']
     rmse = [r['rmse'] for r in rows]
     last = rows[-1] if rows else {}
@@ -132,6 +134,7 @@ def summary_row(result: dict[str, Any]) -> dict[str, Any]:
         'final_rmse': last.get('rmse', nan), 'final_maxae': last.get('maxae', nan),
         'final_tv_u': last.get('tv_u', nan),
         'max_peak_current': max((r['peak_current'] for r in rows), default=nan),
+        **run_score(rows, result['status'] == 'complete').as_dict(),
     }
 
 

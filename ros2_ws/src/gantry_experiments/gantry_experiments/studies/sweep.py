@@ -6,10 +6,12 @@ scenario and changes only the plant: masses (m_e, m_c, m_1, m_2) x0.7 and x1.3, 
 (Gamma_1, Gamma_2, Gamma_e) x0.7 and x1.3, flexure stiffness Kv x0.5 and x2, Coulomb
 friction x0.5 and x2, the non-repeating disturbance on (1 N std per sample and axis),
 a 1 um encoder, and the paper's literal (unstable) flexure sign. ``sweep.md``/``sweep.csv``
-hold, per scenario, the final-iteration RMSE and MaxAE, iterations to converge (the rule of
-:mod:`gantry_experiments.studies.compare`) and tv_u, and ``sweep.json`` the wall time of the
-sweep and the time of each scenario. With ``--monte-carlo N`` it runs N random plants
-instead (:mod:`gantry_experiments.studies.montecarlo`). The scenarios
+hold, per scenario, the final-iteration RMSE and MaxAE, the worst MaxAE of e_d, e_x and e_y
+and the final tv_u of each axis (:mod:`gantry_experiments.studies.scores`), iterations to
+converge (the rule of :mod:`gantry_experiments.studies.compare`) and the summed tv_u, and
+``sweep.json`` the wall time of the sweep and the time of each scenario. With
+``--monte-carlo N`` it runs N random plants instead
+(:mod:`gantry_experiments.studies.montecarlo`). The scenarios
 (:mod:`gantry_experiments.studies.scenarios`) run as batched Dask tasks
 (:mod:`gantry_experiments.studies.parallel`).
 """
@@ -21,9 +23,11 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from gantry_common.interface import AXES
 from gantry_experiments.studies import montecarlo, parallel
 from gantry_experiments.studies.methods import CONVERGENCE_NOTE, run_method, summary_row
 from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, column, write_table
+from gantry_experiments.studies.scores import SCORE_KEYS, SCORE_NOTE
 from gantry_experiments.studies.scenarios import (FORCE_STD_MAX, LOG_RANGE, LOG_UNIFORM, SPREAD,
                                                   UNIFORM, draw_plants, monte_carlo_scenario,
                                                   sweep_scenarios)
@@ -65,14 +69,15 @@ def run_monte_carlo(base: Scenario, count: int, seed: int, trials: int,
 
 def sweep_rows(results: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
     """Return the header and rows of the sweep table."""
-    header = ['scenario', 'status', 'trials_run', 'final_rmse', 'final_maxae',
+    scored = (*SCORE_KEYS.values(), *(f'final_tv_u_{a}' for a in AXES))
+    header = ['scenario', 'status', 'trials_run', 'final_rmse', 'final_maxae', *scored,
               'iterations_to_converge', 'final_tv_u', 'max_peak_current', 'seconds']
     rows = []
     for r in results:
         s = summary_row(r)
         rows.append([r['scenario'], r['status'], len(r['rows']), s['final_rmse'],
-                     s['final_maxae'], s['iterations_to_converge'], s['final_tv_u'],
-                     s['max_peak_current'], r['seconds']])
+                     s['final_maxae'], *(s[k] for k in scored), s['iterations_to_converge'],
+                     s['final_tv_u'], s['max_peak_current'], r['seconds']])
     return header, rows
 
 
@@ -117,7 +122,7 @@ def write_sweep(out: Path, base: Scenario, trials: int, method: str, jobs: int,
     busy = sum(r['seconds'] for r in results)
     note = (f'GIST-ILC ({method}), gains fixed, {trials} trials per scenario, '
             f'{where}: wall {wall:.2f} s, sum of scenario times {busy:.2f} s.\n\n'
-            + CONVERGENCE_NOTE + '\n\n' + TV_U_SUM_NOTE)
+            + CONVERGENCE_NOTE + '\n\n' + SCORE_NOTE + '.\n\n' + TV_U_SUM_NOTE)
     write_table(out, 'sweep', header, rows, note)
     (out / 'sweep.json').write_text(json.dumps({
         'format': 'gist-ilc-sweep/1', 'trials': trials, 'jobs': jobs,
