@@ -49,8 +49,10 @@ def settings(**caps) -> Settings:
 
 def test_constraints_penalise_and_divergence_scores_worst():
     """A feasible candidate scores its worst MaxAE; a violation costs PENALTY + excess."""
-    scores = [{'worst_maxae': 2e-6, 'max_tv_u': 100.0, 'peak_current': 1.0, 'tv_u_drift': 0.05},
-              {'worst_maxae': 5e-6, 'max_tv_u': 150.0, 'peak_current': 2.0, 'tv_u_drift': 0.2}]
+    scores = [{'worst_maxae': 2e-6, 'worst_maxae_ex': 1e-6, 'worst_maxae_ey': 1e-6,
+               'max_tv_u': 100.0, 'peak_current': 1.0, 'tv_u_drift': 0.05},
+              {'worst_maxae': 5e-6, 'worst_maxae_ex': 4e-6, 'worst_maxae_ey': 3e-6,
+               'max_tv_u': 150.0, 'peak_current': 2.0, 'tv_u_drift': 0.2}]
     assert tune_objective.objective_value(scores, settings()) == 5e-6
     assert tune_objective.objective_value(scores, settings(max_tv_u=200.0, max_peak=3.0)) == 5e-6
     assert tune_objective.objective_value(scores, settings(max_tv_u=120.0)) == pytest.approx(
@@ -59,6 +61,15 @@ def test_constraints_penalise_and_divergence_scores_worst():
         tune_objective.PENALTY + 0.1)
     scores[0]['worst_maxae'] = math.inf
     assert tune_objective.objective_value(scores, settings()) == tune_objective.DIVERGED
+
+
+def test_the_objective_judges_by_the_tracking_errors_too():
+    """A lag common to both axes hides from e_d: the objective is the worst of e_d, e_x, e_y."""
+    common_lag = {'worst_maxae': 1e-6, 'worst_maxae_ex': 40e-6, 'worst_maxae_ey': 30e-6,
+                  'max_tv_u': 1.0, 'peak_current': 1.0, 'tv_u_drift': 0.0}
+    assert tune_objective.objective_value([common_lag], settings()) == 40e-6
+    common_lag['worst_maxae_ey'] = 50e-6
+    assert tune_objective.objective_value([common_lag], settings()) == 50e-6
 
 
 def test_evaluation_scenarios_are_held_out():
@@ -197,6 +208,13 @@ def test_matrix_runs_every_cell(tmp_path):
     assert nominal['pid', 'paper']['final_maxae'] < nominal['st', 'paper']['final_maxae']
     assert (out / 'matrix.png').stat().st_size > 1000
     assert 'worst maxae' in (out / 'matrix_worst_maxae.md').read_text().lower()
+    for key, error in (('worst_maxae_ex', 'e_x'), ('worst_maxae_ey', 'e_y'),
+                       ('worst_error', 'the worst of e_d, e_x, e_y')):
+        assert f'Worst MaxAE of {error}' in (out / f'matrix_{key}.md').read_text()
+    for c in cells:  # the judge is the worst of the three errors, named
+        worst = {e: c[k] for e, k in scores.SCORE_KEYS.items()}
+        assert c['worst_error'] == max(worst.values()) == worst[c['judged_by']] > 0.0
+    assert {c['judged_by'] for c in cells} <= {'e_d', 'e_x', 'e_y'}
     (out / 'report.md').unlink()
     assert report.main([str(out)]) == 0  # gantry-report renders a matrix folder
     text = (out / 'report.md').read_text()

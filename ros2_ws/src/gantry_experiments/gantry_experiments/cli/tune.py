@@ -13,11 +13,14 @@ one iteration of the experiment (ILC trial), as everywhere else in the tools.
 ``--training-encoder`` also the nominal plant with that encoder, and ``--training-draws``
 plants drawn like gantry-sweep's Monte Carlo from ``--training-seed``, with
 ``--training-limits`` also a random command delay, current loop, encoder noise and structural
-mode) runs ``--trials`` trials offline; its score is the worst MaxAE over iterations 4..N
-(:func:`gantry_experiments.studies.scores.worst_maxae`). The objective is the worst score over
-the training scenarios. **Constraints** (optional): ``--max-tv-u`` (A, on every iteration's
-tv_u summed over the 3 axes), ``--max-peak`` (A, on the peak |u|) and ``--max-tv-drift``
-(that summed tv_u of the iterations >= 4 at most this fraction above iteration 4's). A
+mode) runs ``--trials`` trials offline; its score is the worst MaxAE over iterations 4..N of
+the trajectory error e_d and of the tracking errors e_x and e_y
+(:func:`gantry_experiments.studies.scores.run_score`). The objective is the highest of the
+three over the training scenarios (:func:`gantry_experiments.tune.objective.worst_error`):
+e_d alone cancels a lag common to both axes. **Constraints** (optional): ``--max-tv-u`` (A,
+on every iteration's tv_u summed over the 3 axes), ``--max-peak`` (A, on the peak |u|) and
+``--max-tv-drift`` (that summed tv_u of the iterations >= 4 at most this fraction above
+iteration 4's). A
 candidate that violates one scores :data:`PENALTY` plus the relative violation; one that
 diverges or trips the plant's envelope scores :data:`DIVERGED`. Both samplers (TPE, CMA-ES)
 see the same number.

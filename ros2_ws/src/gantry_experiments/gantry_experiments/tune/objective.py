@@ -3,6 +3,13 @@ What ``gantry-tune`` optimises: the search spaces, the scenarios, the scores and
 
 Pure (no Optuna): :func:`objective_value` turns the per-scenario scores of one candidate gain
 set into the number the study minimises; :mod:`gantry_experiments.cli.tune` documents it.
+
+**What it judges by.** Each scenario's score (:func:`score_run`) holds the worst MaxAE over
+iterations 4..N of the trajectory error e_d = |x - y|/sqrt(2) and of the tracking errors e_x
+(the X carriages' mean) and e_y (the Y carriage), and which of them is the highest
+(:class:`gantry_experiments.studies.scores.Score`). The objective is the highest of all three
+over the scenarios: e_d alone cancels a lag common to both axes, so a candidate that keeps the
+axes together but both behind the reference would score well on it.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ from gantry_experiments.studies.scenarios import (MISMATCH_SCENARIOS, REALISTIC_
                                                   draw_limits, draw_plants,
                                                   monte_carlo_scenario, named_scenarios,
                                                   with_plant)
-from gantry_experiments.studies.scores import tv_u_drift, worst_maxae
+from gantry_experiments.studies.scores import SCORE_KEYS, run_score, tv_u_drift
 from ilc_core.scenario import Scenario
 
 PENALTY = 1.0
@@ -126,13 +133,19 @@ def start_values(base: Scenario, settings: Settings) -> dict[str, float]:
 
 
 def score_run(name: str, scenario: Scenario, trials: int) -> dict[str, Any]:
-    """Run one scenario of a candidate (one Dask job); return its scores."""
+    """
+    Run one scenario of a candidate (one Dask job); return its scores.
+
+    The :class:`~gantry_experiments.studies.scores.Score` (worst MaxAE of e_d, e_x, e_y, the
+    worst of them and which it is, the final tv_u per axis; inf if the run did not complete
+    its trials), the final RMSE, the highest and the final tv_u summed over the axes, the
+    tv_u drift and the peak current.
+    """
     result = run_method(scenario.law, scenario, trials)
     rows = result['rows']
     complete = result['status'] == 'complete' and len(rows) == trials
     return {
-        'scenario': name, 'status': result['status'],
-        'worst_maxae': worst_maxae(rows) if complete else math.inf,
+        'scenario': name, 'status': result['status'], **run_score(rows, complete).as_dict(),
         'final_rmse': rows[-1]['rmse'] if complete else math.inf,
         'max_tv_u': max((r['tv_u'] for r in rows), default=math.inf),
         'final_tv_u': rows[-1]['tv_u'] if rows else math.inf,
@@ -152,9 +165,20 @@ def violation(scores: Sequence[dict[str, Any]], settings: Settings) -> float:
     return total
 
 
+def worst_error(scores: Sequence[dict[str, Any]]) -> float:
+    """Return the highest worst MaxAE of e_d, e_x and e_y over the scenarios' scores (m)."""
+    return max(s[key] for s in scores for key in SCORE_KEYS.values())
+
+
 def objective_value(scores: Sequence[dict[str, Any]], settings: Settings) -> float:
-    """Return the objective of a candidate from its per-scenario scores."""
-    worst = max(s['worst_maxae'] for s in scores)
+    """
+    Return the objective of a candidate from its per-scenario scores.
+
+    The highest worst MaxAE of e_d, e_x and e_y over the scenarios (m, :func:`worst_error`)
+    when the candidate is feasible; :data:`PENALTY` plus the relative violation when it breaks
+    a constraint; :data:`DIVERGED` when a run diverged or tripped.
+    """
+    worst = worst_error(scores)
     if not math.isfinite(worst):
         return DIVERGED
     excess = violation(scores, settings)
