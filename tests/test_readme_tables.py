@@ -305,6 +305,12 @@ def test_the_realistic_verdict_the_pages_state(computed):
     assert 2.84e-6 < long['pid_ilc', tuned] < 2.85e-6
     assert 2.46e-6 < long['gist_ilc', ideal] < 2.47e-6
     assert 51.6e-6 < long['gist_ilc', tuned] < 51.7e-6
+    # ... while the e_d of ideal-tuned GIST-ILC drifts, below its e_x.
+    e_d_at_50 = _edge(computed, 'worst_maxae')['gist_ilc', ideal, 'command_delay', 1.0]
+    e_d_at_100 = next(c['worst_maxae'] for c in computed['long_row']
+                      if (c['method'], c['gains']) == ('gist_ilc', ideal))
+    assert 1.05e-6 < e_d_at_50 < 1.07e-6 < 1.31e-6 < e_d_at_100 < 1.33e-6
+    assert e_d_at_100 < long['gist_ilc', ideal]
     # tv_u per axis: the PID at most 2.3 A, GIST-ILC 11 A, the ideal PID chattering.
     assert max(verdict['pid', tuned]['tv_u'].values()) < 2.3
     assert 10.5 < min(verdict['gist_ilc', tuned]['tv_u'].values())
