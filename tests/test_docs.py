@@ -44,6 +44,8 @@ from pathlib import Path
 
 import pytest
 
+from gantry_experiments.studies import matrix
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / 'docs'
 README = ROOT / 'README.md'
@@ -422,10 +424,14 @@ def test_tools_md_states_each_tools_trials_default():
     assert set(defaults) == {'gantry-experiment', 'gantry-compare', 'gantry-sweep',
                              'gantry-tune'}
     for tool, number in defaults.items():
-        parser = importlib.import_module(
-            f'gantry_experiments.cli.{tool.removeprefix("gantry-")}').build_parser()
-        action = next(a for a in parser._actions if '--trials' in a.option_strings)
-        assert action.default == number, tool
+        module = importlib.import_module(f'gantry_experiments.cli.{tool.removeprefix("gantry-")}')
+        action = next(a for a in module.build_parser()._actions if '--trials' in a.option_strings)
+        # gantry-compare's default depends on --matrix: None in the parser, resolved in main.
+        default = module.COMPARE_TRIALS if action.default is None else action.default
+        assert default == number, tool
+        assert str(number) in action.help, tool
+    matrix_default = re.search(r'`gantry-compare` \((\d+) per cell with `--matrix`\)', text)
+    assert int(matrix_default.group(1)) == matrix.MATRIX_TRIALS
 
 
 def test_history_words_stay_out():
