@@ -225,18 +225,19 @@ def test_use_sim_time_goes_to_every_node_of_the_graph_only(tmp_path, capsys, mon
     assert err.startswith('gantry-experiment: --use-sim-time: the offline backend has no nodes')
     given = {}
 
-    def run_graph(params_file, overrides, *args, **kwargs):
+    def run_graph(params_file, overrides, trials, out, *args, **kwargs):
         given['overrides'] = list(overrides)
+        out.mkdir()  # as the graph's run does
         return 0
 
     monkeypatch.setattr(experiment, 'run_graph', run_graph)
     out = tmp_path / 'graph'
     assert experiment.main(['--trials', '1', '--quiet', '--out', str(out), *TINY,
                             '--use-sim-time']) == 0
-    assert given['overrides'] == ['samples_per_trial:=50', 'use_sim_time:=true']
+    assert given['overrides'] == [*TINY[1::2], 'use_sim_time:=true']
     assert experiment.main(['--trials', '1', '--quiet', '--out', str(tmp_path / 'plain'),
                             *TINY]) == 0
-    assert given['overrides'] == ['samples_per_trial:=50']
+    assert given['overrides'] == TINY[1::2]
 
 
 def test_a_saturation_above_the_plants_current_limit_is_warned_of(tmp_path, capsys):
@@ -246,6 +247,7 @@ def test_a_saturation_above_the_plants_current_limit_is_warned_of(tmp_path, caps
         'gantry-experiment: warning: controller.u_max = 1000000000.0 A is above '
         'plant.current_limit = 10.0 A: a command beyond the limit trips the trial instead of '
         'saturating (set controller.u_max to at most 10.0)\n')
+    (tmp_path / 'equal').mkdir()
     assert experiment.main(offline(tmp_path / 'equal', '--set', 'controller.u_max:=10.0')) == 0
     assert capsys.readouterr().err == ''
 
@@ -263,4 +265,6 @@ def test_the_usage_line_says_a_run_needs_out():
 def test_each_tool_states_its_trials_default(tool):
     """--trials defaults differ by tool (8, 20, 10, 10): each help states its own."""
     action = next(a for a in tool.build_parser()._actions if '--trials' in a.option_strings)
-    assert f'(default {action.default})' in action.help
+    # gantry-compare's default depends on --matrix: None in the parser, resolved in main.
+    default = tool.COMPARE_TRIALS if action.default is None else action.default
+    assert f'(default {default}' in action.help

@@ -39,8 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', type=Path, required=True,
                         help='output folder (new or empty)')
     parser.add_argument('--trials', type=int, default=None,
-                        help=f'trials per method ({COMPARE_TRIALS}; with --matrix, per cell: '
-                        f'{matrix.MATRIX_TRIALS})')
+                        help=f'trials per method (default {COMPARE_TRIALS}; with --matrix, '
+                        f'{matrix.MATRIX_TRIALS} per cell)')
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated subset of: ' + ', '.join(METHODS))
     parser.add_argument('--config', type=Path, action='append', default=[], metavar='FILE',
