@@ -51,9 +51,11 @@ import numpy as np
 
 from gantry_common.filters import butterworth2
 from gantry_common.spec import ConfigError
-from gist_controller.laws import pid
+from gist_controller.laws import pid, pid_ilc
 from gist_controller.laws.loop_model import discretised_axis
+from gist_controller.laws.noilc import MICROMETRE
 from ilc_core import frf_model
+from ilc_core.convergence_lifted import lifted_check, plant_responses
 from ilc_core.identify import load_frf
 from ilc_core.scenario import Scenario
 
@@ -198,17 +200,6 @@ def design_responses(scenario: Scenario, freqs_hz: np.ndarray) -> tuple[np.ndarr
     return np.stack([p[0] for p in pairs], axis=1), np.stack([p[1] for p in pairs], axis=1)
 
 
-def plant_responses(scenario: Scenario, freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (PS_jj, PS_v,jj) (F, 3) of the scenario's plant at rest with the law's PID."""
-    ts = scenario.timing.sample_time
-    p_y, p_v = frf_model.plant_response(scenario.plant, ts, freqs_hz)
-    c_y, c_v = frf_model.pid_response(frf_model.pid_kernel_rows(scenario), ts, freqs_hz)
-    sensitivity = np.linalg.inv(np.eye(3)[None] + c_y[:, :, None] * p_y
-                                + c_v[:, :, None] * p_v)
-    return (np.diagonal(p_y @ sensitivity, axis1=1, axis2=2).copy(),
-            np.diagonal(p_v @ sensitivity, axis1=1, axis2=2).copy())
-
-
 def measured_responses(path: Path, sample_time: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (freqs, PS_jj, PS_v) of a gantry-identify file (PS_v: backward difference)."""
@@ -224,7 +215,6 @@ def measured_responses(path: Path, sample_time: float
 def learned_pid_ilc(scenario: Scenario, freqs_hz: np.ndarray, ps: np.ndarray,
                     ps_v: np.ndarray) -> np.ndarray:
     """Return PD-ILC's ``L PS`` (F, 3) on the given PS (module docstring)."""
-    from gist_controller.laws import pid_ilc
     design, ts = scenario.law_gains, scenario.timing.sample_time
     if design.learning_filter == 'pd':
         gains = pid.design_pid_gains(design)
@@ -244,7 +234,6 @@ def learned_pid_ilc(scenario: Scenario, freqs_hz: np.ndarray, ps: np.ndarray,
 
 def learned_noilc(scenario: Scenario, freqs_hz: np.ndarray, ps: np.ndarray) -> np.ndarray:
     """Return NO-ILC's ``(r + G_d^* G)/(|G_d|^2 + r + s)`` (F, 3), G in um/A."""
-    from gist_controller.laws.noilc import MICROMETRE
     design = scenario.law_gains
     model = design_responses(scenario, freqs_hz)[0] / MICROMETRE
     truth = ps / MICROMETRE
@@ -288,7 +277,6 @@ def check(scenario: Scenario, source: str = 'design', frf_path: Path | None = No
     else:
         learned = learned_noilc(scenario, freqs_hz, ps)
         if lifted and source != 'frf':
-            from ilc_core.convergence_lifted import lifted_check
             radius, norm = lifted_check(scenario, source)
         elif source == 'frf':
             note = 'lifted verdict not available on a measured FRF (frequency form only)'

@@ -16,7 +16,7 @@ radius ``s / (sigma_min(G_d)^2 + r + s)`` is below 1 for every r + s > 0.
 
 G is the design model (source ``design``) or the scenario's plant linearised at rest with
 the PID (source ``plant``): its Markov parameters are the inverse FFT of PS_jj
-(:func:`ilc_core.convergence.plant_responses`) on a grid of 8 N points, the true delay in
+(:func:`plant_responses`) on a grid of 8 N points, the true delay in
 them; the last ``lead`` samples of u, which hold u(n - 1), act through G too (they reach
 the trial when the plant's delay is shorter than the model's). A plant loop whose response
 has not settled on that grid is unstable: radius and norm infinite. The learning block's
@@ -33,6 +33,7 @@ from scipy.sparse.linalg import ArpackNoConvergence, eigs, svds
 
 from gist_controller.laws.loop_model import impulse_response
 from gist_controller.laws.noilc import MICROMETRE
+from ilc_core import frf_model
 from ilc_core.scenario import Scenario
 
 GRID_FACTOR = 8
@@ -43,9 +44,20 @@ SETTLED = 1e-6
 """A plant loop whose response's last N samples exceed this share of its peak: unstable."""
 
 
+def plant_responses(scenario: Scenario, freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (PS_jj, PS_v,jj) (F, 3) of the scenario's plant at rest with the law's PID."""
+    ts = scenario.timing.sample_time
+    p_y, p_v = frf_model.plant_response(scenario.plant, ts, freqs_hz)
+    c_y, c_v = frf_model.pid_response(frf_model.pid_kernel_rows(scenario), ts, freqs_hz)
+    sensitivity = np.linalg.inv(np.eye(3)[None] + c_y[:, :, None] * p_y
+                                + c_v[:, :, None] * p_v)
+    return (np.diagonal(p_y @ sensitivity, axis1=1, axis2=2).copy(),
+            np.diagonal(p_v @ sensitivity, axis1=1, axis2=2).copy())
+
+
+
 def plant_markov(scenario: Scenario, n_samples: int) -> list[np.ndarray | None]:
     """Return each axis's PS_jj impulse response (N,) in m/A, or None if it has not settled."""
-    from ilc_core.convergence import plant_responses
     ts = scenario.timing.sample_time
     size = GRID_FACTOR * n_samples
     freqs = np.fft.rfftfreq(size, ts)

@@ -68,8 +68,8 @@ def test_lifted_static_gain_radius_in_closed_form():
 
 def test_design_loop_matches_the_stepped_kernel():
     """The analytic PS of the design loop is the DFT of the PID kernel stepped on the model."""
-    scenario = load_scenario(None, feedback('pid_ilc') + ['pid_ilc.model_delay:=1',
-                                                          'pid_ilc.model_amplifier_bandwidth:=1000.0'])
+    scenario = load_scenario(None, feedback('pid_ilc') + [
+        'pid_ilc.model_delay:=1', 'pid_ilc.model_amplifier_bandwidth:=1000.0'])
     design, ts, size = scenario.law_gains, 1e-3, 12000
     markov = impulse_response(design, 2, ts, size, 1, 1000.0)
     freqs = np.fft.rfftfreq(size, ts)[1:2000:97]
