@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
-from scipy.sparse.linalg import ArpackNoConvergence, eigs, svds
+from scipy.sparse.linalg import ArpackError, eigs, svds
 
 from gist_controller.laws.loop_model import impulse_response
 from gist_controller.laws.noilc import MICROMETRE
@@ -40,6 +40,8 @@ GRID_FACTOR = 8
 """The plant's Markov parameters come from an FFT grid of this many times N points."""
 KRYLOV = 48
 """ARPACK's basis size: its default 20 stalls on the clustered spectra of T (measured)."""
+DENSE_BELOW = 400
+"""Below this many samples T's radius and norm are computed dense (ARPACK needs room)."""
 SETTLED = 1e-6
 """A plant loop whose response's last N samples exceed this share of its peak: unstable."""
 
@@ -100,14 +102,21 @@ def operator_radius_norm(design_markov: np.ndarray, truth: np.ndarray, lead: int
     product[np.diag_indices(n)] += input_weight
     operator = -cho_solve(factor, product)
     operator[np.diag_indices(n)] += 1.0
+    if n <= DENSE_BELOW:
+        return (float(np.max(np.abs(np.linalg.eigvals(operator)))),
+                float(np.linalg.norm(operator, 2)))
     start = np.ones(n) / np.sqrt(n)
     try:
         radius = float(np.max(np.abs(eigs(operator, k=1, which='LM', v0=start,
-                                          ncv=min(n - 2, KRYLOV), return_eigenvectors=False,
+                                          ncv=KRYLOV, return_eigenvectors=False,
                                           tol=1e-9, maxiter=1000))))
-    except ArpackNoConvergence:  # dense: slower, always answers
+    except ArpackError:  # dense: slower, always answers
         radius = float(np.max(np.abs(np.linalg.eigvals(operator))))
-    norm = float(svds(operator, k=1, v0=start, return_singular_vectors=False, tol=1e-9)[0])
+    try:
+        norm = float(svds(operator, k=1, v0=start, return_singular_vectors=False,
+                          tol=1e-9)[0])
+    except ArpackError:
+        norm = float(np.linalg.norm(operator, 2))
     return radius, norm
 
 

@@ -186,7 +186,10 @@ def screen_for(settings: Settings) -> Screen | None:
 
 def convergence_screen(scenario: Scenario) -> tuple[bool, str]:
     """Return (False, the failed check's summary) for a design the condition rejects."""
-    failed = violations(scenario, lifted=False)
+    try:
+        failed = violations(scenario, lifted=False)
+    except ConfigError as exc:  # a design loop that is unstable cannot learn either
+        return False, f'convergence condition: {exc}'
     if failed:
         return False, 'convergence condition: ' + failed[0].summary()
     return True, ''
