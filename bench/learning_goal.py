@@ -1,0 +1,99 @@
+"""
+Benchmark: a learning design on the fixed realistic-tuned PID against that PID alone.
+
+Runs, offline, the packaged realistic-tuned PID (``config/tuned/pid.yaml``) alone and a
+learning law on that same feedback, fixed (as the two-stage design of ``gantry-tune`` does:
+``tune/two_stage.py``), on every realistic scenario of the matrix, for ``--trials`` trials.
+Prints, per scenario, the worst MaxAE over iterations ``--first``..N of the trajectory error
+e_d and of the tracking errors e_x and e_y of each, the PID's over the design's (the factor
+the design beats it by; below 1 it loses), and the design's status (diverged or tripped: the
+first trial that did). The learning parameters are the scenario file's, changed with
+``--set``; a feedback gain given with ``--set`` is refused, since the feedback stays the
+PID's. Prints figures; asserts nothing.
+
+    python bench/learning_goal.py --law pid_ilc [--trials 100] [--first 10] \\
+        [--set pid_ilc.learning_filter:=inverse ...] [--scenarios NAME,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from gantry_experiments.studies import methods, scenarios, scores
+from gantry_experiments.studies.gains import GainSet
+from gantry_experiments.tune import two_stage
+from ilc_core.scenario_file import load_scenario
+
+FEEDBACK = 'pid'
+"""The fixed feedback's law, and the baseline the design is compared with."""
+
+
+def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
+    """Return the worst MaxAE of e_d, e_x and e_y over iterations ``first``..N (inf: diverged)."""
+    return {error: scores.worst_of(rows, key, first) for error, key in scores.ERRORS.items()}
+
+
+def row_text(name: str, baseline: dict[str, float], design: dict[str, float],
+             status: str) -> str:
+    """Return one scenario's line: both worst errors (µm), their factor and the status."""
+    def um(value: float) -> str:
+        return f'{value * 1e6:9.2f}' if math.isfinite(value) else f'{"inf":>9s}'
+
+    def factor(error: str) -> str:
+        ratio = baseline[error] / design[error] if design[error] > 0.0 else math.inf
+        return f'{ratio:6.2f}' if math.isfinite(ratio) else f'{"-":>6s}'
+    return (f'{name:22s} ' + ' '.join(um(baseline[e]) for e in scores.ERRORS) + ' | '
+            + ' '.join(um(design[e]) for e in scores.ERRORS) + ' | '
+            + ' '.join(factor(e) for e in scores.ERRORS) + f'  {status}')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run both on every scenario and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--law', required=True, help='the learning law (pid_ilc, noilc, gist)')
+    parser.add_argument('--trials', type=int, default=100, help='trials per run (100)')
+    parser.add_argument('--first', type=int, default=10,
+                        help='the first iteration the worst MaxAE counts (10)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME:=VALUE', help='a learning parameter of the law')
+    parser.add_argument('--scenarios', default=','.join(scenarios.REALISTIC_SCENARIOS),
+                        help='comma-separated matrix scenarios (the realistic ones)')
+    args = parser.parse_args(argv)
+    if not 1 <= args.first <= args.trials:
+        parser.error(f'--first {args.first}: must be from 1 to --trials ({args.trials})')
+    if not two_stage.is_learning_law(args.law):
+        parser.error(f'--law {args.law}: not a learning law on a feedback law')
+    base = load_scenario(None, args.overrides)
+    named = scenarios.named_scenarios(base)
+    unknown = [s for s in args.scenarios.split(',') if s not in named]
+    if unknown:
+        parser.error(f'--scenarios: unknown {", ".join(unknown)}; '
+                     f'known: {", ".join(named)}')
+    user_set = dict(o.split(':=', 1) for o in args.overrides)
+    two_stage.check_not_set(args.law, user_set)
+    feedback = two_stage.read_feedback(two_stage.default_feedback_file(args.law), args.law,
+                                       base)
+    alone: GainSet = two_stage.feedback_gain_set(base, args.law, feedback)
+    scalars = ', '.join(f'{k} {v:g}' for k, v in feedback.items() if isinstance(v, (int, float)))
+    print(f'{args.law} on the fixed {FEEDBACK} of {two_stage.default_feedback_file(args.law).name}'
+          f' ({scalars}), {args.trials} trials, worst MaxAE over iterations '
+          f'{args.first}..{args.trials} (µm); --set {" ".join(args.overrides) or "none"}')
+    print(f'{"scenario":22s} {"PID e_d":>9s} {"e_x":>9s} {"e_y":>9s} | {"design e_d":>9s} '
+          f'{"e_x":>9s} {"e_y":>9s} | {"x e_d":>6s} {"x e_x":>6s} {"x e_y":>6s}  status')
+    start = time.perf_counter()
+    for name in args.scenarios.split(','):
+        scenario = named[name]
+        baseline = methods.run_method(FEEDBACK, alone.apply(scenario, FEEDBACK), args.trials)
+        on_feedback = two_stage.with_feedback(scenario, args.law, feedback)
+        design = methods.run_method(args.law, on_feedback, args.trials)
+        print(row_text(name, worst_errors(baseline['rows'], args.first),
+                       worst_errors(design['rows'], args.first), design['status']), flush=True)
+    print(f'{time.perf_counter() - start:.0f} s')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
