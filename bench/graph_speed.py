@@ -19,13 +19,29 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Sequence
 
+from gantry_common.domains import claim_domain
 from ilc_core.scenario_file import default_scenario_path, load_scenario
 from gantry_experiments.runner.supervisor import (graph_environment, graph_nodes, run_graph,
                                                   run_processes)
 
-PROGRESS = re.compile(r'trial (\d+)/(\d+): .*\[([0-9.]+) s\]')
+PROGRESS = re.compile(r'^trial (\d+)/(\d+): .*, elapsed ([0-9.]+) s$', re.MULTILINE)
+"""A progress line of the console (ilc_core.results.progress_line)."""
 CLOCK_TICKS = 100.0
+FIRST_DOMAIN = 60
+"""Where the search for a free ROS domain ID starts (each run claims its own)."""
+
+
+def free_domain() -> int:
+    """Claim a free ROS domain ID until this process ends; return it."""
+    domain, handle = claim_domain(FIRST_DOMAIN)
+    _CLAIMS.append(handle)
+    return domain
+
+
+_CLAIMS: list = []
+"""The open claim handles: closing one would release its ID."""
 
 
 def elapsed_from(text: str) -> float:
@@ -74,25 +90,28 @@ def run_sampled(nodes: list, domain: int, out: Path) -> tuple[int, str, dict]:
     return status, capture.read_text(), usage
 
 
-def run_multi(trials: int, executor: str, domain: int) -> tuple[float, dict]:
+def run_multi(trials: int, executor: str, domain: int,
+              overrides: Sequence[str] = ()) -> tuple[float, dict]:
     """Run the multi-process graph; return (elapsed, {node: (cpu, peak MB)})."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         manager_args = ['-p', f'trials:={trials}', '-p', f'output_dir:={out}']
-        nodes = graph_nodes(default_scenario_path(), [], executor, manager_args)
+        nodes = graph_nodes(default_scenario_path(), list(overrides), executor, manager_args)
         status, console, usage = run_sampled(nodes, domain, out)
         if status != 0:
             raise RuntimeError(f'graph failed with status {status}')
         return elapsed_from(console), usage
 
 
-def run_single(trials: int, executor: str, domain: int) -> tuple[float, float, float]:
+def run_single(trials: int, executor: str, domain: int,
+               overrides: Sequence[str] = ()) -> tuple[float, float, float]:
     """Run the one-process layout; return (elapsed, CPU seconds, peak RSS MB)."""
     with tempfile.TemporaryDirectory() as tmp:
         before = resource.getrusage(resource.RUSAGE_SELF)
         text = io.StringIO()
         with contextlib.redirect_stdout(text):
-            status = run_graph(default_scenario_path(), [], trials, Path(tmp) / 'run',
+            status = run_graph(default_scenario_path(), list(overrides), trials,
+                               Path(tmp) / 'run',
                                'one_process', executor, domain)
         after = resource.getrusage(resource.RUSAGE_SELF)
         if status != 0:
@@ -112,16 +131,13 @@ def main() -> int:
     simulated = args.trials * timing.duration
     print(f'node graph, {args.trials} trials = {samples} samples at '
           f'{1.0 / timing.sample_time:.0f} Hz ({simulated:.1f} s simulated), with bags')
-    domain = 90
     for executor in args.executors:
-        elapsed, usage = run_multi(args.trials, executor, domain)
-        domain += 1
+        elapsed, usage = run_multi(args.trials, executor, free_domain())
         print(f'  processes   {executor:16s} {samples / elapsed:7.0f} samples/s = '
               f'{simulated / elapsed:4.2f}x real time')
         for name, (cpu, peak) in sorted(usage.items()):
             print(f'      {name:20s} CPU {cpu:6.2f} s   peak RSS {peak:6.1f} MB')
-        elapsed, cpu, peak = run_single(args.trials, executor, domain)
-        domain += 1
+        elapsed, cpu, peak = run_single(args.trials, executor, free_domain())
         print(f'  one_process {executor:16s} {samples / elapsed:7.0f} samples/s = '
               f'{simulated / elapsed:4.2f}x real time  (CPU {cpu:.2f} s, '
               f'peak RSS {peak:.1f} MB)')

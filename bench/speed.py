@@ -38,6 +38,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import graph_speed  # noqa: E402
@@ -55,7 +56,7 @@ OFFLINE_PROBE = '''
 import sys, time
 from ilc_core.offline import run_offline
 from ilc_core.scenario_file import load_scenario
-scenario = load_scenario()
+scenario = load_scenario(overrides=sys.argv[3:])
 trials, repeats = int(sys.argv[1]), int(sys.argv[2])
 run_offline(scenario, 1)  # warm-up: loads or compiles the kernels
 times = []
@@ -67,13 +68,13 @@ print(min(times), sorted(times)[len(times) // 2])
 '''
 
 
-def offline_rtf(trials: int, jit: bool, repeats: int) -> float:
+def offline_rtf(trials: int, jit: bool, repeats: int, overrides: Sequence[str] = ()) -> float:
     """Return the median real-time factor of the offline backend in a fresh process."""
     env = dict(os.environ, GANTRY_JIT='1' if jit else '0')
-    done = subprocess.run([sys.executable, '-c', OFFLINE_PROBE, str(trials), str(repeats)],
-                          capture_output=True, text=True, env=env, check=True)
+    done = subprocess.run([sys.executable, '-c', OFFLINE_PROBE, str(trials), str(repeats),
+                           *overrides], capture_output=True, text=True, env=env, check=True)
     _, median = (float(v) for v in done.stdout.split())
-    return trials * load_scenario().timing.duration / median
+    return trials * load_scenario(overrides=overrides).timing.duration / median
 
 
 def count_dds_ops(domain: int, stop: threading.Event, result: dict) -> None:
@@ -101,20 +102,21 @@ def count_dds_ops(domain: int, stop: threading.Event, result: dict) -> None:
         rclpy.try_shutdown(context=context)
 
 
-def graph_figures(trials: int) -> dict:
+def graph_figures(trials: int, overrides: Sequence[str] = ()) -> dict:
     """Run both layouts; return their real-time factors, the op count and the RSS total."""
-    simulated = trials * load_scenario().timing.duration
-    domain = 88
+    simulated = trials * load_scenario(overrides=overrides).timing.duration
+    domain = graph_speed.free_domain()
     stop = threading.Event()
     ops: dict = {}
     counter = threading.Thread(target=count_dds_ops, args=(domain, stop, ops), daemon=True)
     counter.start()
     try:
-        elapsed, usage = graph_speed.run_multi(trials, 'events', domain)
+        elapsed, usage = graph_speed.run_multi(trials, 'events', domain, overrides)
     finally:
         stop.set()
         counter.join()
-    single, _, _ = graph_speed.run_single(trials, 'events', domain + 1)
+    single, _, _ = graph_speed.run_single(trials, 'events', graph_speed.free_domain(),
+                                          overrides)
     return {'graph_processes_rtf': simulated / elapsed,
             'graph_one_process_rtf': simulated / single,
             'dds_ops_per_sample': ops.get('ops'),
@@ -147,16 +149,21 @@ def main() -> int:
                         help='plain/--live run pairs of the live-view figure (0: skip)')
     parser.add_argument('--wall-trials', type=int, default=20,
                         help='trials of each wall-clock and lock-step layout run (0: skip)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME:=VALUE', help='a scenario override for every run '
+                        '(as gantry-experiment --set), e.g. samples_per_trial:=200')
     args = parser.parse_args()
     figures: dict = {'machine': f'{os.cpu_count()} cores, Python {sys.version.split()[0]}',
                      'load_average_at_start': os.getloadavg()[0]}
-    figures['offline_pure_rtf'] = offline_rtf(args.trials, False, max(1, args.repeats // 2))
-    figures['offline_compiled_rtf'] = offline_rtf(args.trials, True, args.repeats)
-    figures.update(graph_figures(args.trials))
+    figures['offline_pure_rtf'] = offline_rtf(args.trials, False, max(1, args.repeats // 2),
+                                              args.overrides)
+    figures['offline_compiled_rtf'] = offline_rtf(args.trials, True, args.repeats,
+                                                  args.overrides)
+    figures.update(graph_figures(args.trials, args.overrides))
     if args.live_pairs:
         figures.update(live_speed.live_figures(args.trials, args.live_pairs))
     if args.wall_trials:
-        figures.update(wall_speed.wall_figures(args.wall_trials))
+        figures.update(wall_speed.wall_figures(args.wall_trials, overrides=args.overrides))
     if args.monte_carlo:
         seconds = monte_carlo_seconds(args.monte_carlo, 10)
         figures[f'monte_carlo_{args.monte_carlo}_s'] = seconds

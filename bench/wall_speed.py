@@ -31,9 +31,10 @@ import resource
 import sys
 import tempfile
 from pathlib import Path
+from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_speed import elapsed_from, run_sampled  # noqa: E402
+from graph_speed import elapsed_from, free_domain, run_sampled  # noqa: E402
 
 from gantry_common import interface as api  # noqa: E402
 from gantry_experiments.runner.supervisor import graph_nodes, run_graph  # noqa: E402
@@ -50,9 +51,10 @@ MEASURE_EVERY_MISS = 1.0
 misses more than the default limit (``timing.max_overrun_fraction``) is measured, not retried."""
 
 
-def run_layout(layout: str, clock: str, trials: int, domain: int) -> dict:
+def run_layout(layout: str, clock: str, trials: int, domain: int,
+               scenario_overrides: Sequence[str] = ()) -> dict:
     """Run one layout on one clock; return its elapsed trial time, CPU, memory and summary."""
-    overrides = [f'timing.mode:={clock}']
+    overrides = [*scenario_overrides, f'timing.mode:={clock}']
     if clock == 'wall':
         overrides.append(f'timing.max_overrun_fraction:={MEASURE_EVERY_MISS}')
     with tempfile.TemporaryDirectory() as tmp:
@@ -79,9 +81,9 @@ def run_layout(layout: str, clock: str, trials: int, domain: int) -> dict:
         return {'elapsed': elapsed_from(console), 'usage': usage, 'summary': summary}
 
 
-def figures_of(run: dict, trials: int) -> dict:
+def figures_of(run: dict, trials: int, overrides: Sequence[str] = ()) -> dict:
     """Return one run's figures."""
-    timing = load_scenario().timing
+    timing = load_scenario(overrides=overrides).timing
     samples = trials * timing.samples_per_trial
     entries = run['summary']['iterations']
     out = {'rtf': trials * timing.duration / run['elapsed'],
@@ -98,14 +100,14 @@ def figures_of(run: dict, trials: int) -> dict:
     return out
 
 
-def wall_figures(trials: int, layouts=LAYOUTS, clocks=CLOCKS, domain: int = 70) -> dict:
+def wall_figures(trials: int, layouts=LAYOUTS, clocks=CLOCKS,
+                 overrides: Sequence[str] = ()) -> dict:
     """Run every layout on every clock; return the figures of bench/speed.py's wall keys."""
     runs = {}
     for layout in layouts:
         for clock in clocks:
-            runs[(layout, clock)] = figures_of(run_layout(layout, clock, trials, domain),
-                                               trials)
-            domain += 1
+            run = run_layout(layout, clock, trials, free_domain(), overrides)
+            runs[(layout, clock)] = figures_of(run, trials, overrides)
     result: dict = {'wall_trials': trials, 'by_layout': {
         f'{layout}/{clock}': figures for (layout, clock), figures in runs.items()}}
     result['cpu_ms_per_sample'] = {k: v['cpu_ms_per_sample']
