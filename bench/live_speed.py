@@ -33,7 +33,7 @@ from gantry_experiments.runner.supervisor import (LIVE_NODE, LiveOptions, graph_
                                                   graph_nodes, live_node_spec, run_processes)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_speed import elapsed_from, proc_usage  # noqa: E402
+from graph_speed import elapsed_from, free_domain, proc_usage  # noqa: E402
 
 PORT = 18765
 
@@ -197,7 +197,7 @@ def run_once(trials: int, domain: int, live: str | None) -> tuple[float, dict]:
             'viewer_cpu': viewer.cpu if viewer else 0.0, 'cpu': cpu}
 
 
-def live_figures(trials: int, pairs: int, domain: int = 70) -> dict:
+def live_figures(trials: int, pairs: int) -> dict:
     """
     Return the live view's figures over ``pairs`` back-to-back rounds.
 
@@ -209,11 +209,11 @@ def live_figures(trials: int, pairs: int, domain: int = 70) -> dict:
     simulated = trials * timing.duration
     rounds, received = [], []
     for i in range(pairs):
-        elapsed, plain = run_once(trials, domain + 3 * i, None)
+        elapsed, plain = run_once(trials, free_domain(), None)
         row = {'plain_rtf': simulated / elapsed,
                'loop_cpu_s_plain': sum(plain['cpu'].values())}
         for j, states in enumerate(('trial', 'sample')):
-            elapsed_live, live = run_once(trials, domain + 3 * i + 1 + j, states)
+            elapsed_live, live = run_once(trials, free_domain(), states)
             received.append(live['counts'].get(api.JOINT_STATES, 0)
                             / (trials * timing.samples_per_trial))
             suffix = '' if states == 'trial' else '_sample'

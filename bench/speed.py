@@ -1,30 +1,36 @@
 """
-Benchmark: every speed figure of one run, as a table or as one JSON object.
+Benchmark: every speed figure, each measured ``--repeat`` times, as min and median.
 
-- ``offline_pure_rtf`` and ``offline_compiled_rtf``: the default 8-trial experiment (12 s
-  simulated) through the offline backend, with ``GANTRY_JIT=0`` and compiled (each in its
-  own process; the compiled one after a warm-up run, so compilation is not timed);
-- ``graph_processes_rtf`` and ``graph_one_process_rtf``: the same 8 trials on the node
-  graph (EventsExecutor, MCAP bags), trials only (start-up excluded);
+One pass measures, in this order:
+
+- ``offline_pure_rtf`` and ``offline_compiled_rtf``: the experiment of ``--trials`` trials
+  through the offline backend, with ``GANTRY_JIT=0`` and compiled (each in its own process;
+  the compiled one after a warm-up run, so compilation is not timed; the median of
+  ``--offline-repeats`` runs);
+- for every layout (processes, composed, one_process) and clock (lockstep, wall), one
+  ``gantry-experiment`` run of ``--trials`` trials, all with the same bag storage
+  (``--bags``), watched from outside (bench/graph_speed.py): ``LAYOUT/CLOCK/rtf``,
+  ``cpu_ms_per_sample`` (between the end of the first trial and the end of the last),
+  ``pss_mb`` and ``rss_mb`` (the node processes at the end of the last trial); on the wall
+  clock also ``miss_rate`` (the worst axis over all trials), ``latency_p99_ms`` (the worst
+  trial's), ``period_worst_ms`` and ``LAYOUT/wall_maxae_it6_over_lockstep``;
 - ``dds_ops_per_sample``: DDS operations on the lock-step path per sample, counted on the
-  running graph by introspection: for every per-sample topic, its writers times (one write
-  plus one delivery per matched reader);
-- ``rss_mb_total``: the peak resident memory of the five processes, added up;
-- ``monte_carlo_1000_s``: wall time of ``gantry-sweep --monte-carlo 1000 --trials 10``;
-- ``graph_live_rtf`` and ``live_slowdown``: the five processes with ``--live`` and one
-  viewer subscribed to every channel (bench/live_speed.py), run back to back with a plain
-  run; the slowdown is 1 - (live / plain), the median over the rounds (target <= 0.10);
-  ``graph_live_sample_rtf`` and ``live_sample_slowdown`` the same with
-  ``--live-states sample``; ``live_states_received`` the viewer's share of the states;
-- ``wall_miss_rate`` and ``wall_latency_p99_ms`` per layout (processes, composed,
-  one_process) over ``--wall-trials`` trials on the wall clock, ``cpu_ms_per_sample`` and
-  ``rss_mb_total_by_layout`` per layout and clock, and MaxAE at iteration 6 on the wall clock
-  over lock-step's (bench/wall_speed.py).
+  running five-process graph by introspection (for every per-sample topic, its writers times
+  one write plus one delivery per matched reader);
+- ``graph_live_rtf``, ``live_slowdown``, ``graph_live_sample_rtf``, ``live_sample_slowdown``:
+  the five processes with ``--live`` and one viewer (bench/live_speed.py), ``--live-pairs``
+  rounds;
+- ``monte_carlo_N_s``: the wall time of ``gantry-sweep --monte-carlo N --trials 10``.
 
-Prints figures; asserts nothing. The figures depend on the machine: say which.
+The passes run back to back; the output gives every figure's min and median over them, the
+machine, its load average at the start of each pass, and the command. Prints figures;
+asserts nothing. ``--markdown FILE.json`` prints the table of a saved ``--json`` output
+(docs/performance.md is made so).
 
-    python bench/speed.py [--json] [--trials 8] [--monte-carlo 1000 | --monte-carlo 0]
-                          [--live-pairs 2 | --live-pairs 0] [--wall-trials 20 | 0]
+    python bench/speed.py [--json] [--repeat 3] [--trials 8] [--bags mcap | none]
+                          [--layouts processes composed one_process] [--clocks lockstep wall]
+                          [--monte-carlo 1000 | 0] [--live-pairs 2 | 0] [--set NAME:=VALUE]
+    python bench/speed.py --markdown FILE.json
 """
 
 from __future__ import annotations
@@ -32,6 +38,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
+import shlex
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -42,15 +51,19 @@ from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import graph_speed  # noqa: E402
-import live_speed  # noqa: E402
-import wall_speed  # noqa: E402
 
 from gantry_common import interface as api  # noqa: E402
 from ilc_core.scenario_file import load_scenario  # noqa: E402
 
+LAYOUTS = ('processes', 'composed', 'one_process')
+CLOCKS = ('lockstep', 'wall')
+DETAIL_ITERATION = 6
+"""The iteration whose MaxAE is compared (the paper's detail iteration)."""
 PER_SAMPLE_TOPICS = (api.JOINT_STATES, api.CLOCK, api.COMMAND,
                      *(api.diagnostics_topic(a) for a in api.AXES))
 """Topics that carry one message per sample (diagnostics only with live_diagnostics)."""
+VARIANT_VARIABLES = ('GANTRY_JIT', 'FASTDDS_BUILTIN_TRANSPORTS', 'RMW_FASTRTPS_PUBLICATION_MODE')
+"""The environment variables that select a measured variant, named in the output."""
 
 OFFLINE_PROBE = '''
 import sys, time
@@ -94,7 +107,6 @@ def count_dds_ops(domain: int, stop: threading.Event, result: dict) -> None:
                                if i.node_name != 'dds_op_counter'])
                 counts[topic] = (writers, readers)
             if counts[api.COMMAND][0] == len(api.AXES) and counts[api.JOINT_STATES][1] >= 3:
-                result['per_topic'] = counts
                 result['ops'] = sum(w * (1 + r) for w, r in counts.values())
             time.sleep(0.5)
     finally:
@@ -102,28 +114,57 @@ def count_dds_ops(domain: int, stop: threading.Event, result: dict) -> None:
         rclpy.try_shutdown(context=context)
 
 
-def graph_figures(trials: int, overrides: Sequence[str] = ()) -> dict:
-    """Run both layouts; return their real-time factors, the op count and the RSS total."""
-    simulated = trials * load_scenario(overrides=overrides).timing.duration
+def counted_run(trials: int, overrides: Sequence[str], bags: str) -> tuple[dict, int | None]:
+    """Run the five processes in lock-step while counting DDS operations; return both."""
     domain = graph_speed.free_domain()
     stop = threading.Event()
     ops: dict = {}
     counter = threading.Thread(target=count_dds_ops, args=(domain, stop, ops), daemon=True)
     counter.start()
     try:
-        elapsed, usage = graph_speed.run_multi(trials, 'events', domain, overrides)
+        run = graph_speed.measure('processes', 'lockstep', trials, overrides, bags,
+                                  domain=domain)
     finally:
         stop.set()
         counter.join()
-    single, _, _ = graph_speed.run_single(trials, 'events', graph_speed.free_domain(),
-                                          overrides)
-    return {'graph_processes_rtf': simulated / elapsed,
-            'graph_one_process_rtf': simulated / single,
-            'dds_ops_per_sample': ops.get('ops'),
-            'dds_ops_by_topic': {t: {'writers': w, 'readers': r}
-                                 for t, (w, r) in ops.get('per_topic', {}).items()},
-            'rss_mb_total': sum(peak for _, peak in usage.values()),
-            'rss_mb': {name: peak for name, (_, peak) in sorted(usage.items())}}
+    return run, ops.get('ops')
+
+
+def wall_figures(run: dict) -> dict:
+    """Return the wall-clock figures of a run's summary (misses of the worst axis)."""
+    entries = run['summary']['iterations']
+    samples = len(entries) * run['samples_per_trial']
+    rate = max(sum(e[f'wall_overruns_{a}'] for e in entries) / samples for a in api.AXES)
+    return {'miss_rate': rate,
+            'latency_p99_ms': 1e3 * max(e['wall_latency_p99'] for e in entries),
+            'period_worst_ms': 1e3 * max(e['wall_period_worst'] for e in entries)}
+
+
+def graph_pass(args: argparse.Namespace) -> dict:
+    """Measure every layout on every clock once; return the flat figures."""
+    spt = load_scenario(overrides=args.overrides).timing.samples_per_trial
+    out: dict = {}
+    maxae: dict = {}
+    for layout in args.layouts:
+        for clock in args.clocks:
+            if (layout, clock) == ('processes', 'lockstep'):
+                run, ops = counted_run(args.trials, args.overrides, args.bags)
+                out['dds_ops_per_sample'] = ops
+            else:
+                run = graph_speed.measure(layout, clock, args.trials, args.overrides,
+                                          args.bags)
+            run['samples_per_trial'] = spt
+            key = f'{layout}/{clock}'
+            for name in ('rtf', 'cpu_ms_per_sample', 'pss_mb', 'rss_mb'):
+                out[f'{key}/{name}'] = run[name]
+            if clock == 'wall':
+                out.update({f'{key}/{k}': v for k, v in wall_figures(run).items()})
+            maxae[(layout, clock)] = [e['maxae'] for e in run['summary']['iterations']]
+        both = maxae.get((layout, 'wall')), maxae.get((layout, 'lockstep'))
+        if None not in both and len(both[0]) >= DETAIL_ITERATION:
+            out[f'{layout}/wall_maxae_it{DETAIL_ITERATION}_over_lockstep'] = (
+                both[0][DETAIL_ITERATION - 1] / both[1][DETAIL_ITERATION - 1])
+    return out
 
 
 def monte_carlo_seconds(plants: int, trials: int) -> float:
@@ -137,65 +178,148 @@ def monte_carlo_seconds(plants: int, trials: int) -> float:
         return time.perf_counter() - start
 
 
-def main() -> int:
-    """Measure and print."""
+def one_pass(args: argparse.Namespace) -> dict:
+    """Measure every figure once; return them flat (name: number)."""
+    figures = {'offline_pure_rtf': offline_rtf(args.trials, False, args.offline_repeats,
+                                               args.overrides),
+               'offline_compiled_rtf': offline_rtf(args.trials, True, args.offline_repeats,
+                                                   args.overrides)}
+    figures.update(graph_pass(args))
+    if args.live_pairs:
+        import live_speed
+        live = live_speed.live_figures(args.trials, args.live_pairs)
+        figures.update({k: live[k] for k in ('graph_live_rtf', 'live_slowdown',
+                                             'graph_live_sample_rtf', 'live_sample_slowdown')})
+    if args.monte_carlo:
+        figures[f'monte_carlo_{args.monte_carlo}_s'] = monte_carlo_seconds(args.monte_carlo, 10)
+    return figures
+
+
+def machine() -> str:
+    """Return the machine in a few words."""
+    return (f'{os.cpu_count()} cores, {platform.machine()}, {platform.processor() or "cpu"}, '
+            f'Python {sys.version.split()[0]}')
+
+
+def measure_all(args: argparse.Namespace, argv: Sequence[str]) -> dict:
+    """Run ``args.repeat`` passes; return every figure's runs, min and median."""
+    passes, loads = [], []
+    for _ in range(args.repeat):
+        loads.append(os.getloadavg()[0])
+        passes.append(one_pass(args))
+    figures = {}
+    for name in passes[0]:
+        runs = [p.get(name) for p in passes]
+        known = [r for r in runs if r is not None]
+        figures[name] = {'min': min(known) if known else None,
+                         'median': statistics.median(known) if known else None, 'runs': runs}
+    return {'machine': machine(), 'command': shlex.join(['python', 'bench/speed.py', *argv]),
+            'repeat': args.repeat, 'trials': args.trials, 'bags': args.bags,
+            'overrides': args.overrides,
+            'variant': {n: os.environ[n] for n in VARIANT_VARIABLES if n in os.environ},
+            'load_average_at_start': loads, 'figures': figures}
+
+
+LAYOUT_NAMES = {'processes': 'five processes', 'composed': 'composed',
+                'one_process': 'one process'}
+FIGURE_NAMES = {
+    'rtf': ('real-time factor', '{:.2f}×'), 'cpu_ms_per_sample': ('CPU per sample', '{:.3f} ms'),
+    'pss_mb': ('memory, PSS', '{:.0f} MB'), 'rss_mb': ('memory, RSS', '{:.0f} MB'),
+    'miss_rate': ('missed deadlines, worst axis', '{:.2%}'),
+    'latency_p99_ms': ('latency p99, worst trial', '{:.3f} ms'),
+    'period_worst_ms': ('longest period', '{:.2f} ms'),
+    'collections': ('collections inside trials, most of a trial', '{:.0f}')}
+FLAT_NAMES = {
+    'offline_pure_rtf': ('offline, `GANTRY_JIT=0`: real-time factor', '{:.1f}×'),
+    'offline_compiled_rtf': ('offline, compiled: real-time factor', '{:.1f}×'),
+    'dds_ops_per_sample': ('DDS operations per sample, five processes, lock-step', '{:.0f}'),
+    'graph_live_rtf': ('five processes, `--live` and a viewer: real-time factor', '{:.2f}×'),
+    'live_slowdown': ('the same: slowdown against a plain run', '{:.1%}'),
+    'graph_live_sample_rtf': ('the same, `--live-states sample`: real-time factor',
+                              '{:.2f}×'),
+    'live_sample_slowdown': ('the same: slowdown against a plain run', '{:.1%}')}
+
+
+def describe(name: str) -> tuple[str, str]:
+    """Return the words and the number format of a figure's key."""
+    if name in FLAT_NAMES:
+        return FLAT_NAMES[name]
+    if name.startswith('monte_carlo_'):
+        return f'Monte Carlo, {name.split("_")[2]} plants × 10 trials: wall time', '{:.1f} s'
+    parts = name.split('/')
+    if len(parts) == 2 and parts[1].startswith('wall_maxae'):
+        return (f'{LAYOUT_NAMES[parts[0]]}: MaxAE at iteration {DETAIL_ITERATION}, '
+                'wall / lock-step', '{:.2f}')
+    layout, clock, figure = parts
+    words, form = FIGURE_NAMES[figure]
+    return f'{LAYOUT_NAMES[layout]}, {clock.replace("lockstep", "lock-step")}: {words}', form
+
+
+def rows(result: dict) -> list[tuple[str, str, str]]:
+    """Return (figure, min, median) of every figure, formatted."""
+    out = []
+    for name, value in result['figures'].items():
+        words, form = describe(name)
+        cells = [('—' if value[k] is None else form.format(value[k])) for k in ('min', 'median')]
+        out.append((words, *cells))
+    return out
+
+
+def loads_text(result: dict) -> str:
+    """Return the load averages at the start of the passes, as words."""
+    return ', '.join(f'{load:.2f}' for load in result['load_average_at_start'])
+
+
+def markdown(result: dict) -> str:
+    """Return the figures as a Markdown table, with the machine, load and command above."""
+    lines = [f'Machine: {result["machine"]}. Load average (1 min) at the start of each of the '
+             f'{result["repeat"]} passes: {loads_text(result)}. Bags: {result["bags"]}'
+             + (f'; variant {result["variant"]}' if result['variant'] else '') + '.',
+             '', f'    {result["command"]}', '',
+             f'| Figure | Min of {result["repeat"]} | Median |', '| --- | --- | --- |']
+    lines += [f'| {words} | {low} | {mid} |' for words, low, mid in rows(result)]
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Measure and print, or render a saved result."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', action='store_true', help='one JSON object')
-    parser.add_argument('--trials', type=int, default=8)
-    parser.add_argument('--repeats', type=int, default=5, help='offline repeats (median)')
+    parser.add_argument('--markdown', type=Path, metavar='FILE.json',
+                        help='print the table of a saved --json output, measure nothing')
+    parser.add_argument('--repeat', type=int, default=3, help='passes (min and median)')
+    parser.add_argument('--trials', type=int, default=8, help='trials of every run')
+    parser.add_argument('--offline-repeats', type=int, default=3,
+                        help='offline runs per pass (their median)')
+    parser.add_argument('--bags', choices=graph_speed.BAG_STORAGES, default='mcap',
+                        help='bag storage of every graph run, on both clocks')
+    parser.add_argument('--layouts', nargs='+', choices=LAYOUTS, default=list(LAYOUTS))
+    parser.add_argument('--clocks', nargs='+', choices=CLOCKS, default=list(CLOCKS))
     parser.add_argument('--monte-carlo', type=int, default=1000,
                         help='plants of the Monte Carlo figure (0: skip)')
     parser.add_argument('--live-pairs', type=int, default=2,
                         help='plain/--live run pairs of the live-view figure (0: skip)')
-    parser.add_argument('--wall-trials', type=int, default=20,
-                        help='trials of each wall-clock and lock-step layout run (0: skip)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='a scenario override for every run '
                         '(as gantry-experiment --set), e.g. samples_per_trial:=200')
-    args = parser.parse_args()
-    figures: dict = {'machine': f'{os.cpu_count()} cores, Python {sys.version.split()[0]}',
-                     'load_average_at_start': os.getloadavg()[0]}
-    figures['offline_pure_rtf'] = offline_rtf(args.trials, False, max(1, args.repeats // 2),
-                                              args.overrides)
-    figures['offline_compiled_rtf'] = offline_rtf(args.trials, True, args.repeats,
-                                                  args.overrides)
-    figures.update(graph_figures(args.trials, args.overrides))
-    if args.live_pairs:
-        figures.update(live_speed.live_figures(args.trials, args.live_pairs))
-    if args.wall_trials:
-        figures.update(wall_speed.wall_figures(args.wall_trials, overrides=args.overrides))
-    if args.monte_carlo:
-        seconds = monte_carlo_seconds(args.monte_carlo, 10)
-        figures[f'monte_carlo_{args.monte_carlo}_s'] = seconds
-    if args.json:
-        print(json.dumps(figures, indent=2))
+    args = parser.parse_args(argv)
+    if args.markdown is not None:
+        print(markdown(json.loads(args.markdown.read_text())), end='')
         return 0
-    rows = [('offline, GANTRY_JIT=0', f'{figures["offline_pure_rtf"]:.1f}x real time'),
-            ('offline, compiled', f'{figures["offline_compiled_rtf"]:.1f}x real time'),
-            ('graph, 5 processes', f'{figures["graph_processes_rtf"]:.2f}x real time'),
-            ('graph, one process', f'{figures["graph_one_process_rtf"]:.2f}x real time'),
-            ('DDS operations per sample', str(figures['dds_ops_per_sample'])),
-            ('resident memory, 5 processes', f'{figures["rss_mb_total"]:.0f} MB')]
-    if args.live_pairs:
-        rows.append(('graph, 5 processes, --live + viewer',
-                     f'{figures["graph_live_rtf"]:.2f}x real time, '
-                     f'{100 * figures["live_slowdown"]:.1f} % slower than its plain pair '
-                     f'(median of {args.live_pairs}; target <= 10 %)'))
-        rows.append(('  the same, --live-states sample',
-                     f'{figures["graph_live_sample_rtf"]:.2f}x real time, '
-                     f'{100 * figures["live_sample_slowdown"]:.1f} % slower'))
-    for layout, rate in figures.get('wall_miss_rate', {}).items():
-        rows.append((f'wall clock, {layout}',
-                     f'{100 * rate:.3f} % missed (worst axis), latency p99 '
-                     f'{figures["wall_latency_p99_ms"][layout]:.3f} ms, '
-                     f'{figures["cpu_ms_per_sample"][layout + "/wall"]:.3f} ms CPU/sample'))
-    if args.monte_carlo:
-        rows.append((f'Monte Carlo, {args.monte_carlo} plants x 10 trials',
-                     f'{figures[f"monte_carlo_{args.monte_carlo}_s"]:.1f} s'))
-    width = max(len(name) for name, _ in rows)
-    print(f'{figures["machine"]}; load average {figures["load_average_at_start"]:.2f} at start')
-    for name, value in rows:
-        print(f'  {name:{width}s}  {value}')
+    if args.repeat < 1 or args.trials < 2:
+        parser.error('--repeat must be at least 1 and --trials at least 2 (the CPU per '
+                     'sample is measured from the end of the first trial to the last)')
+    result = measure_all(args, argv)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f'{result["machine"]}; load average {loads_text(result)} at the start of the '
+          f'passes; bags {result["bags"]}; {result["command"]}')
+    table = [('figure', f'min of {args.repeat}', 'median'), *rows(result)]
+    width = max(len(w) for w, _, _ in table)
+    for words, low, mid in table:
+        print(f'  {words:{width}s}  {low:>12s}  {mid:>12s}')
     return 0
 
 

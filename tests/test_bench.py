@@ -7,6 +7,7 @@ that console's format must fail here, not silently in the next ``make bench``.
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from ilc_core.results import progress_line
 BENCH = Path(__file__).resolve().parents[1] / 'bench'
 sys.path.insert(0, str(BENCH))
 import graph_speed  # noqa: E402
+import speed  # noqa: E402
 
 TINY_SAMPLES = 200
 """Samples per trial of the tiny configuration (0.2 s at 1 kHz)."""
@@ -45,20 +47,61 @@ def test_a_console_without_progress_lines_is_an_error():
         graph_speed.elapsed_from('gantry-experiment: the graph failed\n')
 
 
+def test_memory_is_read_as_pss_and_rss():
+    """PSS splits the shared pages, so it is positive and at most the RSS of the process."""
+    pss, rss = graph_speed.proc_memory(os.getpid())
+    assert 0 < pss <= rss
+
+
+def test_the_node_processes_are_the_children_or_the_process_itself():
+    """A supervisor with children is measured by them; a lone process by itself."""
+    with subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)']) as child:
+        try:
+            assert graph_speed.node_processes(os.getpid()) == [child.pid]
+            assert graph_speed.node_processes(child.pid) == [child.pid]
+        finally:
+            child.kill()
+
+
+def test_the_markdown_table_gives_min_and_median_of_every_figure():
+    """The renderer names machine, loads and command, and formats each figure by its kind."""
+    result = {'machine': '2 cores', 'command': 'python bench/speed.py --repeat 3',
+              'repeat': 3, 'bags': 'mcap', 'variant': {}, 'load_average_at_start': [1, 2, 3],
+              'figures': {
+                  'offline_compiled_rtf': {'min': 279.04, 'median': 300.0, 'runs': []},
+                  'one_process/wall/miss_rate': {'min': 0.0107, 'median': 0.02, 'runs': []},
+                  'processes/lockstep/pss_mb': {'min': 480.4, 'median': 490.6, 'runs': []},
+                  'composed/wall_maxae_it6_over_lockstep': {'min': None, 'median': None,
+                                                            'runs': []}}}
+    table = speed.markdown(result)
+    assert 'Load average (1 min) at the start of each of the 3 passes: 1.00, 2.00, 3.00' in table
+    assert '    python bench/speed.py --repeat 3' in table
+    assert '| offline, compiled: real-time factor | 279.0× | 300.0× |' in table
+    assert '| one process, wall: missed deadlines, worst axis | 1.07% | 2.00% |' in table
+    assert '| five processes, lock-step: memory, PSS | 480 MB | 491 MB |' in table
+    assert '| composed: MaxAE at iteration 6, wall / lock-step | — | — |' in table
+
+
 @pytest.mark.graph
 def test_speed_bench_runs_on_a_tiny_configuration():
     """bench/speed.py --json on 2 short trials gives every figure, each finite and positive."""
     done = subprocess.run(
-        [sys.executable, str(BENCH / 'speed.py'), '--json', '--trials', '2', '--repeats', '1',
-         '--monte-carlo', '0', '--live-pairs', '0', '--wall-trials', '2',
+        [sys.executable, str(BENCH / 'speed.py'), '--json', '--repeat', '1', '--trials', '2',
+         '--offline-repeats', '1', '--monte-carlo', '0', '--live-pairs', '0',
          '--set', f'samples_per_trial:={TINY_SAMPLES}'],
         capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
-    figures = json.loads(done.stdout)
-    for key in ('offline_pure_rtf', 'offline_compiled_rtf', 'graph_processes_rtf',
-                'graph_one_process_rtf', 'rss_mb_total'):
-        assert math.isfinite(figures[key]) and figures[key] > 0, key
-    assert figures['dds_ops_per_sample'] > 0
-    assert set(figures['wall_miss_rate']) == {'processes', 'composed', 'one_process'}
-    for layout, rate in figures['wall_miss_rate'].items():
-        assert 0.0 <= rate <= 1.0, layout
+    result = json.loads(done.stdout)
+    assert result['bags'] == 'mcap' and len(result['load_average_at_start']) == 1
+    figures = result['figures']
+    for layout in ('processes', 'composed', 'one_process'):
+        for clock in ('lockstep', 'wall'):
+            for name in ('rtf', 'cpu_ms_per_sample', 'pss_mb', 'rss_mb'):
+                value = figures[f'{layout}/{clock}/{name}']['min']
+                assert math.isfinite(value) and value > 0, (layout, clock, name)
+            assert figures[f'{layout}/{clock}/pss_mb']['min'] <= (
+                figures[f'{layout}/{clock}/rss_mb']['min'])
+        assert 0.0 <= figures[f'{layout}/wall/miss_rate']['min'] <= 1.0, layout
+    for name in ('offline_pure_rtf', 'offline_compiled_rtf', 'dds_ops_per_sample'):
+        assert figures[name]['min'] > 0, name
+    assert speed.markdown(result).count('\n| ') == len(figures) + 2
