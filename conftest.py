@@ -35,3 +35,18 @@ def plain_python(tmp_path: Path) -> Callable[[str, Iterable[str]], dict[str, np.
             assert sorted(plain.files) == sorted([*keys, 'jit enabled'])
             return {key: plain[key] for key in keys}
     return run
+
+
+@pytest.fixture(autouse=True)
+def collector_restored():
+    """
+    After each test, end the trials its sessions and runtimes left open.
+
+    A plant session or controller runtime holds the garbage collector off from its trial's
+    start to its end (gantry_common.collector); a test that stops in between must not leave
+    the rest of the session without collection.
+    """
+    yield
+    collector = sys.modules.get('gantry_common.collector')
+    if collector is not None and collector.TRIALS.in_trial:
+        collector.TRIALS.clear()

@@ -13,7 +13,8 @@ One pass measures, in this order:
   ``cpu_ms_per_sample`` (between the end of the first trial and the end of the last),
   ``pss_mb`` and ``rss_mb`` (the node processes at the end of the last trial); on the wall
   clock also ``miss_rate`` (the worst axis over all trials), ``latency_p99_ms`` (the worst
-  trial's), ``period_worst_ms`` and ``LAYOUT/wall_maxae_it6_over_lockstep``;
+  trial's), ``period_worst_ms``, ``collections`` (the most garbage collections the plant's
+  process ran inside one trial) and ``LAYOUT/wall_maxae_it6_over_lockstep``;
 - ``dds_ops_per_sample``: DDS operations on the lock-step path per sample, counted on the
   running five-process graph by introspection (for every per-sample topic, its writers times
   one write plus one delivery per matched reader);
@@ -36,6 +37,7 @@ asserts nothing. ``--markdown FILE.json`` prints the table of a saved ``--json``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -137,7 +139,8 @@ def wall_figures(run: dict) -> dict:
     rate = max(sum(e[f'wall_overruns_{a}'] for e in entries) / samples for a in api.AXES)
     return {'miss_rate': rate,
             'latency_p99_ms': 1e3 * max(e['wall_latency_p99'] for e in entries),
-            'period_worst_ms': 1e3 * max(e['wall_period_worst'] for e in entries)}
+            'period_worst_ms': 1e3 * max(e['wall_period_worst'] for e in entries),
+            'collections': max(e['wall_collections'] for e in entries)}
 
 
 def graph_pass(args: argparse.Namespace) -> dict:
@@ -196,8 +199,14 @@ def one_pass(args: argparse.Namespace) -> dict:
 
 
 def machine() -> str:
-    """Return the machine in a few words."""
-    return (f'{os.cpu_count()} cores, {platform.machine()}, {platform.processor() or "cpu"}, '
+    """Return the machine in a few words: cores, architecture, CPU model, Python."""
+    model = platform.processor()
+    with contextlib.suppress(OSError):
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    return (f'{os.cpu_count()} cores, {platform.machine()}, {model or "CPU unknown"}, '
             f'Python {sys.version.split()[0]}')
 
 

@@ -58,7 +58,8 @@ def doubles(values: np.ndarray) -> array:
 
 
 WALL_SCALARS = ('longest_miss_run', 'latency_p50', 'latency_p99', 'latency_max',
-                'period_mean', 'period_std', 'period_worst', 'samples', 'latency_bin_width')
+                'period_mean', 'period_std', 'period_worst', 'collections', 'samples',
+                'latency_bin_width')
 """The scalar fields that WallClockStats and WallClockFigures share, by name."""
 
 

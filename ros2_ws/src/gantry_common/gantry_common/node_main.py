@@ -10,6 +10,9 @@ condition is not supported there), and its timers fire only when spin is given a
 timeout. So every node spins with ``spin_until_future_complete(stop, timeout)``; our
 own handlers only record the signal, and a 20 Hz timer on the node completes ``stop``.
 Both executors stop within about 0.2 s this way.
+
+Once its nodes are built, a process freezes what the start-up made
+(:func:`gantry_common.collector.freeze_startup`), so that no collection scans it again.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from gantry_common.collector import freeze_startup
 from gantry_common.interface import EXECUTORS
 from gantry_common.spec import ConfigError
 
@@ -158,6 +162,7 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None,
         for node in nodes:
             executor.add_node(node)
         stop.install()
+        freeze_startup()
         if body is None:
             return spin_until_stopped(nodes[0], executor, stop)
         return body(nodes, executor, stop)

@@ -25,6 +25,9 @@ class WallClockFigures:
     """
     Overruns, latencies and step periods of one trial (s; counts per axis in axis order).
 
+    ``collections`` counts the garbage collections that ran in the plant's process inside
+    the trial (:mod:`gantry_common.collector`).
+
     ``latency_histogram`` counts the commands in bins of ``latency_bin_width`` from 0; its
     last bin also counts every longer latency.
     """
@@ -38,6 +41,7 @@ class WallClockFigures:
     period_mean: float = 0.0
     period_std: float = 0.0
     period_worst: float = 0.0
+    collections: int = 0
     samples: int = 0
     latency_bin_width: float = 0.0
     latency_histogram: tuple[int, ...] = field(default=())
@@ -77,7 +81,7 @@ def summary_fields(figures: WallClockFigures,
         out[f'{SUMMARY_PREFIX}skipped_{axis}'] = len(skipped.get(axis, ()))
     out[f'{SUMMARY_PREFIX}longest_miss_run'] = figures.longest_miss_run
     for name in ('latency_p50', 'latency_p99', 'latency_max', 'period_mean', 'period_std',
-                 'period_worst'):
+                 'period_worst', 'collections'):
         out[SUMMARY_PREFIX + name] = getattr(figures, name)
     out[f'{SUMMARY_PREFIX}latency_bin_width'] = figures.latency_bin_width
     out[f'{SUMMARY_PREFIX}latency_histogram'] = list(figures.latency_histogram)
@@ -90,5 +94,5 @@ SCALAR_SUMMARY_KEYS = tuple(
     + [f'{SUMMARY_PREFIX}skipped_{a}' for a in AXES]
     + [SUMMARY_PREFIX + n for n in ('longest_miss_run', 'latency_p50', 'latency_p99',
                                     'latency_max', 'period_mean', 'period_std',
-                                    'period_worst')])
+                                    'period_worst', 'collections')])
 """The scalar keys of :func:`summary_fields`, in order: the wall columns of metrics.csv."""

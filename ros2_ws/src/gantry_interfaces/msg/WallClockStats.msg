@@ -14,6 +14,8 @@ float64 latency_max        # state-to-command latency, worst (s)
 float64 period_mean        # plant step period on the wall clock, mean (s)
 float64 period_std         # plant step period, standard deviation (s)
 float64 period_worst       # plant step period, longest (s)
+uint32 collections         # garbage collections that ran in the plant's process inside the
+                           # trial (gantry_common.collector holds them off: normally 0)
 uint32 samples             # samples these figures cover
 float64 latency_bin_width  # width of each bin of latency_histogram (s)
 uint32[] latency_histogram # commands by latency: bin i counts [i, i + 1) widths; the last bin

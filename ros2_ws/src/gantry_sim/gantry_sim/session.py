@@ -6,7 +6,8 @@ only translates messages and services into its calls, and publishes what it says
 offline backend steps the plant through the same :func:`safe_step`. It mirrors
 :class:`gist_controller.runtime.AxisRuntime` on the controllers' side. It keeps the
 trial's record (what it measured and published, and the commands it applied, per
-sample: as taken, before any ``command_delay``), sent once when the trial is done.
+sample: as taken, before any ``command_delay``), sent once when the trial is done. From a
+trial's start to its end the garbage collector is held off (:mod:`gantry_common.collector`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Sequence
 
 from gantry_common import interface as api
 from gantry_common.attempt import NO_ATTEMPT, AttemptId, not_announced
+from gantry_common.collector import TRIALS
 from gantry_common.records import RecordBuilder, RecordTable
 from gantry_common.status import TrialStatus
 from gantry_common.timing import Timing
@@ -58,6 +60,8 @@ class PlantSession:
         self.reason = ''
         self._last_progress = 0.0
         self._record: RecordBuilder | None = None
+        self.collections = 0
+        """Garbage collections inside the last trial that ended (gantry_common.collector)."""
 
     @property
     def sample(self) -> int:
@@ -126,6 +130,7 @@ class PlantSession:
             return False, (f'cannot start: reset was for {self.attempt}, but '
                            f'{self.announced} is announced; reset again')
         self.state = api.STATE_RUNNING
+        TRIALS.enter(self)  # no collection until the trial ends
         self.begin(now)
         return True, self.attempt.answer('started')
 
@@ -165,6 +170,7 @@ class PlantSession:
             return self.abort(violation + '; zero force applied')
         if self.sample == self.timing.samples_per_trial:
             self.state = api.STATE_DONE
+            self.collections = TRIALS.leave(self)
             return ENDED
         self.begin(now)
         return STEPPED
@@ -213,6 +219,7 @@ class PlantSession:
         self.plant.applied_force = (0.0, 0.0, 0.0)
         self.state = api.STATE_ABORTED
         self.reason = reason
+        self.collections = TRIALS.leave(self)
         return ENDED
 
     def wall_clock(self) -> tuple[None, None]:

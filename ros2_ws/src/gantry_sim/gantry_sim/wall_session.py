@@ -19,11 +19,13 @@ Two limits end an attempt, both with zero force and the reason:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Sequence
 
 from gantry_common import interface as api
 from gantry_common.attempt import AttemptId
+from gantry_common.collector import TRIALS
 from gantry_common.timing import ClockOptions, Timing
 from gantry_common.wall_figures import WallClockFigures
 from gantry_sim.lockstep import NOT_RUNNING
@@ -93,8 +95,10 @@ class WallPlantSession(PlantSession):
         return None
 
     def figures(self) -> WallClockFigures:
-        """Return the deadline figures of the current (or last) attempt."""
-        return self.wall.account.figures()
+        """Return the deadline figures of the current (or last) attempt, collections too."""
+        running = self.state == api.STATE_RUNNING
+        return dataclasses.replace(self.wall.account.figures(), collections=(
+            TRIALS.collections_since(self) if running else self.collections))
 
     def held(self) -> dict[str, tuple[int, ...]]:
         """Return each axis's samples whose command was held, in the current attempt."""

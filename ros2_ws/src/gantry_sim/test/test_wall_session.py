@@ -152,3 +152,18 @@ def test_the_limits_are_checked():
     sc = scenario(5)
     with pytest.raises(ValueError, match='max_overrun_fraction = 1.5: must be in 0..1'):
         WallPlantSession(GantryPlant(sc.plant, sc.timing), sc.timing, 0.5, 'w', 1.5)
+
+
+def test_no_collection_runs_inside_a_trial_and_one_forced_is_counted():
+    """From start to end the collector is off; the trial's figures count a forced one."""
+    import gc
+    session = wall_session(5)
+    assert not gc.isenabled()
+    gc.collect()  # a collection all the same (a library's, say)
+    assert session.figures().collections == 1
+    assert run_wall(session, 5, set())[-1] == ENDED
+    assert gc.isenabled()
+    assert session.figures().collections == 1  # the ended trial keeps its count
+    aborted = wall_session(5)
+    aborted.request_abort('test')
+    assert gc.isenabled() and aborted.figures().collections == 0

@@ -25,6 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gantry_common.attempt import AttemptId, not_announced
+from gantry_common.collector import TRIALS
 from gantry_common.integrity import CONFLICT, REDELIVERY, SampleLedger
 from gantry_common.interface import (AXES, CONTROLLER_RECORD_FIELDS, JOINT_STATES,
                                      STATE_ABORTED)
@@ -211,12 +212,14 @@ class AxisRuntime:
         self._ledger = SampleLedger()
         self.fault = None
         self.running = True
+        TRIALS.enter(self)  # no collection until the trial ends (record() or stop())
         return True, announced.answer(f'{self.axis} ready (controller {self.instance})'
                                       f'{superseded}')
 
     def stop(self) -> None:
         """End the current trial early (the plant aborted it); the next reset may follow."""
         self.running = False
+        TRIALS.leave(self)
 
     def on_plant_status(self, state: str, instance: str,
                         attempt: AttemptId | None) -> str | None:
@@ -270,8 +273,15 @@ class AxisRuntime:
         return out
 
     def record(self) -> RecordTable | None:
-        """Return the record of the trial just completed (None while none is)."""
+        """
+        Return the record of the trial just completed (None while none is).
+
+        The node asks after sending each command: once the last is sent, the trial is over
+        for this controller, and the collector may run (:mod:`gantry_common.collector`).
+        """
         done = self._record is not None and self.next_sample == self.timing.samples_per_trial
+        if done:
+            TRIALS.leave(self)
         return self._record.table() if done and self.fault is None else None
 
     def _fail(self, reason: str) -> None:

@@ -653,3 +653,16 @@ def test_on_the_wall_clock_a_newer_state_skips_the_samples_before_it():
     rt.announce(AttemptId(1, 2))
     rt.offer_memory(document(1, prof), 'test')
     assert rt.reset(rt.announced)[0] and rt.skipped == ()
+
+
+def test_the_collector_is_off_from_the_reset_to_the_last_command():
+    """A reset holds the collector off; asking for the record after the last sample ends it."""
+    import gc
+    rt, prof = ready()
+    assert not gc.isenabled()
+    run(rt, signals(1))
+    assert rt.record() is not None and gc.isenabled()
+    stopped, _ = ready(trial=2)
+    assert not gc.isenabled()
+    stopped.stop()
+    assert gc.isenabled()

@@ -220,7 +220,8 @@ def _axis_diagnostics_table(messages: Sequence[tuple[int, Any]]) -> Table:
 
 TRIAL_STATUS_TYPE = 'gantry_interfaces/msg/TrialStatus'
 _WALL_FIGURES = ('longest_miss_run', 'latency_p50', 'latency_p99', 'latency_max',
-                 'period_mean', 'period_std', 'period_worst', 'samples', 'latency_bin_width')
+                 'period_mean', 'period_std', 'period_worst', 'collections', 'samples',
+                 'latency_bin_width')
 """The scalars of a WallClockStats after its mode and overruns, in message order (its
 latency histogram is one column, the counts joined by spaces)."""
 

@@ -16,6 +16,7 @@ stopped with them, and its early exit fails the run like any node's.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import queue
 import signal
@@ -226,6 +227,7 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
+    from gantry_common.collector import TRIALS, freeze_startup
     from gantry_common.node_main import StopSignals, init_without_signal_handlers, make_executor
     from gantry_sim.plant_node import PlantNode
     from gist_controller.controller_node import ControllerNode
@@ -262,6 +264,7 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
         for node in nodes:
             executor.add_node(node)
         stop.install()
+        freeze_startup()
         status = run_manager(manager, executor,
                              stop_requested=lambda: stop.requested or viewer_died(viewer))
         if report is not None:
@@ -270,6 +273,8 @@ def run_one_process(params_file: Path, overrides: Sequence[str], executor_kind: 
             raise GraphError(f'node {LIVE_NODE} stopped before the experiment ended')
         return status
     finally:
+        TRIALS.clear()  # a trial its nodes left open holds the collector off no more
+        gc.unfreeze()  # this process goes on: what the run froze may be collected again
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         if viewer is not None:
