@@ -26,24 +26,29 @@ name         gain block         what
 :data:`ENTRY_POINT_GROUP` whose name is the law's name and whose object is a :class:`Law`
 (see docs/writing-a-law.md). A plugin cannot take a built-in name, and is
 loaded only when a scenario names it or holds its gain block.
+
+**Loaded when asked for.** A built-in law's module is imported the first time the law is
+looked up (:func:`law_named`, or an item of :data:`BUILT_IN_LAWS`), so that a controller
+process imports only the law it runs and what that law needs (scipy for ``pid_ilc`` and
+``noilc``). Names and gain blocks are known without an import (:data:`BUILT_IN_BLOCKS`).
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
+from collections.abc import Iterator, Mapping
 from importlib.metadata import entry_points
 from typing import Any
 
 from gantry_common.spec import ConfigError
-from gist_controller.laws import gist, gst, noilc, pid, pid_ilc, st
 from gist_controller.laws.base import (DIAGNOSTIC_FIELDS, AxisLaw, AxisOutput,
                                        CompiledAxisLaw, KernelAxisController, Law,
                                        TrialSignals)
 
-__all__ = ['BUILT_IN_LAWS', 'DEFAULT_LAW', 'DIAGNOSTIC_FIELDS', 'ENTRY_POINT_GROUP',
-           'LAW_PARAMETER', 'AxisLaw',
-           'AxisOutput', 'CompiledAxisLaw', 'KernelAxisController', 'Law', 'TrialSignals',
-           'law_named', 'law_names', 'law_of_block']
+__all__ = ['BUILT_IN_BLOCKS', 'BUILT_IN_LAWS', 'DEFAULT_LAW', 'DIAGNOSTIC_FIELDS',
+           'ENTRY_POINT_GROUP', 'LAW_PARAMETER', 'AxisLaw', 'AxisOutput', 'CompiledAxisLaw',
+           'KernelAxisController', 'Law', 'TrialSignals', 'law_named', 'law_names', 'law_of_block']
 
 ENTRY_POINT_GROUP = 'gantry.laws'
 """The entry-point group where plugin laws are found."""
@@ -51,9 +56,31 @@ DEFAULT_LAW = 'gist'
 LAW_PARAMETER = 'controller.law'
 """The scenario parameter that names the law every controller runs."""
 
-BUILT_IN_LAWS: dict[str, Law] = {module.LAW.name: module.LAW
-                                 for module in (gist, st, gst, pid, pid_ilc, noilc)}
-"""The laws every install has."""
+BUILT_IN_BLOCKS: dict[str, str] = {'gist': 'controller', 'st': 'st', 'gst': 'gst',
+                                   'pid': 'pid', 'pid_ilc': 'pid_ilc', 'noilc': 'noilc'}
+"""Every built-in law's name (the name of its module in this package) and its gain block."""
+
+
+class _BuiltInLaws(Mapping):
+    """The built-in laws by name, each module imported at its first look-up."""
+
+    def __getitem__(self, name: str) -> Law:
+        if name not in BUILT_IN_BLOCKS:
+            raise KeyError(name)
+        return importlib.import_module(f'{__name__}.{name}').LAW
+
+    def __contains__(self, name: object) -> bool:
+        return name in BUILT_IN_BLOCKS  # without importing (Mapping's would look it up)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(BUILT_IN_BLOCKS)
+
+    def __len__(self) -> int:
+        return len(BUILT_IN_BLOCKS)
+
+
+BUILT_IN_LAWS: Mapping[str, Law] = _BuiltInLaws()
+"""The laws every install has (a read-only mapping; looking one up imports its module)."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -93,9 +120,9 @@ def law_named(name: str) -> Law:
 
 def law_of_block(block: str) -> Law | None:
     """Return the law whose gain block is ``block`` (None: no law has it)."""
-    for law in BUILT_IN_LAWS.values():
-        if law.block == block:
-            return law
+    for name, law_block in BUILT_IN_BLOCKS.items():
+        if law_block == block:
+            return BUILT_IN_LAWS[name]
     if block in _plugin_entry_points():
         law = law_named(block)
         return law if law.block == block else None
