@@ -115,6 +115,28 @@ def node_processes(root: int) -> list[int]:
     return children_of(root) or [root]
 
 
+def process_label(pid: int) -> str:
+    """Return a node process's name: its ``__node:=`` remapping, or its executable's name."""
+    args = Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace').split('\0')
+    if not args[0]:
+        return f'process {pid}'  # no command line (yet): a process still starting, or gone
+    for arg in args:
+        if arg.startswith('__node:='):
+            return arg.split(':=', 1)[1]
+    script = next((a for a in args[1:] if a and not a.startswith('-')), args[0])
+    return f'{Path(script).parent.name}/{Path(script).name}'
+
+
+def mapped_libraries(pid: int, markers: Sequence[str]) -> list[str]:
+    """Return which of ``markers`` (path fragments) a live process has mapped."""
+    maps = Path(f'/proc/{pid}/maps').read_text()
+    return [m for m in markers if m in maps]
+
+
+LIBRARY_MARKERS = ('scipy/linalg', 'scipy/signal', 'scipy/stats', 'llvmlite')
+"""What :func:`measure` notes of every node process: the heavy libraries it has loaded."""
+
+
 def cpu_of(pids: Sequence[int]) -> float:
     """Return the CPU seconds of ``pids`` together (a process gone counts nothing)."""
     total = 0.0
@@ -147,7 +169,9 @@ def measure(layout: str, clock: str, trials: int, overrides: Sequence[str] = (),
     Run one layout on one clock; return its figures (module docstring) and summary.
 
     Keys: ``rtf``, ``cpu_ms_per_sample`` (None with one trial), ``pss_mb``, ``rss_mb``,
-    ``summary`` (the run's summary.json) and ``console``.
+    ``by_process`` (each node process's ``pss_mb``, ``rss_mb`` and the heavy ``libraries``
+    it has mapped, :data:`LIBRARY_MARKERS`), ``summary`` (the run's summary.json) and
+    ``console``.
     """
     if bags not in BAG_STORAGES:
         raise ValueError(f'bags = {bags!r}: must be one of {", ".join(BAG_STORAGES)}')
@@ -159,6 +183,7 @@ def measure(layout: str, clock: str, trials: int, overrides: Sequence[str] = (),
                                      executor)
         snapshots: list[float] = []
         memory: list[tuple[float, float]] = []
+        by_process: dict[str, dict] = {}
         lines: list[str] = []
         with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                               text=True, bufsize=1) as proc:
@@ -170,7 +195,15 @@ def measure(layout: str, clock: str, trials: int, overrides: Sequence[str] = (),
                 pids = node_processes(proc.pid)
                 snapshots.append(cpu_of(pids))
                 if int(match.group(1)) == int(match.group(2)):
-                    memory.append(tuple(map(sum, zip(*(proc_memory(p) for p in pids)))))
+                    for pid in pids:
+                        pss, rss = proc_memory(pid)
+                        label = process_label(pid)
+                        label += f' ({pid})' if label in by_process else ''
+                        by_process[label] = {
+                            'pss_mb': pss, 'rss_mb': rss,
+                            'libraries': mapped_libraries(pid, LIBRARY_MARKERS)}
+                    memory.append((sum(v['pss_mb'] for v in by_process.values()),
+                                   sum(v['rss_mb'] for v in by_process.values())))
             status = proc.wait()
         console = ''.join(lines)
         if status != 0:
@@ -183,7 +216,8 @@ def measure(layout: str, clock: str, trials: int, overrides: Sequence[str] = (),
     return {'rtf': trials * timing.duration / elapsed_from(console),
             'cpu_ms_per_sample': (1e3 * (snapshots[-1] - snapshots[0]) / samples_between
                                   if samples_between else None),
-            'pss_mb': memory[0][0], 'rss_mb': memory[0][1], 'summary': summary,
+            'pss_mb': memory[0][0], 'rss_mb': memory[0][1], 'by_process': by_process,
+            'summary': summary,
             'console': console}
 
 

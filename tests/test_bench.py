@@ -63,6 +63,21 @@ def test_the_node_processes_are_the_children_or_the_process_itself():
             child.kill()
 
 
+def test_a_node_process_is_named_by_its_remapping():
+    """A node started with ``-r __node:=NAME`` is NAME; the libraries it maps are found."""
+    command = [sys.executable, '-c', 'import time; print("started", flush=True); time.sleep(30)',
+               '--ros-args', '-r', '__node:=probe_node']
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True) as child:
+        try:
+            assert child.stdout.readline() == 'started\n'  # its final command line is set
+            assert graph_speed.process_label(child.pid) == 'probe_node'
+            interpreter = os.path.realpath(sys.executable)  # mapped as the program itself
+            assert graph_speed.mapped_libraries(child.pid, (interpreter, 'no_such_lib')) == [
+                interpreter]
+        finally:
+            child.kill()
+
+
 def test_the_markdown_table_gives_min_and_median_of_every_figure():
     """The renderer names machine, loads and command, and formats each figure by its kind."""
     result = {'machine': '2 cores', 'command': 'python bench/speed.py --repeat 3',
@@ -105,3 +120,30 @@ def test_speed_bench_runs_on_a_tiny_configuration():
     for name in ('offline_pure_rtf', 'offline_compiled_rtf', 'dds_ops_per_sample'):
         assert figures[name]['min'] > 0, name
     assert speed.markdown(result).count('\n| ') == len(figures) + 2
+
+
+@pytest.mark.graph
+def test_node_memory_bench_names_every_process_and_what_it_loaded():
+    """
+    bench/node_memory.py on one short trial lists the five node processes with their memory.
+
+    Each process's PSS is positive and at most its RSS, and the controllers of the packaged
+    scenario (GIST) map neither scipy.signal nor scipy.stats (the law registry loads only the
+    law a controller runs).
+    """
+    done = subprocess.run(
+        [sys.executable, str(BENCH / 'node_memory.py'), '--json', '--repeat', '1',
+         '--trials', '1', '--set', f'samples_per_trial:={TINY_SAMPLES}'],
+        capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    assert len(result['load_average_at_start']) == 1 and len(result['runs']) == 1
+    processes = result['runs'][0]
+    controllers = {api.controller_node(axis) for axis in api.AXES}
+    assert controllers < set(processes) and len(processes) == 5, sorted(processes)
+    for name, figures in processes.items():
+        assert 0 < figures['pss_mb'] <= figures['rss_mb'], name
+        assert set(figures['libraries']) <= set(graph_speed.LIBRARY_MARKERS), name
+    for name in controllers:
+        assert not {'scipy/signal', 'scipy/stats'} & set(processes[name]['libraries']), name
+    assert 'python bench/node_memory.py --json --repeat 1' in result['command']
