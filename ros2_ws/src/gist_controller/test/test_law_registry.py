@@ -95,20 +95,21 @@ def test_names_and_membership_import_no_law():
 
 
 @pytest.mark.parametrize('jit', ['1', '0'])
-@pytest.mark.parametrize('name, scipy', [('gist', False), ('st', False), ('gst', False),
-                                         ('pid', False), ('pid_ilc', True), ('noilc', True)])
+@pytest.mark.parametrize('name, scipy', [('gist', []), ('st', []), ('gst', []), ('pid', []),
+                                         ('pid_ilc', list(HEAVY_SCIPY)),
+                                         ('noilc', ['scipy.linalg'])])
 def test_a_law_brings_only_what_it_needs(name, scipy, jit):
     """
-    The sliding-mode laws and the PID run without scipy's heavy parts; the ILCs load them.
+    The sliding-mode laws and the PID run without scipy's heavy parts; the ILCs load theirs.
 
     As plain Python (``GANTRY_JIT=0``) a law without scipy leaves the scipy package itself
     unimported; compiled, numba's start-up imports the package (not its heavy parts).
     """
     seen = probe(name, jit)
     assert f'gist_controller.laws.{name}' in seen['after']
-    assert bool(seen['scipy']) is scipy, seen['scipy']
+    assert seen['scipy'] == scipy
     if jit == '0':
-        assert seen['scipy_package'] is scipy
+        assert seen['scipy_package'] is bool(scipy)
     loaded = {m.rsplit('.', 1)[1] for m in seen['after']} - {'base'}
     assert loaded <= {name, 'gist', 'st', 'pid'}, loaded  # a law and the laws it builds on
 
