@@ -12,7 +12,7 @@ WS := ros2_ws
 PACKAGES := gantry_interfaces gantry_common gantry_sim gist_controller ilc_core ilc_manager \
   gantry_experiments
 TOOLS := gantry-experiment gantry-bag gantry-report gantry-compare gantry-sweep gantry-tune \
-  gantry-params
+  gantry-params gantry-identify
 TRIALS ?= 8
 DEMO_OUT ?= results/demo-$(shell date +%Y%m%d-%H%M%S)
 PYTEST_ARGS ?=
@@ -25,7 +25,7 @@ BUILD_ENV := $(WS)/build-env.txt
 .PHONY: demo test setup build clean lock bench docs FORCE
 
 demo: build
-	@out=$(DEMO_OUT); \
+	@out=$(DEMO_OUT); mkdir -p "$$(dirname "$$out")"; \
 	$(VENV)/bin/gantry-experiment --backend graph --trials $(TRIALS) --out $$out && \
 	$(VENV)/bin/gantry-report $$out
 

@@ -37,7 +37,8 @@ from typing import Sequence
 from gantry_common.domains import claim_domain
 from ilc_core.scenario_file import load_scenario
 
-PROGRESS = re.compile(r'^trial (\d+)/(\d+): .*, elapsed ([0-9.]+) s$', re.MULTILINE)
+PROGRESS = re.compile(r'^trial (\d+)/(\d+): .*, elapsed since the first trial ([0-9.]+) s$',
+                      re.MULTILINE)
 """A progress line of the console (ilc_core.results.progress_line)."""
 CLOCK_TICKS = 100.0
 FIRST_DOMAIN = 60

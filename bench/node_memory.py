@@ -28,7 +28,7 @@ import speed  # noqa: E402
 
 VARIANT_VARIABLES = ('GANTRY_JIT', 'PYTHONPATH')
 """The environment that selects a variant (PYTHONPATH: other sources before the install)."""
-SHORT_TRIALS = 'samples_per_trial:=300'
+SHORT_TRIALS = ('samples_per_trial:=300', 'timing.allow_short_trial:=true')
 """The trial length unless ``--set`` gives one: memory needs no long trials."""
 
 
@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.repeat < 1 or args.trials < 1:
         parser.error(f'--repeat {args.repeat} --trials {args.trials}: each must be at least 1')
-    result = measure(args.repeat, args.trials, [SHORT_TRIALS, *args.overrides])
+    result = measure(args.repeat, args.trials, [*SHORT_TRIALS, *args.overrides])
     result['command'] = shlex.join(['python', 'bench/node_memory.py',
                                     *(sys.argv[1:] if argv is None else argv)])
     print(json.dumps(result, indent=2) if args.json else table(result), end='\n' * args.json)

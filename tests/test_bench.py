@@ -24,6 +24,8 @@ import speed  # noqa: E402
 
 TINY_SAMPLES = 200
 """Samples per trial of the tiny configuration (0.2 s at 1 kHz)."""
+SHORT_TRIAL_ALLOWED = 'timing.allow_short_trial:=true'
+"""A trial shorter than the move is refused unless asked for (the tiny one is)."""
 
 
 def entry(iteration: int) -> dict:
@@ -103,7 +105,7 @@ def test_speed_bench_runs_on_a_tiny_configuration():
     done = subprocess.run(
         [sys.executable, str(BENCH / 'speed.py'), '--json', '--repeat', '1', '--trials', '2',
          '--offline-repeats', '1', '--monte-carlo', '0', '--live-pairs', '0',
-         '--set', f'samples_per_trial:={TINY_SAMPLES}'],
+         '--set', f'samples_per_trial:={TINY_SAMPLES}', '--set', SHORT_TRIAL_ALLOWED],
         capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout)

@@ -22,7 +22,8 @@ def started(session):
 
 
 def scenario(samples: int, overrides=()):
-    return load_scenario(overrides=[f'samples_per_trial:={samples}', *overrides])
+    return load_scenario(overrides=[f'samples_per_trial:={samples}',
+                                    'timing.allow_short_trial:=true', *overrides])
 
 
 def wall_session(samples: int, watchdog: float = 0.5, fraction: float = 1.0, overrides=()):
@@ -167,3 +168,15 @@ def test_no_collection_runs_inside_a_trial_and_one_forced_is_counted():
     aborted = wall_session(5)
     aborted.request_abort('test')
     assert gc.isenabled() and aborted.figures().collections == 0
+
+
+def test_the_health_counts_the_overruns_on_the_wall_clock_only():
+    """/diagnostics: the wall session's overruns per axis, lock-step's zeros."""
+    session = wall_session(20)
+    run_wall(session, 20, {('x2', 5), ('x2', 6), ('y', 9)})
+    values = dict(session.health().values)
+    assert (values['clock'], values['overruns_x1'], values['overruns_x2'],
+            values['overruns_y']) == ('wall', '0', '2', '1')
+    assert values['overruns_x2'] == str(session.figures().overruns[1])
+    plain = dict(lockstep_session(20).health().values)
+    assert (plain['clock'], plain['overruns_x2'], plain['state']) == ('lockstep', '0', 'running')

@@ -111,7 +111,8 @@ def test_a_law_brings_only_what_it_needs(name, scipy, jit):
     if jit == '0':
         assert seen['scipy_package'] is bool(scipy)
     loaded = {m.rsplit('.', 1)[1] for m in seen['after']} - {'base'}
-    assert loaded <= {name, 'gist', 'st', 'pid'}, loaded  # a law and the laws it builds on
+    # a law, the laws it builds on, and the ILCs' design-loop model
+    assert loaded <= {name, 'gist', 'st', 'pid', 'loop_model'}, loaded
 
 
 def test_an_unknown_built_in_name_is_a_key_error():

@@ -8,6 +8,7 @@
     timing:                         # how the plant paces a trial
       mode: lockstep                # or 'wall': a sample every Ts on the monotonic clock
       max_overrun_fraction: 0.02    # wall: an axis missing more deadlines reruns the attempt
+      allow_short_trial: false      # true: N Ts may end before the move and its settle
     reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
       distance: 0.1                 # D, m
       move_time: 1.0                # T_move, s
@@ -59,6 +60,7 @@
       beta: 0.1
       epsilon: 0.001                # hold band on |s|, m/s (not given in the paper)
       u_max: 10.0                   # A
+      learning_lead: 0              # samples; > 0 goes beyond the paper (0 = its m_{i+1} = u_ilc)
     st:                             # classic super-twisting (law: st): the paper's gains
       lam: 5.0
       k1: 0.1
@@ -91,6 +93,11 @@
       learning_gain: 1.0            # lp = kp, ld = kd of the PID (5 diverges in 10 trials)
       lead: 1                       # samples: u(k) first shows in y(k + 1)
       q_cutoff: 40.0                # Hz of the zero-phase Q-filter
+      learning_filter: pd           # or 'inverse': the regularised inverse of the loop's PS
+      model_delay: 0                # inverse only: samples of command delay in its model
+      model_amplifier_bandwidth: 0.0  # inverse only: Hz of the model's current loop; 0 = ideal
+      inverse_regularization: 0.1   # inverse only: |PS| inverted well above this x its peak
+      inverse_tail: 100             # inverse only: samples at the end that hold the one before
     noilc:                          # that PID plus norm-optimal ILC (law: noilc)
       bandwidth: 30.0               # the PID and its design model, as pid above
       derivative_filter: 10.0
@@ -101,10 +108,11 @@
       model_k_f: 100.0
       # J = ||e/1um||^2 + sync_weight ||(e1 - e2)/1um||^2 + input_weight ||u/1A||^2
       #     + change_weight ||(u_{j+1} - u_j)/1A||^2, on the lifted design model
-      input_weight: 0.0             # r: 0 = learn to zero error on the model
-      change_weight: 1.0            # s: slows learning where the model gain is small
-      sync_weight: 0.0              # q_s: 0 = X1 and X2 learn independently
+      input_weight: 0.0             # 0 = learn to zero error on the model
+      change_weight: 1.0            # slows learning where the model gain is small
+      sync_weight: 0.0              # 0 = X1 and X2 learn independently
       model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
+      model_amplifier_bandwidth: 0.0  # Hz of the model's current loop; 0 = ideal current source
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

@@ -34,6 +34,8 @@ METRICS = 'metrics.csv'
 SERIES_DIR = 'series'
 MEMORY_DIR = 'memory'
 ALLOWED_BEFORE = ('logs',)
+SOURCES = 'scenario_sources.json'
+"""Where each scenario value came from: {name: packaged file, --config file or --set}."""
 """What a new results folder may already hold: the node logs of its own run."""
 
 
@@ -67,14 +69,31 @@ def read_series(path: Path) -> dict[str, np.ndarray]:
     return {name: rows[:, i] for i, name in enumerate(header)}
 
 
-def check_output_folder(root: Path) -> None:
-    """Raise ResultsError unless ``root`` is absent or empty (bar its own node logs)."""
+def check_output_folder(root: Path, resume: bool = False) -> None:
+    """
+    Raise ResultsError unless ``root`` can take the run, before anything is started.
+
+    A new run needs a folder that is absent or empty (bar its own node logs) in a folder
+    that exists: only the last folder of the path is created, so a mistyped path leaves no
+    stray folders. ``resume`` needs a folder that holds a run (its summary).
+    """
     root = Path(root)
+    if resume:
+        if not (root / SUMMARY).is_file():
+            state = 'does not exist' if not root.exists() else f'holds no {SUMMARY}'
+            raise ResultsError(f'{root}: no results to resume (the folder {state}); '
+                               '--resume completes an unfinished run in the --out folder '
+                               'that run wrote')
+        return
     if root.exists() and not root.is_dir():
         raise ResultsError(f'{root}: exists and is not a folder')
     if root.is_dir() and any(p.name not in ALLOWED_BEFORE for p in root.iterdir()):
         raise ResultsError(f'{root}: folder is not empty (it holds another run); '
                            'choose a new --out folder or remove this one')
+    parent = root.absolute().parent
+    if not parent.is_dir():
+        raise ResultsError(f'{root}: the folder {parent} does not exist; only the last '
+                           'folder of the path is created: create its parent first')
 
 
 def trial_entry(record: TrialRecord, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -106,7 +125,7 @@ class ResultsFolder:
         check_output_folder(self.root)
         try:
             for folder in (self.root, self.root / SERIES_DIR, self.root / MEMORY_DIR):
-                folder.mkdir(mode=0o750, parents=True, exist_ok=True)
+                folder.mkdir(mode=0o750, exist_ok=True)
                 os.chmod(folder, 0o750)
         except OSError as exc:
             raise ResultsError(f'{self.root}: cannot create the results folder: {exc}') from None
@@ -241,13 +260,21 @@ def load_summary(root: Path) -> dict[str, Any]:
     return json.loads((Path(root) / SUMMARY).read_text())
 
 
+def write_sources(root: Path, sources: dict[str, str]) -> Path:
+    """Write ``scenario_sources.json``: where each value of the run's scenario came from."""
+    path = Path(root) / SOURCES
+    atomic_write_text(path, json.dumps(dict(sorted(sources.items())), indent=1) + '\n')
+    return path
+
+
 def progress_line(entry: dict, trials: int, elapsed: float) -> str:
-    """Return the one-line progress report of a finished trial."""
+    """Return the progress line of a finished trial; ``elapsed``: s since the first began."""
     return (f'trial {entry["iteration"]}/{trials}: RMSE {entry["rmse"]:.3e} m, '
             f'MaxAE {entry["maxae"]:.3e} m, MaxAE e_x {entry["maxae_ex"]:.3e} m, '
             f'MaxAE e_y {entry["maxae_ey"]:.3e} m, '
             f'tv_u (x1, x2, y) ({entry["tv_u_x1"]:.1f}, {entry["tv_u_x2"]:.1f}, '
-            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}, elapsed {elapsed:.2f} s')
+            f'{entry["tv_u_y"]:.1f}) A{_wall_note(entry)}, elapsed since the first trial '
+            f'{elapsed:.2f} s')
 
 
 def _wall_note(entry: dict) -> str:
