@@ -15,11 +15,13 @@ from pathlib import Path
 import pytest
 
 from gantry_common import interface as api
+from gantry_common.spec import ConfigError
 from ilc_core.results import progress_line
 
 BENCH = Path(__file__).resolve().parents[1] / 'bench'
 sys.path.insert(0, str(BENCH))
 import graph_speed  # noqa: E402
+import learning_goal  # noqa: E402
 import speed  # noqa: E402
 
 TINY_SAMPLES = 200
@@ -149,3 +151,22 @@ def test_node_memory_bench_names_every_process_and_what_it_loaded():
     for name in controllers:
         assert not {'scipy/signal', 'scipy/stats'} & set(processes[name]['libraries']), name
     assert 'python bench/node_memory.py --json --repeat 1' in result['command']
+
+
+def test_learning_goal_bench_puts_the_design_on_the_pids_own_feedback(capsys):
+    """PD-ILC with no learning is the fixed PID itself: every factor is 1; a feedback --set is
+    refused, since the feedback is the packaged PID's."""
+    tiny = ['--set', 'samples_per_trial:=300', '--set', SHORT_TRIAL_ALLOWED]
+    assert learning_goal.main(['--law', 'pid_ilc', '--trials', '3', '--first', '2',
+                               '--scenarios', 'realistic,delay_2', '--set',
+                               'pid_ilc.learning_gain:=0', *tiny]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()
+            if line.startswith(('realistic ', 'delay_2 '))]
+    assert [row[0] for row in rows] == ['realistic', 'delay_2']
+    for row in rows:
+        pid, design, factors = row[1:4], row[5:8], row[9:12]
+        assert design == pid and factors == ['1.00'] * 3 and row[12] == 'complete'
+        assert 10.0 < float(pid[1]) < 1000.0  # e_x of the 7.8 Hz PID, µm: a real run
+    with pytest.raises(ConfigError, match='bandwidth'):
+        learning_goal.main(['--law', 'pid_ilc', '--trials', '3', '--first', '2',
+                            '--set', 'pid_ilc.bandwidth:=20', *tiny])
