@@ -21,6 +21,9 @@ Every timer of a graph node runs on the steady clock (:func:`steady_timer`), nev
 node's ROS clock: with ``use_sim_time`` the ROS clock follows the plant's /clock, which stands
 still between trials and before the first, so a timer on it would stop the signal check, the
 plant's watchdog and the health reports exactly when they are needed.
+
+Once its nodes are built, a process freezes what the start-up made
+(:func:`gantry_common.collector.freeze_startup`), so that no collection scans it again.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from rclpy.task import Future
 from rclpy.timer import Timer
 from std_msgs.msg import Empty
 
+from gantry_common.collector import freeze_startup
 from gantry_common.health import HEALTH_PERIOD, Health
 from gantry_common.interface import DIAGNOSTICS, EXECUTORS
 from gantry_common.qos import diagnostics_qos
@@ -242,6 +246,7 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None,
         for node in nodes:
             executor.add_node(node)
         stop.install()
+        freeze_startup()
         if body is None:
             return spin_until_stopped(nodes[0], executor, stop)
         return body(nodes, executor, stop)
