@@ -146,3 +146,16 @@ def test_a_measured_frf_gives_the_condition_at_its_lines(tmp_path):
     with pytest.raises(ConfigError, match='Ts = 0.001 s, the scenario runs Ts = 0.002 s'):
         convergence.check(load_scenario(None, feedback('pid_ilc') + [
             'sample_time:=0.002']), 'frf', path)
+
+
+def test_lifted_radius_on_the_design_model_is_s_over_the_smallest_eigenvalue_of_m():
+    """On its own model T = s M^-1: the radius is s / (sigma_min(G_d)^2 + r + s) (ARPACK path)."""
+    design = load_scenario(None, feedback('noilc') + NO_ILC).law_gains
+    n_samples, lead = 600, 2  # above DENSE_BELOW: ARPACK
+    markov = impulse_response(design, 0, 1e-3, n_samples, 1, 0.0) / 1e-6
+    model = lifted_truth(markov, lead)
+    radius, norm = operator_radius_norm(markov, model, lead, 3e4, 1e3)
+    smallest = np.linalg.svd(model, compute_uv=False)[-1]
+    expected = 1e3 / (smallest ** 2 + 3e4 + 1e3)
+    assert radius == pytest.approx(expected, rel=1e-6)
+    assert norm == pytest.approx(expected, rel=1e-6)  # s M^-1 is symmetric
