@@ -21,10 +21,12 @@ import argparse
 import math
 import sys
 import time
+from typing import Any
 
 from gantry_experiments.studies import methods, scenarios, scores
 from gantry_experiments.studies.gains import GainSet
 from gantry_experiments.tune import two_stage
+from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import load_scenario
 
 FEEDBACK = 'pid'
@@ -34,6 +36,15 @@ FEEDBACK = 'pid'
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
     """Return the worst MaxAE of e_d, e_x and e_y over iterations ``first``..N (inf: diverged)."""
     return {error: scores.worst_of(rows, key, first) for error, key in scores.ERRORS.items()}
+
+
+def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
+            trials: int, first: int) -> tuple[dict[str, float], dict[str, float], str]:
+    """Return the worst errors of the PID alone and of ``law`` on it, and the design's status."""
+    baseline = methods.run_method(FEEDBACK, alone.apply(scenario, FEEDBACK), trials)
+    design = methods.run_method(law, two_stage.with_feedback(scenario, law, feedback), trials)
+    return (worst_errors(baseline['rows'], first), worst_errors(design['rows'], first),
+            design['status'])
 
 
 def row_text(name: str, baseline: dict[str, float], design: dict[str, float],
@@ -85,12 +96,9 @@ def main(argv: list[str] | None = None) -> int:
           f'{"e_x":>9s} {"e_y":>9s} | {"x e_d":>6s} {"x e_x":>6s} {"x e_y":>6s}  status')
     start = time.perf_counter()
     for name in args.scenarios.split(','):
-        scenario = named[name]
-        baseline = methods.run_method(FEEDBACK, alone.apply(scenario, FEEDBACK), args.trials)
-        on_feedback = two_stage.with_feedback(scenario, args.law, feedback)
-        design = methods.run_method(args.law, on_feedback, args.trials)
-        print(row_text(name, worst_errors(baseline['rows'], args.first),
-                       worst_errors(design['rows'], args.first), design['status']), flush=True)
+        baseline, design, status = compare(named[name], args.law, feedback, alone, args.trials,
+                                           args.first)
+        print(row_text(name, baseline, design, status), flush=True)
     print(f'{time.perf_counter() - start:.0f} s')
     return 0
 
