@@ -141,7 +141,8 @@ def test_a_study_is_reproducible_and_continues(tmp_path):
 def test_tuned_files_load_back_to_the_best_gains(tmp_path):
     """gains.yaml (for the matrix) and tuned.yaml (a scenario) hold the best trial's gains."""
     out = tmp_path / 'run'
-    assert tune.main(['--law', 'pid_ilc', '--out', str(out), '--budget', '3', *SMALL]) == 0
+    assert tune.main(['--law', 'pid_ilc', '--out', str(out), '--budget', '3', *SMALL,
+                      '--force']) == 0  # the files of the best, even if not the start's
     report = json.loads((out / 'tune.json').read_text())
     base = load_scenario(None, TINY)
     law, tuned = gains.read_gain_file(out / 'gains.yaml', base)
@@ -270,8 +271,15 @@ def test_a_worse_result_than_the_start_writes_no_gain_file_without_force(tmp_pat
     assert tune.main([*poor, '--out', str(out)]) == tune_study.WORSE_THAN_START == 3
     warning = capsys.readouterr().err
     report = json.loads((out / 'tune.json').read_text())
-    worst = report['held_out_worst_maxae']
+    worst = report['held_out_worst_error']
     assert worst['tuned'] > worst['start'] and report['worse_than_start']
+    for side in ('start', 'tuned'):  # judged by the worst of e_d, e_x and e_y, not e_d alone
+        assert worst[side] == max(max(s[k] for k in ('worst_maxae', 'worst_maxae_ex',
+                                                      'worst_maxae_ey'))
+                                  for s in report['evaluation'][side])
+    tables = (out / 'tune.md').read_text()
+    assert '| scenario | worst_error | judged_by | worst_maxae | worst_maxae_ex |' in tables
+    assert '| scenario | worst_error start | worst_error tuned | judged_by tuned |' in tables
     assert f'{worst["tuned"]:.3e} m tuned vs {worst["start"]:.3e} m start' in warning
     assert 'WORSE' in warning and 'NOT written' in warning and len(warning.splitlines()) == 1
     assert not (out / 'gains.yaml').exists() and not (out / 'tuned.yaml').exists()
@@ -439,7 +447,7 @@ def test_the_candidates_run_on_the_feedback_file_exactly(tmp_path, monkeypatch):
         assert report['design']['kind'] == 'two-stage'
         assert report['design']['feedback']['bandwidth'] == feedback.bandwidth
         assert set(report['evaluation']) == {'start', 'tuned', 'feedback'}
-        assert 'worst_maxae feedback alone' in (out / 'tune.md').read_text()
+        assert 'worst_error feedback alone' in (out / 'tune.md').read_text()
         written = gains.read_gain_file(out / 'gains.yaml', base)[1].gains
         assert all(getattr(written, name) == getattr(feedback, name)
                    for name in two_stage.feedback_fields(law))

@@ -22,10 +22,12 @@ from typing import Any, Iterator
 
 import yaml
 
+from gantry_common.interface import AXES
 from gantry_common.spec import ConfigError, to_mapping
 from gantry_experiments.studies import parallel
 from gantry_experiments.studies.gains import GainSet, gain_set
 from gantry_experiments.studies.outputs import TV_U_SUM_NOTE, write_table
+from gantry_experiments.studies.scores import SCORE_KEYS, SCORE_NOTE
 from ilc_core.scenario_file import SHARED_BLOCK, default_scenario_path, load_yaml, parse_override
 from gantry_experiments.tune import two_stage
 from gantry_experiments.tune.objective import (DIVERGED, Settings, evaluate,
@@ -95,8 +97,8 @@ def open_study(name: str, storage: str, sampler: Any) -> Any:
 
 
 def held_out_worst(scores: list[dict[str, Any]]) -> float:
-    """Return the worst MaxAE over the held-out scenarios (nan when there are none)."""
-    return max((s['worst_maxae'] for s in scores), default=math.nan)
+    """Return the worst error (of e_d, e_x, e_y) over the held-out scenarios (nan: none)."""
+    return max((s['worst_error'] for s in scores), default=math.nan)
 
 
 def run(args: argparse.Namespace, settings: Settings, base: Scenario,
@@ -182,7 +184,7 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
     worst = {side: held_out_worst(scores) for side, scores in evaluation.items()}
     worse = bool(worst['tuned'] > worst['start'])
     report = {
-        'format': 'gist-ilc-tune/2', 'settings': settings_record(settings),
+        'format': 'gist-ilc-tune/3', 'settings': settings_record(settings),
         'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'storage': storage,
         'study_name': study.study_name, 'sampler': args.sampler, 'seed': args.seed,
         'finished_candidates': len(finished_values),
@@ -196,7 +198,7 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
         'tuned_learning': tuned.learning and to_mapping(tuned.learning),
         'training': best.user_attrs.get('scores'),
         'evaluation': evaluation,
-        'held_out_worst_maxae': worst,
+        'held_out_worst_error': worst,
         'worse_than_start': worse,
         'gain_files_written': not worse or args.force,
     }
@@ -205,7 +207,7 @@ def run(args: argparse.Namespace, settings: Settings, base: Scenario,
           f'candidates: {best.params}')
     if worse:
         print(f'gantry-tune: WARNING: the tuned gains are WORSE than the start on the held-out '
-              f'scenarios: worst MaxAE {worst["tuned"]:.3e} m tuned vs {worst["start"]:.3e} m '
+              f'scenarios: worst error {worst["tuned"]:.3e} m tuned vs {worst["start"]:.3e} m '
               f'start; ' + ('gains.yaml and tuned.yaml written anyway (--force)' if args.force
                             else 'gains.yaml and tuned.yaml NOT written (--force writes them)'),
               file=sys.stderr, flush=True)
@@ -229,7 +231,7 @@ def all_screened(out: Path, settings: Settings, screened: list[dict[str, Any]]) 
     """Report a study whose every candidate was screened out; return :data:`ALL_SCREENED`."""
     for name in GAIN_FILES:
         (out / name).unlink(missing_ok=True)
-    report = {'format': 'gist-ilc-tune/2', 'settings': settings_record(settings),
+    report = {'format': 'gist-ilc-tune/3', 'settings': settings_record(settings),
               'command': 'gantry-tune ' + shlex.join(sys.argv[1:]), 'finished_candidates': 0,
               'screened': screened, 'design': design_record(settings)}
     (out / 'tune.json').write_text(json.dumps(report, indent=1) + '\n')
@@ -293,21 +295,23 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
     settings = report['settings']
     write_table(out, 'tune_params', ['gain', 'start', 'tuned'],
                 [[k, report['start'][k], report['best']['params'][k]] for k in report['start']])
-    keys = ('worst_maxae', 'final_rmse', 'max_tv_u', 'tv_u_drift', 'peak_current', 'status')
+    keys = ('worst_error', 'judged_by', *SCORE_KEYS.values(), 'final_rmse',
+            *(f'final_tv_u_{axis}' for axis in AXES), 'max_tv_u', 'tv_u_drift', 'peak_current',
+            'status')
     write_table(out, 'tune_training', ['scenario', *keys],
                 [[s['scenario'], *(s[k] for k in keys)] for s in report['training'] or []],
                 note=TV_U_SUM_NOTE)
     start, tuned = report['evaluation']['start'], report['evaluation']['tuned']
     alone = report['evaluation'].get('feedback')  # two-stage: the fixed feedback alone
     write_table(out, 'tune_evaluation',
-                ['scenario', 'worst_maxae start', 'worst_maxae tuned', 'max_tv_u_sum start',
-                 'max_tv_u_sum tuned', 'peak start', 'peak tuned',
-                 *(['worst_maxae feedback alone'] if alone else [])],
-                [[a['scenario'], a['worst_maxae'], b['worst_maxae'], a['max_tv_u'],
-                  b['max_tv_u'], a['peak_current'], b['peak_current'],
-                  *([alone[i]['worst_maxae']] if alone else [])]
+                ['scenario', 'worst_error start', 'worst_error tuned', 'judged_by tuned',
+                 'max_tv_u_sum start', 'max_tv_u_sum tuned', 'peak start', 'peak tuned',
+                 *(['worst_error feedback alone'] if alone else [])],
+                [[a['scenario'], a['worst_error'], b['worst_error'], b['judged_by'],
+                  a['max_tv_u'], b['max_tv_u'], a['peak_current'], b['peak_current'],
+                  *([alone[i]['worst_error']] if alone else [])]
                  for i, (a, b) in enumerate(zip(start, tuned))])
-    worst = [report['held_out_worst_maxae'][side] for side in ('start', 'tuned')]
+    worst = [report['held_out_worst_error'][side] for side in ('start', 'tuned')]
     verdict = ('**The tuned gains are worse than the start here**: '
                + ('gains.yaml and tuned.yaml were written anyway (--force).'
                   if report['gain_files_written'] else
@@ -319,7 +323,8 @@ def write_report(out: Path, report: dict[str, Any]) -> None:
             f'{report["finished_candidates"]} finished candidates (Optuna trials) of '
             f'{settings["trials"]} experiment trials per scenario; best objective '
             f'{report["best"]["value"]:.3e} m (candidate {report["best"]["candidate"]}): the '
-            f'worst MaxAE over trials 4..{settings["trials"]} across the training scenarios.',
+            f'highest worst MaxAE of e_d, e_x and e_y over trials 4..{settings["trials"]} '
+            'across the training scenarios.', '', SCORE_NOTE,
             '',
             *two_stage.report_lines(report),
             '## Gains', '', (out / 'tune_params.md').read_text(), '## Training scenarios', '',

@@ -216,12 +216,12 @@ def report_lines(report: Mapping[str, Any]) -> list[str]:
     design = report.get('design')
     if design is not None and design['feedback_law']:
         gains = ', '.join(f'{k} {v}' for k, v in design['feedback'].items())
-        alone = report['held_out_worst_maxae'].get('feedback')
+        alone = report['held_out_worst_error'].get('feedback')
         lines += ['## Fixed feedback (two-stage design)', '',
                   f'The feedback gains are those of `{design["feedback_file"]}` (law '
                   f'{design["feedback_law"]}), fixed: {gains}. Only the learning parameters '
                   'were searched.' + ('' if alone is None else
-                                      f' The feedback alone, worst held-out MaxAE: '
+                                      f' The feedback alone, worst held-out error: '
                                       f'{alone:.3e} m.'), '']
     screened = report.get('screened', [])
     lines += [f'{report["finished_candidates"]} candidates ran, '
