@@ -14,6 +14,7 @@ pins every pip package to requirements/lock-py312.txt (Jazzy's Python is 3.12).
 from __future__ import annotations
 
 import ast
+import dataclasses
 import importlib
 import os
 import re
@@ -198,6 +199,25 @@ def _declared_in(tree: ast.AST) -> set[str]:
     return names
 
 
+def records_declared_unprefixed(tree: ast.AST) -> set[str]:
+    """
+    Return the fields of the records a node declares without a prefix
+    (``declare_record(self, Record, '')``), each record found through the module's imports.
+    """
+    imported = {alias.asname or alias.name: node.module for node in ast.walk(tree)
+                if isinstance(node, ast.ImportFrom) for alias in node.names}
+    names = set()
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                and node.func.id == 'declare_record' and len(node.args) == 3
+                and isinstance(node.args[1], ast.Name) and isinstance(node.args[2], ast.Constant)
+                and node.args[2].value == ''):
+            record = getattr(importlib.import_module(imported[node.args[1].id]),
+                             node.args[1].id)
+            names |= {f.name for f in dataclasses.fields(record)}
+    return names
+
+
 def common_parameters() -> set[str]:
     """Return the options every graph node declares (``declare_node_options``)."""
     tree = ast.parse((SRC / 'gantry_common' / 'gantry_common' / 'node_main.py').read_text())
@@ -216,7 +236,8 @@ def node_parameters(package: str) -> set[str]:
     module = {'gantry_sim': 'plant_node', 'gist_controller': 'controller_node',
               'ilc_manager': 'manager_node'}[package]
     tree = ast.parse((SRC / package / package / f'{module}.py').read_text())
-    names = _declared_in(tree) | common_parameters() | RCLPY_PARAMETERS
+    names = (_declared_in(tree) | records_declared_unprefixed(tree) | common_parameters()
+             | RCLPY_PARAMETERS)
     assert names, f'no parameters found in {package}/{module}.py'
     return names
 
