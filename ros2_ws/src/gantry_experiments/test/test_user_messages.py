@@ -7,6 +7,7 @@ gantry-compare names the unknown method, and no third-party warning reaches the 
 """
 
 import json
+import re
 import subprocess
 import sys
 
@@ -268,3 +269,21 @@ def test_each_tool_states_its_trials_default(tool):
     # gantry-compare's default depends on --matrix: None in the parser, resolved in main.
     default = tool.COMPARE_TRIALS if action.default is None else action.default
     assert f'(default {default}' in action.help
+
+
+def test_a_learning_design_that_violates_its_convergence_condition_is_warned_of(tmp_path,
+                                                                                capsys):
+    """PD-ILC with a 200 Hz Q: a warning before the run names the bands in Hz; 8 Hz: none."""
+    design = ['--set', 'controller.law:=pid_ilc', '--set', 'pid_ilc.bandwidth:=7.8', '--set',
+              'pid_ilc.derivative_filter:=2.0', '--set', 'pid_ilc.lead:=2']
+    assert experiment.main(offline(tmp_path, *design, '--set', 'pid_ilc.q_cutoff:=200.0')) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if 'convergence' in line]
+    assert len(lines) == 2, lines  # on the design model and on the scenario's plant
+    assert all(line.startswith('gantry-experiment: warning: the learning design violates its '
+                               'convergence condition: pid_ilc') for line in lines)
+    assert 'on the design model' in lines[0] and "on the scenario's plant" in lines[1]
+    assert all(re.search(r'>= 1 in [XY]\d? \d+(\.\d+)?-\d+(\.\d+)? Hz', line) for line in lines)
+    (tmp_path / 'b').mkdir()
+    assert experiment.main(offline(tmp_path / 'b', *design, '--set',
+                                   'pid_ilc.q_cutoff:=8.0')) == 0
+    assert 'convergence' not in capsys.readouterr().err
