@@ -20,6 +20,7 @@ import learning_goal  # noqa: E402
 
 from gantry_experiments.studies import scenarios  # noqa: E402
 from gantry_experiments.tune import two_stage  # noqa: E402
+from ilc_core import convergence  # noqa: E402
 from ilc_core.scenario_file import load_scenario  # noqa: E402
 
 INVERSE_DESIGN = ['pid_ilc.learning_filter:=inverse', 'pid_ilc.learning_gain:=1',
@@ -82,3 +83,21 @@ def test_with_the_50_hz_mode_the_same_design_diverges(runs):
                  if not math.isfinite(design[e]) or design[e] > baseline[e]]
         assert worse == ['e_d', 'e_x'] or worse == ['e_d', 'e_x', 'e_y'], name
         assert design['e_x'] > 8 * baseline['e_x'], name
+
+
+def test_the_convergence_condition_on_the_plant_flags_the_50_hz_mode_and_a_two_sample_delay():
+    """It holds where the runs converge; fails with the mode, where they diverge; and fails,
+    conservatively, with two samples of delay, where 100 trials still hold (it is sufficient
+    for monotone convergence, not necessary)."""
+    base = load_scenario(None, INVERSE_DESIGN)
+    named = scenarios.named_scenarios(base)
+    feedback = two_stage.read_feedback(two_stage.default_feedback_file('pid_ilc'), 'pid_ilc',
+                                       base)
+    verdicts = {name: convergence.check(two_stage.with_feedback(named[name], 'pid_ilc', feedback)
+                                        .with_law('pid_ilc'), 'plant')
+                for name in scenarios.REALISTIC_SCENARIOS}
+    assert [n for n, c in verdicts.items() if not c.converges] == [
+        'mode_50Hz', 'realistic_mode_50Hz', 'realistic_delay_2']
+    assert max(c.maximum for c in verdicts.values() if c.converges) < 0.6
+    assert 1.2 < verdicts['realistic_delay_2'].maximum < 1.35
+    assert verdicts['mode_50Hz'].maximum > 5.0

@@ -43,10 +43,10 @@ def test_every_node_runs_and_stops_on_the_plants_clock(ros, tmp_path, domain_id)
     from rclpy.node import Node
 
     from gantry_common.qos import diagnostics_qos
-    overrides = [f'samples_per_trial:={SAMPLES}']
+    overrides = [f'samples_per_trial:={SAMPLES}', 'timing.allow_short_trial:=true']
     offline = tmp_path / 'offline'
     assert cli.main(['--backend', 'offline', '--trials', '2', '--out', str(offline),
-                     '--quiet', '--set', overrides[0]]) == 0
+                     '--quiet', '--set', overrides[0], '--set', overrides[1]]) == 0
 
     harness = ros(SIM_TIME)
     watcher = harness.add(Node('sim_time_watcher', context=harness.context))

@@ -228,13 +228,14 @@ def test_percentiles_rank_never_above_every_iteration():
 def test_a_ctrl_c_during_the_start_is_raised_after_it():
     """A SIGINT inside the deferral is held back, then raised as KeyboardInterrupt."""
     reached = []
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when the suite runs in the background
     with pytest.raises(KeyboardInterrupt):
         with parallel._sigint_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.05)  # the Python handler runs here: it must only record
             reached.append(True)
     assert reached
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_the_local_cluster_closes_on_ctrl_c():
