@@ -57,7 +57,6 @@ from gantry_sim.draws import encoder_noise_draws, non_repeating_force
 State = tuple[float, float, float, float, float, float]
 Triple = tuple[float, float, float]
 
-ZERO_STATE: State = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 MAX_DELAY = 100
 """The longest command delay, samples."""
 MODE_STEP_LIMIT = 1.0

@@ -315,10 +315,6 @@ def run_graph(params_file: Path | Sequence[Path], overrides: Sequence[str], tria
                          respawn=respawn, report=report, max_respawns=max_respawns)
 
 
-if __name__ == '__main__':
-    sys.exit(run_graph(Path(sys.argv[1]), [], int(sys.argv[2]), Path(sys.argv[3])))
-
-
 def failure_reason(status: int, report: RunReport, out: Path) -> str:
     """
     Return why the manager ended with ``status``, as the console says it.
