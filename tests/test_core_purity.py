@@ -15,7 +15,7 @@ CORES = [
     'gantry_sim.plant', 'gantry_sim.reference', 'gantry_common.timing', 'gantry_common.spec',
     'gantry_common.interface', 'gantry_sim.lockstep', 'gantry_sim.wall_clock',
     'gantry_sim.wall_session', 'gantry_common.cdr', 'gantry_common.files',
-    'gantry_common.sample_messages',
+    'gantry_common.sample_messages', 'gantry_common.realtime',
     'gist_controller.laws', 'gist_controller.laws.base', 'gist_controller.laws.gist',
     'gist_controller.laws.st', 'gist_controller.laws.gst', 'gist_controller.laws.pid',
     'gist_controller.laws.pid_ilc', 'gist_controller.laws.noilc', 'gist_controller.memory',

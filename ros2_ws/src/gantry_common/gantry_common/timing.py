@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gantry_common.realtime import (ALL_CPUS, PRIORITY_RANGE, RealtimeRequest, TIMER_SLACK_NS,
+                                    parse_cpus)
 from gantry_common.spec import ConfigError, param, validate_fields
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
@@ -77,10 +79,30 @@ class ClockOptions:
     allow_short_trial: bool = param(
         'true lets a trial end before the reference has moved and settled (N Ts shorter '
         'than reference.move_time plus its settle): a quick run of the start of the move')
+    realtime: bool = param(
+        "Wall clock: the loop threads (the plant's pacer, each controller's computing "
+        'thread) ask for SCHED_FIFO at realtime_priority, the CPUs realtime_cpus and '
+        f'{TIMER_SLACK_NS // 1000} us timer slack; a refusal is warned of once per node and the '
+        'run goes on. The manager and the bag writers keep normal priority; lock-step ignores it')
+    realtime_priority: int = param(
+        "SCHED_FIFO priority of the loop threads with realtime (50, as ros2_control's "
+        "controller manager: above every normal thread, below the kernel's own at 99)", '',
+        low=PRIORITY_RANGE[0], high=PRIORITY_RANGE[1])
+    realtime_cpus: str = param(
+        f'CPUs of the loop threads with realtime: {ALL_CPUS} (as the process has them) or a '
+        "Linux CPU list such as '1' or '0-1,3' (quoted, a string)")
 
     def __post_init__(self) -> None:
-        """Validate every field."""
+        """Validate every field, and the CPU list's syntax."""
+        parse_cpus(self.realtime_cpus)  # first: names the field when a bare number is given
         validate_fields(self, 'timing')
+
+    @property
+    def realtime_request(self) -> RealtimeRequest | None:
+        """Return what the loop threads ask for: None unless real time on the wall clock."""
+        if not (self.wall and self.realtime):
+            return None
+        return RealtimeRequest(self.realtime_priority, parse_cpus(self.realtime_cpus))
 
     @property
     def wall(self) -> bool:
@@ -89,5 +111,7 @@ class ClockOptions:
 
 
 LOCKSTEP_CLOCK = ClockOptions(mode=LOCKSTEP, max_overrun_fraction=0.02,
-                              allow_short_trial=False)
-"""The default: lock-step (the overrun limit acts only on the wall clock), whole trials."""
+                              allow_short_trial=False, realtime=False, realtime_priority=50,
+                              realtime_cpus=ALL_CPUS)
+"""The default: lock-step (the overrun limit and real time act only on the wall clock),
+whole trials."""

@@ -9,6 +9,9 @@
       mode: lockstep                # or 'wall': a sample every Ts on the monotonic clock
       max_overrun_fraction: 0.02    # wall: an axis missing more deadlines reruns the attempt
       allow_short_trial: false      # true: N Ts may end before the move and its settle
+      realtime: false               # wall: loop threads ask for SCHED_FIFO, CPUs, 1 us slack
+      realtime_priority: 50         # their SCHED_FIFO priority (ros2_control's default)
+      realtime_cpus: all            # or a CPU list as a string, e.g. '1' or '0-1'
     reference:                      # r(t) = D (10 tau^3 - 15 tau^4 + 6 tau^5)
       distance: 0.1                 # D, m
       move_time: 1.0                # T_move, s
