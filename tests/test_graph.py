@@ -65,14 +65,16 @@ def test_the_layouts_agree_bit_for_bit(offline_run, tmp_path, domain_id):
     single = tmp_path / 'one_process'
     assert run_graph(default_scenario_path(), [], TRIALS, single, 'one_process',
                      domain_id=domain_id) == 0
-    composed = tmp_path / 'composed'
-    assert run_graph(default_scenario_path(), [], TRIALS, composed, 'composed',
-                     domain_id=domain_id, bag_storage='none') == 0
+    composed = tmp_path / 'composed'  # real time on: lock-step ignores it, the same bits
+    assert run_graph(default_scenario_path(), ['timing.realtime:=true'], TRIALS, composed,
+                     'composed', domain_id=domain_id, bag_storage='none') == 0
     # One process for the three controllers: its log, none of a controller's own.
     logs = {p.stem for p in (composed / 'logs').glob('*.log')}
     assert logs == {api.PLANT_NODE, COMPOSED_NODE, api.MANAGER_NODE}, logs
     reference = iterations(offline_run)
     assert len(reference) == TRIALS
+    config = json.loads((composed / 'summary.json').read_text())['config']['timing']
+    assert config['realtime'] is True and config['mode'] == 'lockstep'
     for folder in (multi, single, composed):
         entries = iterations(folder)
         assert entries == reference  # floats compared exactly

@@ -23,10 +23,11 @@ LAYERS = {'gantry_common': set(), 'gantry_sim': {'gantry_common'},
           'gantry_experiments': {'gantry_common', 'gantry_sim', 'gist_controller', 'ilc_core',
                                  'ilc_manager'}}
 MAX_LINES = 400
-NODE_FILES = {'gantry_sim/plant_node.py': 230, 'gist_controller/controller_node.py': 200,
+NODE_FILES = {'gantry_sim/plant_node.py': 235, 'gist_controller/controller_node.py': 205,
               'ilc_manager/manager_node.py': 250}
 """Each node file and its ceiling: they only translate messages, parameters and services
-(the plant's also starts and stops the wall clock's pacer thread)."""
+(the plant's also starts and stops the wall clock's pacer thread; both hand their loop thread
+the real-time request, gantry_common.realtime)."""
 
 
 def modules() -> dict[str, Path]:

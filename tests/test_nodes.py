@@ -7,6 +7,8 @@ its own ROS domain; every wait has a deadline.
 
 import json
 import math
+import os
+import threading
 
 import numpy as np
 import pytest
@@ -515,3 +517,47 @@ def test_controller_runs_the_law_it_is_given(ros):
         ControllerNode('gist_controller_bad', context=harness.context,
                        parameter_overrides=[Parameter('axis', value='x1'),
                                             Parameter('controller.law', value='nope')])
+
+
+REALTIME = ['timing.mode:=wall', 'timing.realtime:=true', 'timing.realtime_priority:=42']
+
+
+def test_the_realtime_parameters_reach_the_plant_and_the_controllers(ros):
+    """The request comes from timing.realtime*; lock-step and the one-process executor ask none."""
+    from gantry_common.realtime import RealtimeRequest
+    cpu = min(os.sched_getaffinity(0))
+    harness = ros(SHORT + REALTIME + [f"timing.realtime_cpus:='{cpu}'"])
+    asked = RealtimeRequest(42, frozenset({cpu}))
+    plant = harness.add(PlantNode(context=harness.context))
+    controller = harness.add(ControllerNode('gist_controller_rt', context=harness.context,
+                                            parameter_overrides=[Parameter('axis', value='x1')]))
+    shared = harness.add(ControllerNode('gist_controller_shared', realtime_thread=False,
+                                        context=harness.context,
+                                        parameter_overrides=[Parameter('axis', value='x2')]))
+    assert plant._realtime.request == asked and controller._realtime.request == asked
+    assert shared._realtime.request is None
+    lockstep = ros(SHORT + ['timing.realtime:=true'])
+    assert PlantNode(context=lockstep.context)._realtime.request is None
+
+
+def test_the_pacer_thread_asks_for_real_time_for_itself(ros):
+    """A wall-clock trial's pacer applies the request in its own thread, not the executor's."""
+    harness, plant, probe = start_plant(ros, ONE_CONTROLLER + REALTIME)
+    seen = []
+    apply = plant._realtime.apply
+
+    def apply_and_read() -> list:
+        refusals = apply()
+        seen.append((threading.get_native_id(), os.sched_getscheduler(0), refusals))
+        return refusals
+
+    plant._realtime.apply = apply_and_read
+    announce(harness, probe, 1, plant)
+    assert reset(harness, probe.plant_reset).success
+    assert start(harness, probe.plant_start).success
+    harness.spin_until(lambda: seen, what='the pacer to ask for real time')
+    ((thread, policy, refusals),) = seen
+    assert thread != threading.get_native_id()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the executor's thread keeps its own
+    assert policy == (os.SCHED_FIFO if not refusals else os.SCHED_OTHER)
+    assert not any('SCHED_FIFO' in r for r in refusals) or 'rtprio limit' in refusals[0]

@@ -13,6 +13,7 @@ the samples, 300 ms of stalls in a trial) allows for it.
 """
 
 import json
+import resource
 from pathlib import Path
 
 import numpy as np
@@ -71,16 +72,41 @@ def check_accounting(entry: dict) -> None:
     assert width > 0 and len(entry['wall_latency_histogram']) * width >= 1e-3
 
 
-@pytest.mark.parametrize('layout, bags', [('one_process', 'none'), ('composed', 'mcap')])
+def fifo_allowed(priority: int) -> bool:
+    """Return whether Linux lets this process ask for SCHED_FIFO at ``priority``."""
+    soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    if soft == resource.RLIM_INFINITY or soft >= priority:
+        return True
+    caps = next(line for line in Path('/proc/self/status').read_text().splitlines()
+                if line.startswith('CapEff:'))
+    return bool(int(caps.split()[1], 16) >> 23 & 1)  # CAP_SYS_NICE
+
+
+REFUSED = 'timing.realtime asked for more than this system allows'
+"""How a node's one real-time warning begins (gantry_common.realtime.warning_text)."""
+
+
+@pytest.mark.parametrize('layout, bags, realtime', [('one_process', 'none', False),
+                                                    ('composed', 'mcap', True)])
 def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, domain_id,
-                                                                    layout, bags):
+                                                                    layout, bags, realtime):
     """4 trials: every figure consistent, few misses, learning converges; the bag agrees."""
     out = tmp_path / 'wall'
-    assert run_graph(default_scenario_path(), WALL + [LOOSE_LIMIT], 4, out, layout,
+    options = ['timing.realtime:=true'] if realtime else []
+    assert run_graph(default_scenario_path(), WALL + [LOOSE_LIMIT, *options], 4, out, layout,
                      domain_id=domain_id, bag_storage=bags) == 0
     result = summary(out)
     assert result['status'] == 'complete', result.get('reason')
     assert result['config']['timing']['mode'] == 'wall'
+    assert result['config']['timing']['realtime'] is realtime
+    # Real time: granted here, or refused with one warning per node naming the rtprio limit.
+    logs = {p.stem: p.read_text() for p in (out / 'logs').glob('*.log')}
+    warned = {name for name, text in logs.items() if REFUSED in text}
+    if realtime and not fifo_allowed(50):
+        assert warned == {name for name in logs if name != api.MANAGER_NODE}, warned
+        assert all('rtprio limit' in logs[name] for name in warned)
+    else:
+        assert warned == set(), warned
     entries = result['iterations']
     for entry in entries:
         check_accounting(entry)

@@ -161,8 +161,20 @@ class RealtimeReport:
         self.request = request
         self._warn = warn
         self._warned = False
+        self._asked = False
         self._lock = threading.Lock()
         self.refusals: list[str] = []
+
+    @classmethod
+    def of(cls, node, request: RealtimeRequest | None, allowed: bool = True) -> 'RealtimeReport':
+        """Return the report of a ROS node (its name and logger); ``allowed`` False asks none."""
+        return cls(node.get_name(), request if allowed else None, node.get_logger().warning)
+
+    def once(self) -> None:
+        """Apply on the first call only: for a callback that runs on the one loop thread."""
+        if not self._asked:
+            self._asked = True
+            self.apply()
 
     def apply(self) -> list[str]:
         """Ask for the request in the calling thread; warn on the node's first refusal."""

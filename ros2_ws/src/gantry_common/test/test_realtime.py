@@ -114,7 +114,7 @@ def test_cpus_the_process_may_not_use_are_refused_naming_those_it_may():
     seen = in_new_thread(RealtimeReport('plant', RealtimeRequest(50, frozenset({4000})),
                                         warnings.append))
     assert seen['cpus'] == os.sched_getaffinity(0)
-    assert f'CPU affinity [4000] was refused' in warnings[0]
+    assert 'CPU affinity [4000] was refused' in warnings[0]
     assert f'this thread may run on CPUs {allowed}' in warnings[0]
 
 

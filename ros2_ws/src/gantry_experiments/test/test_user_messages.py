@@ -268,3 +268,17 @@ def test_each_tool_states_its_trials_default(tool):
     # gantry-compare's default depends on --matrix: None in the parser, resolved in main.
     default = tool.COMPARE_TRIALS if action.default is None else action.default
     assert f'(default {default}' in action.help
+
+
+def test_realtime_sets_the_parameter_and_lock_step_ignores_it(tmp_path):
+    """--realtime is timing.realtime:=true; a lock-step run gives the same numbers with it."""
+    plain, realtime = tmp_path / 'plain', tmp_path / 'realtime'
+    assert experiment.main(['--backend', 'offline', '--trials', '2', '--quiet', '--out',
+                            str(plain), *TINY]) == 0
+    assert experiment.main(['--backend', 'offline', '--trials', '2', '--quiet', '--out',
+                            str(realtime), *TINY, '--realtime']) == 0
+    first, second = (json.loads((folder / 'summary.json').read_text())
+                     for folder in (plain, realtime))
+    assert first['config']['timing']['realtime'] is False
+    assert second['config']['timing']['realtime'] is True
+    assert second['iterations'] == first['iterations']  # floats compared exactly

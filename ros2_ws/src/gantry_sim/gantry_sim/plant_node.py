@@ -35,6 +35,7 @@ from gantry_common.node_main import (declare_node_options, node_instance, run_no
 from gantry_common.sample_messages import STATE_LAYOUT, decode_command
 from gantry_common.qos import clock_qos, latched_qos, sample_qos
 from gantry_common.ros_params import declare_record, read_record
+from gantry_common.realtime import RealtimeReport
 from gantry_common.timing import ClockOptions, Timing
 from gantry_sim.plant import GantryPlant, PlantParams
 from gantry_sim.session import ENDED, STEPPED
@@ -71,6 +72,7 @@ class PlantNode(Node):
             watchdog, node_instance(self), self.clock_options)
         self._lock = threading.Lock()  # the pacer thread and the callbacks share the session
         self._pacer: PacerThread | None = None
+        self._realtime = RealtimeReport.of(self, self.clock_options.realtime_request)
         self._state_pub = self.create_publisher(JointState, api.JOINT_STATES, sample_qos())
         self._record_pub = self.create_publisher(PlantRecord, api.PLANT_RECORD, latched_qos())
         self._clock_pub = self.create_publisher(Clock, api.CLOCK, clock_qos())
@@ -141,7 +143,8 @@ class PlantNode(Node):
                 self._publish_sample()
                 if self.clock_options.wall:
                     self._pacer = PacerThread(self.timing.sample_time_ns, now_ns, self._lock,
-                                              lambda now: self._tick(requested, now))
+                                              lambda now: self._tick(requested, now),
+                                              self._realtime.apply)
         return response
 
     def _tick(self, attempt: AttemptId, now_ns: int) -> bool:

@@ -106,20 +106,29 @@ class PacerThread:
     """
 
     def __init__(self, period_ns: int, t0_ns: int, lock: threading.Lock,
-                 tick: Callable[[int], bool]) -> None:
-        """Start pacing at once (and let the interpreter switch threads quickly enough)."""
+                 tick: Callable[[int], bool],
+                 prepare: Callable[[], object] | None = None) -> None:
+        """
+        Start pacing at once (and let the interpreter switch threads quickly enough).
+
+        ``prepare``, if given, runs first in the new thread: the real-time request
+        (:class:`gantry_common.realtime.RealtimeReport`), which acts on the calling thread.
+        """
         if sys.getswitchinterval() > SWITCH_INTERVAL:
             sys.setswitchinterval(SWITCH_INTERVAL)
         self._pacer = Pacer(period_ns)
         self._pacer.start(t0_ns)
         self._lock = lock
         self._tick = tick
+        self._prepare = prepare
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name='gantry_sim pacer',
                                         daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
+        if self._prepare is not None:
+            self._prepare()
         k = 1
         while not self._stopping.is_set():
             now_ns = self._pacer.wait(k)

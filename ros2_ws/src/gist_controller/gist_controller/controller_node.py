@@ -35,6 +35,7 @@ from gantry_common.qos import latched_qos, sample_qos, state_reader_qos
 from gantry_common.ros_params import declare_record, read_record
 from gantry_common.sample_messages import (COMMAND_LAYOUTS, STATE_LAYOUT,
                                            encode_axis_diagnostics)
+from gantry_common.realtime import RealtimeReport
 from gantry_common.timing import ClockOptions, Timing
 from gist_controller.law_params import LAW_PARAMETER, declare_compute_delay, declare_law
 from gist_controller.runtime import AxisRuntime, axis_named
@@ -43,8 +44,9 @@ from gist_controller.runtime import AxisRuntime, axis_named
 class ControllerNode(Node):
     """Thin ROS wrapper around :class:`gist_controller.runtime.AxisRuntime`."""
 
-    def __init__(self, node_name: str = 'gist_controller', **kwargs) -> None:
-        """Declare parameters, build the runtime, and open topics and the reset service."""
+    def __init__(self, node_name: str = 'gist_controller', realtime_thread: bool = True,
+                 **kwargs) -> None:
+        """Build the node; with ``realtime_thread`` False its thread asks for no real time."""
         super().__init__(node_name, **kwargs)
         declare_node_options(self)
         # Dynamic typing, so that an unquoted y (a YAML boolean) gets a helpful error.
@@ -57,9 +59,10 @@ class ControllerNode(Node):
         law, gains = declare_law(self)
         axis = axis_named(self.get_parameter('axis').value)
         timing = read_record(self, Timing, '')
-        wall = read_record(self, ClockOptions, 'timing').wall
+        clock = read_record(self, ClockOptions, 'timing')
+        self._realtime = RealtimeReport.of(self, clock.realtime_request, realtime_thread)
         # The instance id is not part of any result: it tells a restarted controller apart.
-        self.runtime = AxisRuntime(axis, law, gains, timing, node_instance(self), wall)
+        self.runtime = AxisRuntime(axis, law, gains, timing, node_instance(self), clock.wall)
         self._gain_prefix = law.block + '.'
         self.timing = timing
         self.axis = axis
@@ -80,7 +83,7 @@ class ControllerNode(Node):
         self._command_layout = COMMAND_LAYOUTS[self.runtime.index]
         # Raw (CDR) in and out on the hot path: see gantry_common.cdr.
         self._state_sub = self.create_subscription(
-            JointState, api.JOINT_STATES, self._on_state, state_reader_qos(wall), raw=True)
+            JointState, api.JOINT_STATES, self._on_state, state_reader_qos(clock.wall), raw=True)
         self.create_subscription(JointTrajectory, api.REFERENCE_TRAJECTORY,
                                  self._on_trajectory, latched_qos())
         self.create_subscription(TrialAnnouncement, api.TRIAL, self._on_trial, latched_qos())
@@ -164,6 +167,7 @@ class ControllerNode(Node):
         return decoded
 
     def _on_state(self, data: bytes) -> None:
+        self._realtime.once()  # real time asked by the thread that computes, at its first state
         decoded = self._decode(data, STATE_LAYOUT, 'joint state')
         if decoded is not None:
             stamp_ns, position, velocity, _ = decoded

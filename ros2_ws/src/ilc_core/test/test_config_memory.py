@@ -76,13 +76,36 @@ def test_the_clock_mode_is_a_scenario_option_outside_the_memory_fingerprint():
     wall = load_scenario(overrides=['timing.mode:=wall', 'timing.max_overrun_fraction:=0.1'])
     assert wall.clock.wall and wall.clock.max_overrun_fraction == 0.1
     assert wall.to_dict()['timing'] == {'mode': 'wall', 'max_overrun_fraction': 0.1,
-                                        'allow_short_trial': False}
+                                        'allow_short_trial': False, 'realtime': False,
+                                        'realtime_priority': 50, 'realtime_cpus': 'all'}
     assert default.to_dict()['timing']['mode'] == 'lockstep'
     assert wall.learning_fingerprint() == default.learning_fingerprint()
     with pytest.raises(ConfigError, match="timing.mode = 'free': must be one of lockstep, wall"):
         load_scenario(overrides=['timing.mode:=free'])
     with pytest.raises(ConfigError, match='timing.max_overrun_fraction'):
         load_scenario(overrides=['timing.max_overrun_fraction:=1.5'])
+
+
+def test_the_realtime_option_is_checked_and_outside_the_memory_fingerprint():
+    """timing.realtime* from the file and --set: ranges and CPU lists checked by name."""
+    default = load_scenario()
+    assert (default.clock.realtime, default.clock.realtime_priority,
+            default.clock.realtime_cpus) == (False, 50, 'all')
+    rt = load_scenario(overrides=['timing.mode:=wall', 'timing.realtime:=true',
+                                  'timing.realtime_priority:=70', "timing.realtime_cpus:='1'"])
+    assert rt.clock.realtime_request.priority == 70
+    assert rt.clock.realtime_request.cpus == frozenset({1})
+    assert rt.learning_fingerprint() == default.learning_fingerprint()
+    for value in (0, 100):
+        with pytest.raises(ConfigError, match=f'timing.realtime_priority = {value}: must be'):
+            load_scenario(overrides=[f'timing.realtime_priority:={value}'])
+    with pytest.raises(ConfigError, match='timing.realtime_cpus = 1: write the CPUs as a '
+                       'string'):
+        load_scenario(overrides=['timing.realtime_cpus:=1'])
+    with pytest.raises(ConfigError, match="timing.realtime_cpus = '0-x'"):
+        load_scenario(overrides=['timing.realtime_cpus:=0-x'])
+    with pytest.raises(ConfigError, match='timing.realtime: expected true or false'):
+        load_scenario(overrides=['timing.realtime:=yes please'])
 
 
 @pytest.mark.parametrize('override, needle', [

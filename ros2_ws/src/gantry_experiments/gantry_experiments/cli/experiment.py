@@ -104,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help='lockstep: the plant waits for every command (exact, '
                         "repeatable); wall: it steps every Ts on the monotonic clock "
                         "(graph only). Default: the scenario's timing.mode (lockstep)")
+    parser.add_argument('--realtime', action='store_true',
+                        help='wall clock: the loop threads ask for SCHED_FIFO, the CPUs of '
+                        'timing.realtime_cpus and 1 us timer slack (a refusal is warned of '
+                        f'and the run goes on); sets {REALTIME_PARAMETER}:=true. Lock-step '
+                        'ignores it')
     parser.add_argument('--use-sim-time', action='store_true',
                         help="graph only: every node runs with use_sim_time:=true, its ROS "
                         "clock following the plant's /clock (the numbers do not change)")
@@ -117,6 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 CLOCK_PARAMETER = 'timing.mode'
 """The scenario parameter that ``--clock`` sets."""
+REALTIME_PARAMETER = 'timing.realtime'
+"""The scenario parameter that ``--realtime`` sets."""
 SIM_TIME_OVERRIDE = 'use_sim_time:=true'
 """What ``--use-sim-time`` adds to every node's parameters (rclpy's own, not the scenario's)."""
 
@@ -151,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the experiment that ``args`` asks for; return the exit status."""
     if args.clock is not None:
         args.overrides = [*args.overrides, f'{CLOCK_PARAMETER}:={args.clock}']
+    if args.realtime:
+        args.overrides = [*args.overrides, f'{REALTIME_PARAMETER}:=true']
     try:
         check_output_folder(args.out, args.resume)  # before anything starts or is created
         scenario = load_scenario(args.config, args.overrides)

@@ -254,8 +254,11 @@ def run_one_process(params_file: Path | Sequence[Path], overrides: Sequence[str]
             if spec.name == api.PLANT_NODE:
                 nodes.append(PlantNode(context=context))
             elif spec.axis is not None:
-                nodes.append(ControllerNode(spec.name, context=context, parameter_overrides=[
-                    Parameter('live_diagnostics', value=live_diagnostics)]))
+                # The executor thread is also the manager's: it keeps normal priority.
+                nodes.append(ControllerNode(spec.name, realtime_thread=False, context=context,
+                                            parameter_overrides=[
+                                                Parameter('live_diagnostics',
+                                                          value=live_diagnostics)]))
         manager = ManagerNode(context=context, cli_args=['--ros-args', *manager_args])
         nodes.append(manager)
         stop.attach(manager)
