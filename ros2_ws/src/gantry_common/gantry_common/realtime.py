@@ -154,10 +154,8 @@ class RealtimeReport:
     once in the node's life, however many threads (one pacer per trial) ask.
     """
 
-    def __init__(self, node: str, request: RealtimeRequest | None,
-                 warn: Callable[[str], None]) -> None:
-        """Apply ``request`` (None: real time off, nothing is asked) for ``node``."""
-        self.node = node
+    def __init__(self, request: RealtimeRequest | None, warn: Callable[[str], None]) -> None:
+        """Apply ``request`` (None: real time off, nothing is asked); warn with ``warn``."""
         self.request = request
         self._warn = warn
         self._warned = False
@@ -167,8 +165,8 @@ class RealtimeReport:
 
     @classmethod
     def of(cls, node, request: RealtimeRequest | None, allowed: bool = True) -> 'RealtimeReport':
-        """Return the report of a ROS node (its name and logger); ``allowed`` False asks none."""
-        return cls(node.get_name(), request if allowed else None, node.get_logger().warning)
+        """Return the report of a ROS node (its logger names it); ``allowed`` False asks none."""
+        return cls(request if allowed else None, node.get_logger().warning)
 
     def once(self) -> None:
         """Apply on the first call only: for a callback that runs on the one loop thread."""
@@ -185,11 +183,11 @@ class RealtimeReport:
             if refusals and not self._warned:
                 self._warned = True
                 self.refusals = refusals
-                self._warn(warning_text(self.node, refusals))
+                self._warn(warning_text(refusals))
         return refusals
 
 
-def warning_text(node: str, refusals: list[str]) -> str:
-    """Return the one warning of ``node`` for its refusals (the run goes on)."""
-    return (f'{node}: timing.realtime asked for more than this system allows; the loop runs '
-            'on without it: ' + '; '.join(refusals))
+def warning_text(refusals: list[str]) -> str:
+    """Return a node's one warning of its refusals (the run goes on)."""
+    return ('timing.realtime asked for more than this system allows; the loop runs on without '
+            'it: ' + '; '.join(refusals))

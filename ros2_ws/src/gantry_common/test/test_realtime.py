@@ -49,7 +49,7 @@ def test_a_thread_gets_fifo_its_cpu_and_1_us_slack_and_the_caller_keeps_its_own(
     before = (os.sched_getscheduler(0), os.sched_getaffinity(0), timer_slack_ns())
     cpu = min(os.sched_getaffinity(0))
     warnings = []
-    seen = in_new_thread(RealtimeReport('plant', RealtimeRequest(50, frozenset({cpu})),
+    seen = in_new_thread(RealtimeReport(RealtimeRequest(50, frozenset({cpu})),
                                         warnings.append))
     assert seen['cpus'] == {cpu}
     assert TIMER_SLACK_NS == 1000
@@ -67,7 +67,7 @@ def test_a_thread_gets_fifo_its_cpu_and_1_us_slack_and_the_caller_keeps_its_own(
 
 def test_off_asks_nothing():
     """No request (real time off, or lock-step): the thread keeps the process's settings."""
-    seen = in_new_thread(RealtimeReport('plant', None, pytest.fail))
+    seen = in_new_thread(RealtimeReport(None, pytest.fail))
     assert seen['refusals'] == [] and seen['policy'] == os.SCHED_OTHER
     assert seen['cpus'] == os.sched_getaffinity(0) and seen['slack'] == timer_slack_ns()
 
@@ -81,13 +81,14 @@ def test_a_refused_fifo_is_warned_of_once_per_node_naming_the_rtprio_limit(monke
     """EPERM: one warning for the node, however many threads ask, and the thread goes on."""
     monkeypatch.setattr(os, 'sched_setscheduler', refuse)
     warnings = []
-    report = RealtimeReport('gist_controller_x1', RealtimeRequest(80), warnings.append)
+    report = RealtimeReport(RealtimeRequest(80), warnings.append)
     first, second = in_new_thread(report), in_new_thread(report)
     soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
     limit = 'unlimited' if soft == resource.RLIM_INFINITY else str(soft)
     assert len(warnings) == 1
     text = warnings[0]
-    assert text.startswith('gist_controller_x1: ')
+    assert text.startswith('timing.realtime asked for more than this system allows; the loop '
+                           'runs on without it: SCHED_FIFO')
     assert (f'SCHED_FIFO at priority 80 was refused (Operation not permitted): the rtprio '
             f'limit is {limit} (ulimit -r;') in text
     assert '/etc/security/limits.conf' in text and 'CAP_SYS_NICE' in text
@@ -102,7 +103,7 @@ def test_a_system_without_sched_fifo_says_so(monkeypatch):
     """No SCHED_FIFO at all: the warning says that, not a limit."""
     monkeypatch.delattr(os, 'SCHED_FIFO')
     warnings = []
-    in_new_thread(RealtimeReport('plant', RealtimeRequest(50), warnings.append))
+    in_new_thread(RealtimeReport(RealtimeRequest(50), warnings.append))
     assert len(warnings) == 1
     assert 'SCHED_FIFO at priority 50 was refused: this system has no SCHED_FIFO' in warnings[0]
 
@@ -111,7 +112,7 @@ def test_cpus_the_process_may_not_use_are_refused_naming_those_it_may():
     """A CPU that does not exist: EINVAL, and the warning lists the CPUs allowed."""
     allowed = ','.join(str(c) for c in sorted(os.sched_getaffinity(0)))
     warnings = []
-    seen = in_new_thread(RealtimeReport('plant', RealtimeRequest(50, frozenset({4000})),
+    seen = in_new_thread(RealtimeReport(RealtimeRequest(50, frozenset({4000})),
                                         warnings.append))
     assert seen['cpus'] == os.sched_getaffinity(0)
     assert 'CPU affinity [4000] was refused' in warnings[0]
@@ -124,8 +125,10 @@ def test_a_refused_slack_is_reported(monkeypatch):
         def prctl(self, *args):
             return -1
     monkeypatch.setattr(realtime, '_libc', lambda: NoPrctl())
-    refusals = realtime.apply_to_this_thread(RealtimeRequest(50))
+    warnings = []
+    refusals = in_new_thread(RealtimeReport(RealtimeRequest(50), warnings.append))['refusals']
     assert any(r.startswith('1000 ns timer slack was refused') for r in refusals)
+    assert len(warnings) == 1
 
 
 @pytest.mark.parametrize('text, cpus', [('all', None), (' all ', None), ('1', {1}),
