@@ -27,7 +27,7 @@ from gantry_experiments.studies import methods, scenarios, scores
 from gantry_experiments.studies.gains import GainSet
 from gantry_experiments.tune import two_stage
 from ilc_core.scenario import Scenario
-from ilc_core.scenario_file import load_scenario
+from ilc_core.scenario_file import load_scenario, parse_override
 
 FEEDBACK = 'pid'
 """The fixed feedback's law, and the baseline the design is compared with."""
@@ -36,6 +36,12 @@ FEEDBACK = 'pid'
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
     """Return the worst MaxAE of e_d, e_x and e_y over iterations ``first``..N (inf: diverged)."""
     return {error: scores.worst_of(rows, key, first) for error, key in scores.ERRORS.items()}
+
+
+def fixed_feedback(law: str, base: Scenario) -> tuple[dict[str, Any], GainSet]:
+    """Return the packaged feedback gains of ``law``'s feedback law, and that law alone."""
+    feedback = two_stage.read_feedback(two_stage.default_feedback_file(law), law, base)
+    return feedback, two_stage.feedback_gain_set(base, law, feedback)
 
 
 def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
@@ -83,11 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f'--scenarios: unknown {", ".join(unknown)}; '
                      f'known: {", ".join(named)}')
-    user_set = dict(o.split(':=', 1) for o in args.overrides)
-    two_stage.check_not_set(args.law, user_set)
-    feedback = two_stage.read_feedback(two_stage.default_feedback_file(args.law), args.law,
-                                       base)
-    alone: GainSet = two_stage.feedback_gain_set(base, args.law, feedback)
+    two_stage.check_not_set(args.law, dict(map(parse_override, args.overrides)))
+    feedback, alone = fixed_feedback(args.law, base)
     scalars = ', '.join(f'{k} {v:g}' for k, v in feedback.items() if isinstance(v, (int, float)))
     print(f'{args.law} on the fixed {FEEDBACK} of {two_stage.default_feedback_file(args.law).name}'
           f' ({scalars}), {args.trials} trials, worst MaxAE over iterations '

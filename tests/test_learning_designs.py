@@ -36,9 +36,7 @@ def runs():
     """Return {scenario: (PID's worst errors, the design's, its status)}."""
     base = load_scenario(None, INVERSE_DESIGN)
     named = scenarios.named_scenarios(base)
-    feedback = two_stage.read_feedback(two_stage.default_feedback_file('pid_ilc'), 'pid_ilc',
-                                       base)
-    alone = two_stage.feedback_gain_set(base, 'pid_ilc', feedback)
+    feedback, alone = learning_goal.fixed_feedback('pid_ilc', base)
     return {name: learning_goal.compare(named[name], 'pid_ilc', feedback, alone, TRIALS, FIRST)
             for name in scenarios.REALISTIC_SCENARIOS}
 
@@ -91,8 +89,7 @@ def test_the_convergence_condition_on_the_plant_flags_the_50_hz_mode_and_a_two_s
     for monotone convergence, not necessary)."""
     base = load_scenario(None, INVERSE_DESIGN)
     named = scenarios.named_scenarios(base)
-    feedback = two_stage.read_feedback(two_stage.default_feedback_file('pid_ilc'), 'pid_ilc',
-                                       base)
+    feedback, _ = learning_goal.fixed_feedback('pid_ilc', base)
     verdicts = {name: convergence.check(two_stage.with_feedback(named[name], 'pid_ilc', feedback)
                                         .with_law('pid_ilc'), 'plant')
                 for name in scenarios.REALISTIC_SCENARIOS}
