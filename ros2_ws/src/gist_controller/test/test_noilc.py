@@ -292,9 +292,9 @@ def test_the_law_is_registered_and_its_factor_cached():
     block = design(change_weight=0.123)
     error, memory = random_trial(SHORT)
     noilc.update(block, signals_of(error, memory))
-    before = noilc.plans.cache_info()
+    before = noilc._plans.cache_info()
     noilc.update(block, signals_of(error * 2, memory))
-    after = noilc.plans.cache_info()
+    after = noilc._plans.cache_info()
     assert after.hits == before.hits + 1 and after.misses == before.misses
 
 

@@ -116,6 +116,10 @@
       sync_weight: 0.0              # 0 = X1 and X2 learn independently
       model_delay: 0                # samples of command delay in the model (30 Hz PID: <= 1)
       model_amplifier_bandwidth: 0.0  # Hz of the model's current loop; 0 = ideal current source
+      model_coulomb_friction: [0.0, 0.0, 0.0]  # N; > 0: the model linearised along r'
+      model_friction_velocity: 0.001  # m/s, vs of the model's friction Fc tanh(v / vs)
+      q_cutoff: 0.0                 # Hz of the zero-phase Q on the memory; 0 = Q is 1
+      q_passes: 1                   # times Q is applied (2: a steeper roll-off)
     learning:                       # memory shaping between trials (beyond the paper)
       memory_filter_cutoff: 0.0     # Hz of the zero-phase Q on the memory; 0 = off
       gain_decay: 1.0               # g_i = gain_decay^(i - start_trial + 1); 1 = off

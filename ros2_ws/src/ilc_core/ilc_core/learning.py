@@ -85,7 +85,7 @@ def trial_signals(record: TrialRecord, memory: LearningMemory,
                         error=record.position - record.reference[:, None],
                         error_rate=record.velocity - record.reference_rate[:, None],
                         u_ilc=record.diagnostic('u_ilc'), memory=memory.profile,
-                        sample_time=sample_time)
+                        sample_time=sample_time, reference_rate=record.reference_rate)
 
 
 def next_memory(record: TrialRecord, memory: LearningMemory, options: LearningOptions,

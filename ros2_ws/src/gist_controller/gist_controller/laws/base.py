@@ -102,6 +102,7 @@ class TrialSignals:
     u_ilc: np.ndarray        # the u_ilc diagnostic the controllers applied, A
     memory: np.ndarray       # m_i, A
     sample_time: float       # Ts, s
+    reference_rate: np.ndarray | None = None  # r' (N,), m/s: for a model linearised along it
 
 
 class AxisLaw(Protocol):

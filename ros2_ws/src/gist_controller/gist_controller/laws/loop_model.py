@@ -90,3 +90,58 @@ def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_sam
                        a21 * x + a22 * v + a23 * i + b2 * applied,
                        a31 * x + a32 * v + a33 * i + b3 * applied)
     return out
+
+
+def friction_damping(design: pid.PidDesign, axis: int, coulomb_friction: float,
+                     friction_velocity: float, reference_rate: np.ndarray) -> np.ndarray:
+    """
+    Return the design loop's damping (N*s/m) per sample, linearised along ``reference_rate``.
+
+    The friction ``Fc tanh(v / vs)`` of the plant (:mod:`gantry_sim.plant`) has the slope
+    ``Fc / vs sech^2(v / vs)``: at rest it adds ``Fc / vs`` (5,000 N*s/m at the nominal 5 N
+    and 1 mm/s, 30 times the viscous damping), in motion nothing.
+    """
+    ratio = np.minimum(np.abs(np.asarray(reference_rate, dtype=float)) / friction_velocity,
+                       300.0)  # sech^2 is below 1e-260 there; cosh would overflow beyond
+    return design.model_damping[axis] + coulomb_friction / friction_velocity / np.cosh(ratio) ** 2
+
+
+def linearised_responses(design: pid.PidDesign, axis: int, sample_time: float,
+                         damping: np.ndarray, delay: int = 0,
+                         amplifier_bandwidth: float = 0.0) -> np.ndarray:
+    """
+    Return Y (N x N, m/A): ``Y[k, j]`` = y(k) of the design loop after a 1 A memory impulse at j.
+
+    The loop of :func:`impulse_response` with the axis's damping varying per sample
+    (``damping`` (N,), N*s/m, discretised exactly per sample): a linear time-varying loop,
+    so column j is its own response, not a shift of column 0. All N impulses are stepped at
+    once (one column each); the PID is written out as its kernel computes it below
+    saturation (``tests`` check both against the kernel).
+    """
+    n_samples = damping.shape[0]
+    _, params = pid.kernel(design, axis, sample_time)
+    kp, ki, kd, alpha = (float(params[kernels.PG_KP]), float(params[kernels.PG_KI]),
+                         float(params[kernels.PG_KD]), float(params[kernels.PG_ALPHA]))
+    size = 2 if amplifier_bandwidth == 0.0 else 3
+    state = np.zeros((size, n_samples))  # x, x' (, i): one column per impulse
+    filtered_rate = np.zeros(n_samples)
+    integral = np.zeros(n_samples)
+    queue = [np.zeros(n_samples) for _ in range(delay)]
+    discrete: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    out = np.empty((n_samples, n_samples))
+    for k in range(n_samples):
+        position, rate = state[0], state[1]
+        out[k] = position
+        filtered_rate = filtered_rate + alpha * (rate - filtered_rate)
+        command = -(kp * position + ki * integral + kd * filtered_rate)
+        command[k] += 1.0
+        integral = integral + sample_time * position
+        queue.append(command)
+        applied = queue.pop(0)
+        value = float(damping[k])
+        if value not in discrete:
+            discrete[value] = discretised_axis(design.model_mass[axis], value, design.model_k_f,
+                                               sample_time, amplifier_bandwidth)
+        transition, drive = discrete[value]
+        state = transition @ state + drive[:, None] * applied
+    return out

@@ -59,7 +59,8 @@ from gantry_common.blas_threads import one_blas_thread
 from gantry_common.spec import ConfigError, param, validate_fields
 from gist_controller.laws import pid
 from gist_controller.laws.base import Law, TrialSignals
-from gist_controller.laws.loop_model import discretised_axis, impulse_response
+from gist_controller.laws.loop_model import (discretised_axis, friction_damping,
+                                             impulse_response, linearised_responses)
 
 __all__ = ['NormOptimalDesign', 'discretised_axis', 'impulse_response', 'lifted_model',
            'plans', 'update']
@@ -89,16 +90,47 @@ class NormOptimalDesign(pid.PidDesign):
     model_amplifier_bandwidth: float = param(
         "NO-ILC design model: bandwidth of the drive's current loop di/dt = 2 pi f (u - i); "
         '0 = ideal current source', 'Hz', low=0.0, high=1e7, read_only=False)
+    model_coulomb_friction: tuple[float, ...] = param(
+        'NO-ILC design model: Coulomb friction Fc of (X1, X2, Y), linearised along the '
+        'reference; 0 = none (a time-invariant model)', 'N', low=0.0, length=3,
+        read_only=False)
+    model_friction_velocity: float = param(
+        'NO-ILC design model: velocity scale vs of its tanh friction', 'm/s', low=0.0,
+        low_open=True, read_only=False)
+    q_cutoff: float = param("Cutoff of NO-ILC's zero-phase Q-filter on the memory; 0 = Q is 1",
+                            'Hz', low=0.0, read_only=False)
+    q_passes: int = param('How many times the zero-phase Q is applied: |Q| = 1 / (1 + (f / '
+                          'q_cutoff)^4)^q_passes, a steeper roll-off', '', low=1, high=8,
+                          read_only=False)
 
     def __post_init__(self) -> None:
         """Validate every field."""
         validate_fields(self, 'noilc')
 
 
+def time_varying(design: NormOptimalDesign) -> bool:
+    """Return whether the design model has friction (then it is linearised along r')."""
+    return any(design.model_coulomb_friction)
+
+
 def lifted_model(design: NormOptimalDesign, axis: int, sample_time: float,
-                 n_samples: int) -> np.ndarray:
-    """Return G (n x n, m/A), n = N - lead: u(0..n-1) to y(lead..N-1) of the nominal loop."""
+                 n_samples: int, reference_rate: np.ndarray | None = None) -> np.ndarray:
+    """
+    Return G (n x n, m/A), n = N - lead: u(0..n-1) to y(lead..N-1) of the nominal loop.
+
+    With friction in the model G is the loop linearised along ``reference_rate`` (N,), m/s
+    (:func:`gist_controller.laws.loop_model.linearised_responses`); otherwise Toeplitz.
+    """
     lead = 1 + design.model_delay
+    if design.model_coulomb_friction[axis] > 0.0:
+        if reference_rate is None:
+            raise ConfigError('noilc.model_coulomb_friction: a design model with friction is '
+                              "linearised along the reference's rate, which was not given")
+        damping = friction_damping(design, axis, design.model_coulomb_friction[axis],
+                                   design.model_friction_velocity, reference_rate)
+        full = linearised_responses(design, axis, sample_time, damping, design.model_delay,
+                                    design.model_amplifier_bandwidth)
+        return full[lead:, :n_samples - lead].copy()
     markov = impulse_response(design, axis, sample_time, n_samples, design.model_delay,
                               design.model_amplifier_bandwidth)
     column = markov[lead:]
@@ -135,33 +167,52 @@ def toeplitz_gram(first: np.ndarray, second: np.ndarray) -> np.ndarray:
 
 
 def group_plan(design: NormOptimalDesign, axes: tuple[int, ...], sample_time: float,
-               n_samples: int) -> GroupPlan:
+               n_samples: int, reference_rate: np.ndarray | None = None) -> GroupPlan:
     """Return the factorised plan of one group of axes (X1 and X2: stacked)."""
-    blocks = [lifted_model(design, a, sample_time, n_samples) / MICROMETRE for a in axes]
+    blocks = [lifted_model(design, a, sample_time, n_samples, reference_rate) / MICROMETRE
+              for a in axes]
     q_s = design.sync_weight if len(axes) == 2 else 0.0
     weight = np.array([[1.0 + q_s, -q_s], [-q_s, 1.0 + q_s]])[:len(axes), :len(axes)]
     gain_q = np.block([[weight[i, j] * blocks[i].T for j in range(len(axes))]
                        for i in range(len(axes))])
     columns = [block[:, 0] for block in blocks]
     # G_j'G_i = (G_i'G_j)': each off-diagonal gram once, the lower block its transpose.
-    grams = {(i, j): toeplitz_gram(columns[i], columns[j])
-             for i in range(len(axes)) for j in range(i, len(axes))}
+    # A time-varying G is not Toeplitz: its grams are dense products.
+    gram = ((lambda i, j: blocks[i].T @ blocks[j]) if time_varying(design)
+            else (lambda i, j: toeplitz_gram(columns[i], columns[j])))
+    grams = {(i, j): gram(i, j) for i in range(len(axes)) for j in range(i, len(axes))}
     normal = np.block([[weight[i, j] * (grams[i, j] if i <= j else grams[j, i].T)
                         for j in range(len(axes))] for i in range(len(axes))])
     normal[np.diag_indices_from(normal)] += design.input_weight + design.change_weight
     return GroupPlan(axes, gain_q, cho_factor(normal, lower=True), design.input_weight)
 
 
-@functools.lru_cache(maxsize=2)
-def plans(design: NormOptimalDesign, n_samples: int,
-          sample_time: float) -> tuple[GroupPlan, ...]:
+def plans(design: NormOptimalDesign, n_samples: int, sample_time: float,
+          reference_rate: np.ndarray | None = None) -> tuple[GroupPlan, ...]:
     """Return the factorised groups of a design (cached: one factorisation per key)."""
+    if not time_varying(design):
+        return _plans(design, n_samples, sample_time, None)
+    if reference_rate is None:
+        raise ConfigError('noilc.model_coulomb_friction: a design model with friction is '
+                          "linearised along the reference's rate, which was not given")
+    return _plans(design, n_samples, sample_time,
+                  np.asarray(reference_rate, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=2)
+def _plans(design: NormOptimalDesign, n_samples: int, sample_time: float,
+           rate: bytes | None) -> tuple[GroupPlan, ...]:
+    """Return :func:`plans` for a hashable key (the reference rate as its bytes, or None)."""
     if 1 + design.model_delay >= n_samples:
         raise ConfigError(f'noilc.model_delay = {design.model_delay}: must be below '
                           f'samples_per_trial - 1 = {n_samples - 1}')
+    reference_rate = None if rate is None else np.frombuffer(rate, dtype=float)
+    if reference_rate is not None and reference_rate.shape[0] != n_samples:
+        raise ConfigError(f'noilc: the reference rate has {reference_rate.shape[0]} samples, '
+                          f'the trial {n_samples}')
     groups = [X_AXES] if design.sync_weight > 0.0 else [(0,), (1,)]
     with one_blas_thread():
-        return tuple(group_plan(design, axes, sample_time, n_samples)
+        return tuple(group_plan(design, axes, sample_time, n_samples, reference_rate)
                      for axes in groups + [Y_AXES])
 
 
@@ -181,10 +232,16 @@ def update(design: NormOptimalDesign, signals: TrialSignals) -> np.ndarray:
     n_samples = signals.memory.shape[0]
     lead = 1 + design.model_delay
     out = np.empty_like(signals.memory, dtype=float)
-    group_plans = plans(design, n_samples, float(signals.sample_time))
+    group_plans = plans(design, n_samples, float(signals.sample_time), signals.reference_rate)
     with one_blas_thread():
         for plan in group_plans:
             out[:, plan.axes] = group_update(plan, signals.memory, signals.error, lead)
+    if design.q_cutoff != 0.0:
+        # Imported here: scipy.signal is heavy, and a controller that only steps the kernel
+        # never updates the memory (docs/performance.md: memory per process).
+        from gantry_common.filters import zero_phase_lowpass
+        for _ in range(design.q_passes):
+            out = zero_phase_lowpass(out, design.q_cutoff, signals.sample_time)
     if not np.all(np.isfinite(out)):
         raise ValueError(f'noilc: non-finite memory after trial {signals.trial}')
     return out
