@@ -275,6 +275,8 @@ def check(scenario: Scenario, source: str = 'design', frf_path: Path | None = No
         q = q * zero_phase_gain(freqs_hz, scenario.law_gains.q_cutoff, ts)
         learned = learned_pid_ilc(scenario, freqs_hz, ps, ps_v)
     else:
+        gains = scenario.law_gains
+        q = q * zero_phase_gain(freqs_hz, gains.q_cutoff, ts) ** gains.q_passes
         learned = learned_noilc(scenario, freqs_hz, ps)
         if lifted and source != 'frf':
             radius, norm = lifted_check(scenario, source)

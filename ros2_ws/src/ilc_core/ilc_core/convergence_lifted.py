@@ -20,7 +20,11 @@ the PID (source ``plant``): its Markov parameters are the inverse FFT of PS_jj
 them; the last ``lead`` samples of u, which hold u(n - 1), act through G too (they reach
 the trial when the plant's delay is shorter than the model's). A plant loop whose response
 has not settled on that grid is unstable: radius and norm infinite. The learning block's
-memory filter is not in T (|Q| <= 1: leaving it out is conservative).
+memory filter and NO-ILC's own Q (``q_cutoff``) are not in T (|Q| <= 1: leaving them out is
+conservative). A design model with friction (``model_coulomb_friction``) is linearised
+along the reference by the law; here G_d is its time-invariant part, friction left out, as
+G is the plant at rest without its friction slope: the check is of the loop's dynamics, not
+of the friction's.
 T is formed dense (two O(n^3) steps); its radius and norm come from ARPACK
 (``scipy.sparse.linalg``): a few seconds per axis at N = 1500.
 """
@@ -40,6 +44,10 @@ GRID_FACTOR = 8
 """The plant's Markov parameters come from an FFT grid of this many times N points."""
 KRYLOV = 48
 """ARPACK's basis size: its default 20 stalls on the clustered spectra of T (measured)."""
+ARPACK_RESTARTS = 30
+"""ARPACK's restarts before the dense eigenvalues take over: a spectrum clustered near 1
+(a Q-filtered, strongly weighted design: radius 0.974) does not converge in 1000 (60 s per
+axis, measured at N = 1500), where the dense ones take a few seconds."""
 DENSE_BELOW = 400
 """Below this many samples T's radius and norm are computed dense (ARPACK needs room)."""
 SETTLED = 1e-6
@@ -109,7 +117,7 @@ def operator_radius_norm(design_markov: np.ndarray, truth: np.ndarray, lead: int
     try:
         radius = float(np.max(np.abs(eigs(operator, k=1, which='LM', v0=start,
                                           ncv=KRYLOV, return_eigenvectors=False,
-                                          tol=1e-9, maxiter=1000))))
+                                          tol=1e-9, maxiter=ARPACK_RESTARTS))))
     except ArpackError:  # dense: slower, always answers
         radius = float(np.max(np.abs(np.linalg.eigvals(operator))))
     try:

@@ -87,6 +87,18 @@ def test_inverse_filter_converges_on_its_design_model():
     assert check.converges and check.maximum < 1.0 and not check.bands
 
 
+def test_no_ilc_s_q_filter_scales_its_condition_by_q_per_pass():
+    """With q_cutoff and q_passes the frequency form is |Q|^passes times the one without Q."""
+    base = feedback('noilc') + NO_ILC + realistic(50.0)
+    plain = convergence.check(load_scenario(None, base), 'plant', lifted=False)
+    filtered = convergence.check(load_scenario(None, base + [
+        'noilc.q_cutoff:=20.0', 'noilc.q_passes:=2']), 'plant', lifted=False)
+    ts = load_scenario().timing.sample_time
+    q = convergence.zero_phase_gain(plain.freqs_hz, 20.0, ts) ** 2
+    assert np.allclose(filtered.magnitude, plain.magnitude * q[:, None], rtol=1e-12)
+    assert plain.bands and not filtered.bands  # the mode's band is filtered out
+
+
 def test_gist_is_refused_and_a_law_without_learning_has_no_condition():
     """GIST-ILC is not covered (a clear error); the PID alone learns nothing (None)."""
     with pytest.raises(ConfigError, match='GIST-ILC is not covered'):
