@@ -8,11 +8,20 @@ Prints, per scenario, the worst MaxAE over iterations ``--first``..N of the traj
 e_d and of the tracking errors e_x and e_y of each, the PID's over the design's (the factor
 the design beats it by; below 1 it loses), and the design's status (diverged or tripped: the
 first trial that did). The learning parameters are the scenario file's, changed with
-``--set``; a feedback gain given with ``--set`` is refused, since the feedback stays the
-PID's. Prints figures; asserts nothing.
+``--set``, or those of a gain file (``--gains FILE``, read as a ``--config`` file before the
+``--set`` ones; ``--gains packaged``: the law's packaged realistic-tuned file), whose
+feedback part is ignored; a feedback gain given with ``--set`` is refused, since the
+feedback stays the PID's. Prints figures; asserts nothing.
 
     python bench/learning_goal.py --law pid_ilc [--trials 100] [--first 10] \\
         [--set pid_ilc.learning_filter:=inverse ...] [--scenarios NAME,...]
+    python bench/learning_goal.py --law noilc --gains packaged
+    python bench/learning_goal.py --law noilc --gains packaged --draws 12 --seed 11
+
+``--draws COUNT`` runs, instead of the matrix's scenarios, ``COUNT`` realistic Monte Carlo
+draws (:func:`gantry_experiments.studies.scenarios.draw_limits`: masses, dampings, friction
+and the flexure mismatched, a non-repeating force, and drawn limits), held out from every
+design; each line names the draw's delay, current loop, mode, force and friction factors.
 """
 
 from __future__ import annotations
@@ -23,8 +32,10 @@ import sys
 import time
 from typing import Any
 
+from pathlib import Path
+
 from gantry_experiments.studies import methods, scenarios, scores
-from gantry_experiments.studies.gains import GainSet
+from gantry_experiments.studies.gains import GainSet, packaged_tuned_folder
 from gantry_experiments.tune import two_stage
 from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import load_scenario, parse_override
@@ -44,6 +55,11 @@ def fixed_feedback(law: str, base: Scenario) -> tuple[dict[str, Any], GainSet]:
     return feedback, two_stage.feedback_gain_set(base, law, feedback)
 
 
+def gain_file(law: str, name: str) -> Path:
+    """Return the gain file ``name`` (``packaged``: the law's packaged realistic-tuned one)."""
+    return packaged_tuned_folder() / f'{law}.yaml' if name == 'packaged' else Path(name)
+
+
 def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
             trials: int, first: int) -> tuple[dict[str, float], dict[str, float], str]:
     """Return the worst errors of the PID alone and of ``law`` on it, and the design's status."""
@@ -51,6 +67,14 @@ def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainS
     design = methods.run_method(law, two_stage.with_feedback(scenario, law, feedback), trials)
     return (worst_errors(baseline['rows'], first), worst_errors(design['rows'], first),
             design['status'])
+
+
+def draw_text(draw: dict[str, float]) -> str:
+    """Return what sets one realistic draw apart: its limits, force and friction factors."""
+    return (f" ({draw['command_delay']:.0f} samples, loop {draw['amplifier_bandwidth']:.0f} Hz,"
+            f" mode {draw['mode_frequency']:.0f} Hz, force {draw['random_force_std']:.2f} N,"
+            f" friction x{draw['friction_x1']:.2f} x{draw['friction_x2']:.2f}"
+            f" x{draw['friction_y']:.2f}, m_e x{draw['m_e']:.2f})")
 
 
 def row_text(name: str, baseline: dict[str, float], design: dict[str, float],
@@ -76,6 +100,12 @@ def main(argv: list[str] | None = None) -> int:
                         help='the first iteration the worst MaxAE counts (10)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME:=VALUE', help='a learning parameter of the law')
+    parser.add_argument('--gains', metavar='FILE',
+                        help="the learning parameters of this gain file ('packaged': the "
+                             "law's packaged tuned file) instead of the scenario file's")
+    parser.add_argument('--draws', type=int, default=0, metavar='COUNT',
+                        help='run COUNT realistic Monte Carlo draws instead of the scenarios')
+    parser.add_argument('--seed', type=int, default=11, help='the draws\' seed (11)')
     parser.add_argument('--scenarios', default=','.join(scenarios.REALISTIC_SCENARIOS),
                         help='comma-separated matrix scenarios (the realistic ones)')
     args = parser.parse_args(argv)
@@ -83,25 +113,34 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--first {args.first}: must be from 1 to --trials ({args.trials})')
     if not two_stage.is_learning_law(args.law):
         parser.error(f'--law {args.law}: not a learning law on a feedback law')
-    base = load_scenario(None, args.overrides)
+    if args.draws < 0:
+        parser.error(f'--draws {args.draws}: must be 0 or more')
+    configs = [gain_file(args.law, args.gains)] if args.gains else None
+    base = load_scenario(configs, args.overrides)
+    if args.gains and base.law != args.law:
+        parser.error(f'--gains {args.gains}: holds law {base.law}, not {args.law}')
     named = scenarios.named_scenarios(base)
     unknown = [s for s in args.scenarios.split(',') if s not in named]
     if unknown:
         parser.error(f'--scenarios: unknown {", ".join(unknown)}; '
                      f'known: {", ".join(named)}')
+    runs = ({f'draw {i}': (scenarios.monte_carlo_scenario(base, draw), draw_text(draw))
+             for i, draw in enumerate(scenarios.draw_limits(args.draws, args.seed))}
+            if args.draws else {name: (named[name], '') for name in args.scenarios.split(',')})
     two_stage.check_not_set(args.law, dict(map(parse_override, args.overrides)))
     feedback, alone = fixed_feedback(args.law, base)
     scalars = ', '.join(f'{k} {v:g}' for k, v in feedback.items() if isinstance(v, (int, float)))
     print(f'{args.law} on the fixed {FEEDBACK} of {two_stage.default_feedback_file(args.law).name}'
           f' ({scalars}), {args.trials} trials, worst MaxAE over iterations '
-          f'{args.first}..{args.trials} (µm); --set {" ".join(args.overrides) or "none"}')
+          f'{args.first}..{args.trials} (µm); --gains {args.gains or "none"}; '
+          f'--set {" ".join(args.overrides) or "none"}')
     print(f'{"scenario":22s} {"PID e_d":>9s} {"e_x":>9s} {"e_y":>9s} | {"design e_d":>9s} '
           f'{"e_x":>9s} {"e_y":>9s} | {"x e_d":>6s} {"x e_x":>6s} {"x e_y":>6s}  status')
     start = time.perf_counter()
-    for name in args.scenarios.split(','):
-        baseline, design, status = compare(named[name], args.law, feedback, alone, args.trials,
+    for name, (scenario, text) in runs.items():
+        baseline, design, status = compare(scenario, args.law, feedback, alone, args.trials,
                                            args.first)
-        print(row_text(name, baseline, design, status), flush=True)
+        print(row_text(name, baseline, design, status) + text, flush=True)
     print(f'{time.perf_counter() - start:.0f} s')
     return 0
 
