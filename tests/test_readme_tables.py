@@ -222,8 +222,8 @@ def test_the_ideal_plant_orderings_the_pages_state(computed):
         assert min(w['st', ideal, s], w['gst', ideal, s]) < w['gist_ilc', ideal, s], s
     best = {s: min(v for (m, g, sc), v in w.items() if sc == s) for s in model}
     assert sum(min(w['noilc', tuned, s], w['noilc', paper, s]) == best[s] for s in model) == 7
-    assert w['noilc', tuned, 'nominal'] == ex['noilc', tuned, 'nominal'] < 0.125e-6
-    assert 34.5 < w['pid', paper, 'nominal'] / w['noilc', tuned, 'nominal'] < 35.5
+    assert w['noilc', paper, 'nominal'] == ex['noilc', paper, 'nominal'] < 0.125e-6
+    assert 34.5 < w['pid', paper, 'nominal'] / w['noilc', paper, 'nominal'] < 35.5
 
 
 def test_the_realistic_verdict_the_pages_state(computed):
@@ -257,8 +257,21 @@ def test_the_realistic_verdict_the_pages_state(computed):
                                                 readme_tables.load_scenario())['pid']
     assert 7.5 < pid_gains.gains.bandwidth < 8.0  # Hz, down from the ideal-plant 44 Hz
     verdict = readme_tables.verdict(computed)
-    assert min(verdict.values(), key=lambda v: v['worst']) is verdict['pid', tuned]
+    ranked = sorted(verdict, key=lambda k: verdict[k]['worst'])
+    assert ranked[:3] == [('noilc', tuned), ('pid_ilc', tuned), ('pid', tuned)]
     assert 120e-6 < verdict['pid', tuned]['worst'] < 121e-6
+    # NO-ILC designed on that PID: the best worst case, 5x below it, by e_y at the 50 Hz mode.
+    best = verdict['noilc', tuned]
+    assert best['scenario'] == 'mode_50Hz' and best['judged_by'] == 'e_y'
+    assert 23.7e-6 < best['worst'] < 23.9e-6
+    assert 5.0 < verdict['pid', tuned]['worst'] / best['worst'] < 5.1
+    assert all(w['noilc', tuned, s] < w['pid', tuned, s] / 4.0 for s in real)
+    assert [s for s in real if w['noilc', tuned, s] > 10e-6] == ['mode_50Hz',
+                                                                'realistic_mode_50Hz']
+    assert max(w['noilc', tuned, s] for s in real if 'mode_50Hz' not in s) < 8.05e-6
+    assert all(ed['noilc', tuned, s] < ed['pid', tuned, s] / 10.0 for s in real
+               if 'mode_50Hz' not in s)
+    assert 1.13 < verdict['pid', tuned]['worst'] / verdict['pid_ilc', tuned]['worst'] < 1.15
     assert 68.5 < w['pid', tuned, 'nominal'] / w['pid', ideal, 'nominal'] < 69.5
     better = [s for s in real if w['gist_ilc', tuned, s] < w['pid', tuned, s]]
     assert len(better) == 7 and 'delay_1' in better
@@ -278,31 +291,35 @@ def test_the_realistic_verdict_the_pages_state(computed):
     # Model-based learning fails where its model is wrong; realistic GIST-ILC never diverges.
     model = readme_tables.scenarios.MISMATCH_SCENARIOS
     physical = [s for s in model if s not in ('encoder_1um', 'random_force_1N')]
-    for method, bound in (('noilc', 0.8e-6), ('pid_ilc', 4.63e-6)):
+    for method, at, bound in (('noilc', 'friction_x2', 14.1e-6),
+                              ('pid_ilc', 'damping_x1.3', 125e-6)):
         there = max(physical, key=lambda s: w[method, tuned, s])
-        assert there == 'friction_x2' and w[method, tuned, there] == ex[method, tuned, there]
+        assert there == at and w[method, tuned, there] == ex[method, tuned, there]
         assert 0.99 * bound < w[method, tuned, there] < bound
-    assert all(w['noilc', tuned, s] < 0.13e-6 for s in
-               ('current_loop_1kHz', 'current_loop_2kHz', 'encoder_noise_10nm'))
-    for method, scenario in (('noilc', 'delay_1'), ('noilc', 'delay_2'),
-                             ('noilc', 'mode_300Hz'), ('noilc', 'mode_50Hz'),
-                             ('pid_ilc', 'delay_2'), ('pid_ilc', 'mode_50Hz')):
-        assert w[method, tuned, scenario] == math.inf, (method, scenario)
-    cells = {(c['method'], c['scenario']): c for c in computed['matrix'] if c['gains'] == tuned}
-    assert cells['noilc', 'delay_1']['status'].startswith('diverged: trial 27 ')
+    # Designed on the fixed PID, both complete every scenario of the matrix.
+    cells = [c for c in computed['matrix'] if c['gains'] == tuned
+             and c['method'] in ('noilc', 'pid_ilc')]
+    assert len(cells) == 44 and all(c['status'] == 'complete' for c in cells)
+    # Model-based learning with the ideal-tuned PID fails where its model is wrong.
+    assert all(w['pid_ilc', ideal, s] > 600e-6 for s in ('delay_1', 'mode_300Hz'))
     gist_edge = [v for (m, g, _, _), v in e.items() if (m, g) == ('gist_ilc', tuned)]
     assert max(gist_edge) == max(w['gist_ilc', tuned, s] for s in real) \
         == ex['gist_ilc', tuned, 'mode_50Hz']
     assert 873e-6 < ex['gist_ilc', tuned, 'mode_50Hz'] < 875e-6
-    # Long runs: 100 trials hold the worst error of 50, but NO-ILC's.
+    # Long runs: 100 trials hold the worst error of 50, for every design.
     for c in computed['long_row']:
         at_50 = e[c['method'], c['gains'], c['limit'], c['value']]
-        if c['method'] == 'noilc':
-            assert c['status'].startswith('diverged: trial 27 ') and at_50 == math.inf
-        else:
-            assert c['status'] == 'complete' and c['worst_error'] == at_50, c['method']
+        assert c['status'] == 'complete' and c['worst_error'] == at_50, c['method']
     long = {(c['method'], c['gains']): c['worst_error'] for c in computed['long_row']}
-    assert 2.84e-6 < long['pid_ilc', tuned] < 2.85e-6
+    assert 5.55e-6 < long['noilc', tuned] < 5.57e-6
+    assert 104e-6 < long['pid_ilc', tuned] < 105e-6
+    # The boundary: NO-ILC on the fixed PID holds up to three samples of delay and every mode.
+    noilc_edge = {(limit, v): x for (m, g, limit, v), x in e.items() if (m, g) == ('noilc', tuned)}
+    assert [v for (limit, v), x in noilc_edge.items()
+            if limit == 'command_delay' and x == math.inf] == [4.0]
+    assert 19.2e-6 < noilc_edge['command_delay', 3.0] < 19.4e-6
+    assert all(math.isfinite(x) for (limit, _), x in noilc_edge.items()
+               if limit == 'mode_frequency')
     assert 2.46e-6 < long['gist_ilc', ideal] < 2.47e-6
     assert 51.6e-6 < long['gist_ilc', tuned] < 51.7e-6
     # ... while the e_d of ideal-tuned GIST-ILC drifts, below its e_x.
@@ -313,6 +330,7 @@ def test_the_realistic_verdict_the_pages_state(computed):
     assert e_d_at_100 < long['gist_ilc', ideal]
     # tv_u per axis: the PID at most 2.3 A, GIST-ILC 11 A, the ideal PID chattering.
     assert max(verdict['pid', tuned]['tv_u'].values()) < 2.3
+    assert max(verdict['noilc', tuned]['tv_u'].values()) < 1.6
     assert 10.5 < min(verdict['gist_ilc', tuned]['tv_u'].values())
     assert max(verdict['gist_ilc', tuned]['tv_u'].values()) < 11.0
     laws = [verdict[m, tuned]['tv_u'][a] for m in ('st', 'gst') for a in ('x1', 'x2', 'y')]

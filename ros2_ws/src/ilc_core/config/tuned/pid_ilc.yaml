@@ -1,14 +1,17 @@
-# Tuned by gantry-tune --law pid_ilc --out results/tune-realistic/pid_ilc --budget 200 --seed 0 --jobs 0 --trials 20 --training-encoder 1e-6 --training-limits --max-peak 5 --max-tv-drift 0.1 --max-tv-u 300
-# best objective 10.0 (trial 0 of 200); see tune.md
-# Every one of the 200 candidates diverged on a training plant (objective 10): these are
-# the start gains (the scenario file's), kept so that the matrix shows them as "tuned".
+# Designed on the fixed realistic-tuned PID of pid.yaml (the two-stage design: the feedback
+# first, then only the learning): the PD learning filter at the PID's own gains
+# (learning_gain 1), a lead of 2 samples and an 8 Hz zero-phase Q. It converges on every
+# realistic matrix scenario over 100 trials, the 50 Hz mode included, and beats the PID alone
+# by 1.2x to 2.1x there; the inverse filter wins by more but diverges with the 50 Hz mode
+# (docs/tuning.md). Checked with:
+#   python bench/learning_goal.py --law pid_ilc --gains packaged
 /**:
   ros__parameters:
     controller:
       law: pid_ilc
     pid_ilc:
-      bandwidth: 30.0
-      derivative_filter: 10.0
+      bandwidth: 7.803908712686429
+      derivative_filter: 2.015447081488057
       u_max: 10.0
       lam: 5.0
       model_mass:
@@ -21,5 +24,6 @@
       - 172.7
       model_k_f: 100.0
       learning_gain: 1.0
-      lead: 1
-      q_cutoff: 40.0
+      lead: 2
+      q_cutoff: 8.0
+      learning_filter: pd

@@ -1,0 +1,170 @@
+"""
+The manual's statements on the packaged NO-ILC design on the fixed realistic-tuned PID
+(docs/tuning.md, "Learning designed on the fixed PID"), checked on the runs of
+bench/learning_goal.py: on every realistic scenario of the matrix, on held-out realistic
+draws, and against the same design without its friction term or with a higher Q.
+Every run is offline and deterministic.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))
+import learning_goal  # noqa: E402
+
+from gantry_experiments.studies import methods, scenarios  # noqa: E402
+from gantry_experiments.tune import two_stage  # noqa: E402
+from ilc_core.scenario_file import load_scenario  # noqa: E402
+
+TRIALS, FIRST = 100, 10
+DRAWS, DRAW_TRIALS, SEED = 12, 50, 11
+ERRORS = ('e_d', 'e_x', 'e_y')
+PACKAGED_FILE = learning_goal.gain_file('noilc', 'packaged')
+TIME_INVARIANT = ['noilc.model_coulomb_friction:=[0.0, 0.0, 0.0]']
+"""The packaged design without friction in its model."""
+MATRIX_CHOSEN = ['noilc.model_coulomb_friction:=[5.0, 6.0, 4.0]', 'noilc.q_cutoff:=25',
+                 'noilc.input_weight:=10', 'noilc.change_weight:=300']
+"""The design chosen on the matrix's scenarios alone (the page's --set arguments)."""
+PAGE = ROOT / 'docs' / 'tuning.md'
+PID_RUNS: dict[str, dict] = {}
+
+
+def design_base(overrides=()):
+    """Return the default scenario with the packaged NO-ILC file, then ``overrides``."""
+    return load_scenario([PACKAGED_FILE], list(overrides))
+
+
+def compare(name: str, scenario, overrides=(), trials: int = TRIALS):
+    """Return (PID's worst errors, the design's, its status, its rows) on ``scenario``."""
+    base = design_base(overrides)
+    feedback, alone = learning_goal.fixed_feedback('noilc', base)
+    law_block = base.gain_blocks['noilc']
+    design_scenario = two_stage.with_feedback(scenario.with_law('noilc', law_block), 'noilc',
+                                              feedback)
+    key = f'{name}/{trials}'
+    if key not in PID_RUNS:  # the PID alone is the same for every design
+        PID_RUNS[key] = methods.run_method('pid', alone.apply(scenario, 'pid'), trials)
+    design = methods.run_method('noilc', design_scenario, trials)
+    return (learning_goal.worst_errors(PID_RUNS[key]['rows'], FIRST),
+            learning_goal.worst_errors(design['rows'], FIRST), design['status'], design['rows'])
+
+
+def factors(run) -> dict[str, float]:
+    """Return the PID's worst error over the design's, per error."""
+    return {e: run[0][e] / run[1][e] for e in ERRORS}
+
+
+def held_out():
+    """Return the page's held-out realistic draws, by name."""
+    base = load_scenario()
+    return {f'draw {i}': scenarios.monte_carlo_scenario(base, d)
+            for i, d in enumerate(scenarios.draw_limits(DRAWS, SEED))}
+
+
+@pytest.fixture(scope='module')
+def matrix_runs():
+    """Return {scenario: compare(...)} of the packaged design on every realistic scenario."""
+    named = scenarios.named_scenarios(load_scenario())
+    return {name: compare(name, named[name]) for name in scenarios.REALISTIC_SCENARIOS}
+
+
+def um(value: float) -> str:
+    """Return a worst MaxAE (m) in µm as the page's tables print it: 3 significant digits."""
+    text = f'{value * 1e6:#.3g}'
+    return text.rstrip('.')
+
+
+def test_the_packaged_file_is_the_design_on_the_fixed_pid():
+    """Its feedback is the packaged PID's exactly; its model has half the nominal friction."""
+    base = design_base()
+    feedback, _ = learning_goal.fixed_feedback('noilc', base)
+    design = base.gain_blocks['noilc']
+    for name, value in feedback.items():
+        assert getattr(design, name) == value, name
+    nominal = base.plant.coulomb_friction
+    assert design.model_coulomb_friction == tuple(0.5 * f for f in nominal)
+    assert design.model_friction_velocity == base.plant.friction_velocity
+    assert (design.q_cutoff, design.q_passes, design.input_weight, design.change_weight) == (
+        20.0, 2, 30.0, 1000.0)
+
+
+def test_the_page_shows_the_commands():
+    """The page gives the bench commands that reproduce its NO-ILC figures."""
+    text = ' '.join(PAGE.read_text().split())
+    for command in ('python bench/learning_goal.py --law noilc --gains packaged',
+                    'python bench/learning_goal.py --law noilc --gains packaged --draws 12 '
+                    '--seed 11 --trials 50',
+                    'python bench/learning_goal.py --law noilc --gains packaged '
+                    + ' '.join(f'--set {o}' for o in MATRIX_CHOSEN).replace(', ', ',')):
+        assert command in text, command
+
+
+def test_the_page_table_is_what_the_runs_give(matrix_runs):
+    """Each row of the page's NO-ILC table: the PID's errors, the design's, the factors."""
+    text = PAGE.read_text()
+    for name in ('realistic', 'realistic_delay_2', 'realistic_mode_50Hz', 'mode_50Hz'):
+        baseline, design, status, _ = matrix_runs[name]
+        assert status == 'complete', name
+        ratio = factors(matrix_runs[name])
+        row = (' | ' + ' / '.join(um(baseline[e]) for e in ERRORS) + ' | '
+               + ' / '.join(um(design[e]) for e in ERRORS) + ' | '
+               + ' / '.join(f'{ratio[e]:.1f}' for e in ERRORS) + ' |')
+        assert row in text, (name, row)
+
+
+def test_it_completes_every_realistic_scenario_and_wins_by_the_page_s_ranges(matrix_runs):
+    """All 11 complete; 18-20x in e_d, 22-32x in e_x and e_y on the seven others; 10x or more
+    in every error on the nine without the 50 Hz mode; 3.3-4.3 um of e_d with it."""
+    assert all(run[2] == 'complete' for run in matrix_runs.values())
+    others = [n for n in matrix_runs if 'mode_50Hz' not in n and n not in (
+        'realistic', 'realistic_delay_2')]
+    assert len(others) == 7
+    for name in others:
+        ratio = factors(matrix_runs[name])
+        assert 18.0 < ratio['e_d'] < 20.0, name
+        assert all(22.0 < ratio[e] < 32.0 for e in ('e_x', 'e_y')), name
+    for name, run in matrix_runs.items():
+        below_ten = [e for e, r in factors(run).items() if r < 10.0]
+        assert (below_ten != []) == ('mode_50Hz' in name), name
+        if 'mode_50Hz' in name:
+            assert 3.3e-6 < run[1]['e_d'] < 4.3e-6, name
+
+
+def test_friction_in_the_model_converges_in_5_trials_instead_of_20(matrix_runs):
+    """With it e_d at trial 5 is within 10 % of trial 100's; without, trial 10's is more than
+    3x and trial 20's within 10 %; the worst over 10-100 is 3.2x higher without."""
+    scenario = scenarios.named_scenarios(load_scenario())['realistic']
+    with_friction = [row['maxae'] for row in matrix_runs['realistic'][3]]
+    lti = compare('realistic', scenario, TIME_INVARIANT)
+    without = [row['maxae'] for row in lti[3]]
+    assert lti[2] == 'complete'
+    assert with_friction[4] < 1.1 * with_friction[-1] and with_friction[3] > 1.1 * with_friction[-1]
+    assert without[9] > 3.0 * without[-1] and without[19] < 1.1 * without[-1]
+    assert 3.15 < lti[1]['e_d'] / matrix_runs['realistic'][1]['e_d'] < 3.25
+
+
+def test_on_held_out_draws_it_completes_11_of_12():
+    """Draw 4 diverges, draw 9 drifts and loses in e_d and e_y; the others win 5.8-24x in e_x,
+    as does draw 9; the design chosen on the matrix diverges on 6 of them."""
+    runs = {name: compare(name, s, trials=DRAW_TRIALS) for name, s in held_out().items()}
+    assert [n for n, r in runs.items() if r[2] != 'complete'] == ['draw 4']
+    assert [n for n, r in runs.items() if r[2] == 'complete' and factors(r)['e_d'] < 1.0] == [
+        'draw 9']
+    assert factors(runs['draw 9'])['e_y'] < 1.0
+    e_x = [factors(r)['e_x'] for n, r in runs.items() if n != 'draw 4']
+    assert 5.8 < min(e_x) and max(e_x) < 24.5
+    chosen = {name: compare(name, s, MATRIX_CHOSEN, DRAW_TRIALS)[2]
+              for name, s in held_out().items()}
+    assert sum(status != 'complete' for status in chosen.values()) == 6
+
+
+def test_the_design_chosen_on_the_matrix_wins_12x_on_all_11(matrix_runs):
+    """With the nominal friction and a 25 Hz Q it beats the PID by 12x or more everywhere."""
+    named = scenarios.named_scenarios(load_scenario())
+    for name in scenarios.REALISTIC_SCENARIOS:
+        run = compare(name, named[name], MATRIX_CHOSEN)
+        assert run[2] == 'complete', name
+        assert min(factors(run).values()) > 12.0, name
