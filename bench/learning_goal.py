@@ -7,7 +7,8 @@ learning law on that same feedback, fixed (as the two-stage design of ``gantry-t
 Prints, per scenario, the worst MaxAE over iterations ``--first``..N of the trajectory error
 e_d and of the tracking errors e_x and e_y of each, the PID's over the design's (the factor
 the design beats it by; below 1 it loses), and the design's status (diverged or tripped: the
-first trial that did). The learning parameters are the scenario file's, changed with
+first trial that did), then the floor that each level of encoder noise sets
+(:func:`noise_floor`). The learning parameters are the scenario file's, changed with
 ``--set``, or those of a gain file (``--gains FILE``, read as a ``--config`` file before the
 ``--set`` ones; ``--gains packaged``: the law's packaged realistic-tuned file), whose
 feedback part is ignored; a feedback gain given with ``--set`` is refused, since the
@@ -34,6 +35,8 @@ from typing import Any
 
 from pathlib import Path
 
+import numpy as np
+
 from gantry_experiments.studies import methods, scenarios, scores
 from gantry_experiments.studies.gains import GainSet, packaged_tuned_folder
 from gantry_experiments.tune import two_stage
@@ -47,6 +50,27 @@ FEEDBACK = 'pid'
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
     """Return the worst MaxAE of e_d, e_x and e_y over iterations ``first``..N (inf: diverged)."""
     return {error: scores.worst_of(rows, key, first) for error, key in scores.ERRORS.items()}
+
+
+def noise_floor(noise: float, samples: int, trials: int, draws: int = 64,
+                seed: int = 0) -> dict[str, float]:
+    """
+    Return the floor the encoder noise sets on the worst MaxAE of e_d, e_x and e_y (m).
+
+    A stage whose true position follows the reference exactly still measures the noise:
+    e_x = (n1 + n2) / 2, e_y = n3, e_d = |e_x - e_y| / sqrt(2), with n white, ``noise`` m RMS
+    per encoder and sample (as the plant draws it). The floor is the mean, over ``draws``
+    draws, of the highest |e| over ``trials`` trials of ``samples`` samples: what the bench's
+    worst MaxAE over those trials reads on such a stage.
+    """
+    rng = np.random.default_rng(seed)
+    peaks = {error: 0.0 for error in scores.ERRORS}
+    for _ in range(draws):
+        n = rng.normal(0.0, noise, (trials * samples, 3))
+        e_x, e_y = 0.5 * (n[:, 0] + n[:, 1]), n[:, 2]
+        for error, e in (('e_d', (e_x - e_y) / math.sqrt(2.0)), ('e_x', e_x), ('e_y', e_y)):
+            peaks[error] += float(np.max(np.abs(e))) / draws
+    return peaks
 
 
 def fixed_feedback(law: str, base: Scenario) -> tuple[dict[str, Any], GainSet]:
@@ -141,6 +165,11 @@ def main(argv: list[str] | None = None) -> int:
         baseline, design, status = compare(scenario, args.law, feedback, alone, args.trials,
                                            args.first)
         print(row_text(name, baseline, design, status) + text, flush=True)
+    levels = sorted({s.plant.encoder_noise for s, _ in runs.values()} - {0.0})
+    for level in levels:
+        floor = noise_floor(level, base.timing.samples_per_trial, args.trials - args.first + 1)
+        print(f'noise floor of {level:g} m RMS over iterations {args.first}..{args.trials} '
+              '(µm): ' + ', '.join(f'{e} {v * 1e6:.4f}' for e, v in floor.items()))
     print(f'{time.perf_counter() - start:.0f} s')
     return 0
 

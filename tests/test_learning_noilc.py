@@ -6,6 +6,7 @@ draws, and against the same design without its friction term or with a higher Q.
 Every run is offline and deterministic.
 """
 
+import math
 import sys
 from pathlib import Path
 
@@ -28,6 +29,9 @@ TIME_INVARIANT = ['noilc.model_coulomb_friction:=[0.0, 0.0, 0.0]']
 MATRIX_CHOSEN = ['noilc.model_coulomb_friction:=[5.0, 6.0, 4.0]', 'noilc.q_cutoff:=25',
                  'noilc.input_weight:=10', 'noilc.change_weight:=300']
 """The design chosen on the matrix's scenarios alone (the page's --set arguments)."""
+FLOOR_DESIGN = ['noilc.q_cutoff:=80', 'noilc.q_passes:=1', 'noilc.input_weight:=0',
+                'noilc.change_weight:=100', 'noilc.model_coulomb_friction:=[5.0, 6.0, 4.0]']
+"""A design for a plant without the 50 Hz mode (the page's --set arguments)."""
 PAGE = ROOT / 'docs' / 'tuning.md'
 PID_RUNS: dict[str, dict] = {}
 
@@ -94,7 +98,10 @@ def test_the_packaged_file_is_the_design_on_the_fixed_pid():
 def test_the_page_shows_the_commands():
     """The page gives the bench commands that reproduce its NO-ILC figures."""
     text = ' '.join(PAGE.read_text().split())
-    for command in ('python bench/learning_goal.py --law noilc --gains packaged',
+    floor = ('python bench/learning_goal.py --law noilc --gains packaged '
+             + ' '.join(f'--set {o}' for o in FLOOR_DESIGN).replace(', ', ',')
+             + ' --scenarios realistic,encoder_noise_10nm')
+    for command in (floor, 'python bench/learning_goal.py --law noilc --gains packaged',
                     'python bench/learning_goal.py --law noilc --gains packaged --draws 12 '
                     '--seed 11 --trials 50',
                     'python bench/learning_goal.py --law noilc --gains packaged '
@@ -168,3 +175,29 @@ def test_the_design_chosen_on_the_matrix_wins_12x_on_all_11(matrix_runs):
         run = compare(name, named[name], MATRIX_CHOSEN)
         assert run[2] == 'complete', name
         assert min(factors(run).values()) > 12.0, name
+
+
+def test_the_noise_floor_of_one_sample_is_the_mean_absolute_noise():
+    """One sample: E|e| = sqrt(2 / pi) times e's RMS: sigma / sqrt(2), sigma, sigma sqrt(3) / 2."""
+    sigma = 1e-8
+    floor = learning_goal.noise_floor(sigma, 1, 1, draws=40000, seed=3)
+    rms = {'e_x': sigma / 2 ** 0.5, 'e_y': sigma, 'e_d': sigma * 3 ** 0.5 / 2}
+    for error, value in rms.items():
+        assert floor[error] == pytest.approx((2 / math.pi) ** 0.5 * value, rel=0.02), error
+
+
+def test_without_the_50_hz_mode_a_design_comes_within_2_6x_of_the_noise_floor(matrix_runs):
+    """Q at 80 Hz, the nominal friction: 1.3-2.6x the floor of 10 nm on both noisy scenarios,
+    where the packaged design is 27-145x above it; with the 50 Hz mode it diverges."""
+    named = scenarios.named_scenarios(load_scenario())
+    floor = learning_goal.noise_floor(1e-8, load_scenario().timing.samples_per_trial,
+                                      TRIALS - FIRST + 1)
+    assert floor == pytest.approx({'e_d': 40.0e-9, 'e_x': 32.3e-9, 'e_y': 46.3e-9}, rel=0.01)
+    for name in ('realistic', 'encoder_noise_10nm'):
+        _, design, status, _ = compare(name, named[name], FLOOR_DESIGN)
+        assert status == 'complete', name
+        ratios = [design[e] / floor[e] for e in ERRORS]
+        assert 1.25 < min(ratios) and max(ratios) < 2.6, (name, ratios)
+        packaged = [matrix_runs[name][1][e] / floor[e] for e in ERRORS]
+        assert 26.5 < min(packaged) and max(packaged) < 146.0, (name, packaged)
+    assert compare('mode_50Hz', named['mode_50Hz'], FLOOR_DESIGN)[2].startswith('diverged')
