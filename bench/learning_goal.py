@@ -44,7 +44,7 @@ from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import load_scenario, parse_override
 
 FEEDBACK = 'pid'
-"""The fixed feedback's law, and the baseline the design is compared with."""
+"""The baseline every design is compared with: the packaged realistic-tuned PID alone."""
 
 
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
@@ -82,6 +82,11 @@ def fixed_feedback(law: str, base: Scenario) -> tuple[dict[str, Any], GainSet]:
 def gain_file(law: str, name: str) -> Path:
     """Return the gain file ``name`` (``packaged``: the law's packaged realistic-tuned one)."""
     return packaged_tuned_folder() / f'{law}.yaml' if name == 'packaged' else Path(name)
+
+
+def baseline_pid(base: Scenario) -> GainSet:
+    """Return the packaged realistic-tuned PID alone (GIST-ILC's own feedback is GST's)."""
+    return fixed_feedback('pid_ilc', base)[1]
 
 
 def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
@@ -152,10 +157,12 @@ def main(argv: list[str] | None = None) -> int:
              for i, draw in enumerate(scenarios.draw_limits(args.draws, args.seed))}
             if args.draws else {name: (named[name], '') for name in args.scenarios.split(',')})
     two_stage.check_not_set(args.law, dict(map(parse_override, args.overrides)))
-    feedback, alone = fixed_feedback(args.law, base)
+    feedback, _ = fixed_feedback(args.law, base)
+    alone = baseline_pid(base)
     scalars = ', '.join(f'{k} {v:g}' for k, v in feedback.items() if isinstance(v, (int, float)))
-    print(f'{args.law} on the fixed {FEEDBACK} of {two_stage.default_feedback_file(args.law).name}'
-          f' ({scalars}), {args.trials} trials, worst MaxAE over iterations '
+    print(f'{args.law} on the fixed {two_stage.FEEDBACK_LAWS[args.law]} of '
+          f'{two_stage.default_feedback_file(args.law).name} ({scalars}) against the PID of '
+          f'pid.yaml alone, {args.trials} trials, worst MaxAE over iterations '
           f'{args.first}..{args.trials} (µm); --gains {args.gains or "none"}; '
           f'--set {" ".join(args.overrides) or "none"}')
     print(f'{"scenario":22s} {"PID e_d":>9s} {"e_x":>9s} {"e_y":>9s} | {"design e_d":>9s} '

@@ -170,3 +170,27 @@ def test_learning_goal_bench_puts_the_design_on_the_pids_own_feedback(capsys):
     with pytest.raises(ConfigError, match='bandwidth'):
         learning_goal.main(['--law', 'pid_ilc', '--trials', '3', '--first', '2',
                             '--set', 'pid_ilc.bandwidth:=20', *tiny])
+
+
+def test_learning_goal_bench_compares_every_law_with_the_same_pid(capsys):
+    """GIST-ILC runs on its own fixed GST and is compared with the PID alone, as PD-ILC is; a
+    gain file of another law is refused; --draws runs held-out draws, each named."""
+    tiny = ['--set', 'samples_per_trial:=300', '--set', SHORT_TRIAL_ALLOWED]
+    common = ['--trials', '2', '--first', '1', '--scenarios', 'realistic', *tiny]
+    assert learning_goal.main(['--law', 'pid_ilc', *common]) == 0
+    pid_ilc = [line.split() for line in capsys.readouterr().out.splitlines()
+               if line.startswith('realistic ')]
+    assert learning_goal.main(['--law', 'gist', '--gains', 'packaged', *common]) == 0
+    out = capsys.readouterr().out
+    gist = [line.split() for line in out.splitlines() if line.startswith('realistic ')]
+    assert 'gist on the fixed gst of gst.yaml' in out
+    assert gist[0][1:4] == pid_ilc[0][1:4] and gist[0][5:8] != pid_ilc[0][5:8]
+    with pytest.raises(SystemExit):
+        learning_goal.main(['--law', 'noilc', '--gains',
+                            str(learning_goal.gain_file('pid', 'packaged')), *common])
+    assert 'holds law pid, not noilc' in capsys.readouterr().err
+    assert learning_goal.main(['--law', 'noilc', '--gains', 'packaged', '--draws', '2',
+                               '--trials', '2', '--first', '1', *tiny]) == 0
+    draws = [line for line in capsys.readouterr().out.splitlines() if line.startswith('draw ')]
+    assert [line.split()[1] for line in draws] == ['0', '1']
+    assert all(' samples, loop ' in line and ' Hz, force ' in line for line in draws)
