@@ -378,3 +378,32 @@ def test_a_wall_clock_run_adds_its_latency_figure_and_table(run_dir, reported, t
                        '0.020 | 1.750 |')
     assert rows[2].startswith('| 2 | 1 | 0 | 2 | 0 | 0 | 1 | 1 | 0.150 | 0.925 |')
     assert len(rows) == 1 + TRIALS  # the header, then one row per iteration
+
+
+def test_a_learning_run_records_its_convergence_condition_and_the_report_plots_it(tmp_path):
+    """A PD-ILC run writes its checks (design and plant) before it starts; the report draws
+    them; a GIST run writes none; a damaged record is refused, naming its file."""
+    from ilc_core import convergence
+    from ilc_core.results import CHECKS_FILE
+    from ilc_core.scenario_file import load_scenario
+    overrides = ['controller.law:=pid_ilc', f'samples_per_trial:={SAMPLES}',
+                 'timing.allow_short_trial:=true']
+    out = tmp_path / 'pid_ilc'
+    args = [a for o in overrides for a in ('--set', o)]
+    assert experiment_main(['--backend', 'offline', '--trials', '2', '--out', str(out),
+                            '--quiet', *args]) == 0
+    written = json.loads((out / CHECKS_FILE).read_text())
+    expected = [convergence.check_record(c)
+                for c in convergence.checks(load_scenario(None, overrides))]
+    assert [e['source'] for e in written] == ['design', 'plant']
+    assert written == json.loads(json.dumps(expected))
+    text = report.write_report(out).read_text()
+    check_png(out / 'fig_learning_condition.png')
+    assert '](fig_learning_condition.png)' in text and '|Q (1 - L PS)|' in text
+    gist = tmp_path / 'gist'
+    assert experiment_main(['--backend', 'offline', '--trials', '1', '--out', str(gist),
+                            '--quiet', *args[2:]]) == 0
+    assert not (gist / CHECKS_FILE).exists()
+    (out / CHECKS_FILE).write_text(json.dumps([{**written[0], 'magnitude': [[1.0]]}]))
+    with pytest.raises(report.ReportError, match=CHECKS_FILE):
+        report.write_report(out)

@@ -43,12 +43,15 @@ a time (PS_jj; the X1-X2 coupling is not in it).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from gantry_common.files import atomic_write_text
 from gantry_common.filters import butterworth2
 from gantry_common.spec import ConfigError
 from gist_controller.laws import pid, pid_ilc
@@ -57,6 +60,7 @@ from gist_controller.laws.noilc import MICROMETRE
 from ilc_core import frf_model
 from ilc_core.convergence_lifted import lifted_check, plant_responses
 from ilc_core.identify import load_frf
+from ilc_core.results import CHECKS_FILE
 from ilc_core.scenario import Scenario
 
 SOURCES = ('design', 'plant', 'frf')
@@ -285,13 +289,33 @@ def check(scenario: Scenario, source: str = 'design', frf_path: Path | None = No
     return ConvergenceCheck(law, label, freqs_hz, condition(q, learned), radius, norm, note)
 
 
+def checks(scenario: Scenario, sources: tuple[str, ...] = ('design', 'plant'),
+           lifted: bool = True) -> list[ConvergenceCheck]:
+    """Return the checks of the scenario's design on each of ``sources`` ([]: no learning)."""
+    if scenario.law not in LEARNING_LAWS:
+        return []
+    found = [check(scenario, source, lifted=lifted and source == 'plant') for source in sources]
+    return [c for c in found if c is not None]
+
+
 def violations(scenario: Scenario, sources: tuple[str, ...] = ('design', 'plant'),
                lifted: bool = True) -> list[ConvergenceCheck]:
     """Return the checks of the scenario's design that fail, on each of ``sources``."""
-    if scenario.law not in LEARNING_LAWS:
-        return []
-    checks = [check(scenario, source, lifted=lifted and source == 'plant') for source in sources]
-    return [c for c in checks if c is not None and not c.converges]
+    return [c for c in checks(scenario, sources, lifted) if not c.converges]
+
+
+def check_record(found: ConvergenceCheck) -> dict[str, Any]:
+    """Return one check as the JSON record ``gantry-report`` plots (magnitude per axis)."""
+    return {'law': found.law, 'source': found.source, 'converges': found.converges,
+            'maximum': found.maximum, 'frequency_of_maximum': found.frequency_of_maximum,
+            'lifted_radius': found.lifted_radius, 'summary': found.summary(),
+            'freqs_hz': found.freqs_hz.tolist(), 'magnitude': found.magnitude.tolist()}
+
+
+def write_checks(root: Path, found: list[ConvergenceCheck]) -> None:
+    """Write the checks of a run into its results folder (:data:`CHECKS_FILE`)."""
+    atomic_write_text(Path(root) / CHECKS_FILE,
+                      json.dumps([check_record(c) for c in found], indent=1) + '\n')
 
 
 def warning_line(failed: ConvergenceCheck) -> str:

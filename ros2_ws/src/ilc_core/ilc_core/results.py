@@ -34,9 +34,11 @@ METRICS = 'metrics.csv'
 SERIES_DIR = 'series'
 MEMORY_DIR = 'memory'
 ALLOWED_BEFORE = ('logs',)
+"""What a new results folder may already hold: the node logs of its own run."""
 SOURCES = 'scenario_sources.json'
 """Where each scenario value came from: {name: packaged file, --config file or --set}."""
-"""What a new results folder may already hold: the node logs of its own run."""
+CHECKS_FILE = 'convergence.json'
+"""A learning run's convergence checks (ilc_core.convergence.write_checks)."""
 
 
 class ResultsError(RuntimeError):

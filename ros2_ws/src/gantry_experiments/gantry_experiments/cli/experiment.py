@@ -36,7 +36,7 @@ from gantry_experiments.runner.supervisor import (DEFAULT_EXECUTOR, LAYOUTS, LOG
 from ilc_core.experiment import TrialFailed
 from ilc_core.memory import InvalidMemory
 from ilc_core.offline import run_offline_experiment
-from ilc_core.convergence import violations, warning_line
+from ilc_core.convergence import checks, warning_line, write_checks
 from ilc_core.scenario import command_limit_note
 from ilc_core.results import SUMMARY, ResultsError, check_output_folder, write_sources
 
@@ -170,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
         note = command_limit_note(scenario)
         if note is not None:
             print(f'gantry-experiment: warning: {note}', file=sys.stderr)
-        for failed in violations(scenario):  # PD-ILC and NO-ILC: before anything runs
+        conditions = checks(scenario)  # PD-ILC and NO-ILC: before anything runs
+        for failed in (c for c in conditions if not c.converges):
             print(f'gantry-experiment: warning: {warning_line(failed)}', file=sys.stderr)
         if scenario.clock.wall and args.backend == 'offline':
             raise ConfigError(f'{CLOCK_PARAMETER} = {WALL!r}: the wall clock paces the '
@@ -204,6 +205,8 @@ def run(args: argparse.Namespace) -> int:
                       f'{args.out / LOG_DIR}', file=sys.stderr)
                 return status
         write_sources(args.out, scenario_sources(args.config, args.overrides))
+        if conditions:
+            write_checks(args.out, conditions)
     except (ConfigError, ResultsError, InvalidMemory, GraphError, TrialFailed) as exc:
         return refuse('gantry-experiment', exc)
     except Terminated as exc:

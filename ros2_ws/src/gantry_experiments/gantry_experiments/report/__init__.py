@@ -33,7 +33,8 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gantry_experiments.report.figures import (CARRIAGES, FIGURES, WALL_FIGURES,
+from gantry_experiments.report.figures import (CARRIAGES, FIGURES, LEARNING_FIGURES,
+                                               WALL_FIGURES,
                                                figure_error_convergence,
                                                figure_reference, figure_sliding,
                                                figure_sliding_convergence, figure_tracking,
@@ -84,7 +85,7 @@ def write_report(folder: Path, from_bags: bool = False) -> Path:
     run = load_run(Path(folder), from_bags)
     try:
         for key, fig in make_figures(run).items():
-            _save_figure(fig, run.folder / {**FIGURES, **WALL_FIGURES}[key])
+            _save_figure(fig, run.folder / {**FIGURES, **WALL_FIGURES, **LEARNING_FIGURES}[key])
         path = run.folder / REPORT
         atomic_write_text(path, report_markdown(run))
     except OSError as exc:

@@ -32,6 +32,8 @@ FIGURES = {
 """The PNG file of each figure, written beside report.md."""
 WALL_FIGURES = {'wall_latency': 'fig_wall_latency.png'}
 """The figure of a wall-clock run only: latency histograms and overruns per iteration."""
+LEARNING_FIGURES = {'learning_condition': 'fig_learning_condition.png'}
+"""The figure of a PD-ILC or NO-ILC run only: its convergence condition over frequency."""
 
 CARRIAGES = ('X1', 'X2', 'Y')
 """Display names of the carriages, in :data:`AXES` order."""
@@ -310,11 +312,40 @@ def figure_wall_latency(entries: dict[int, dict[str, Any]]) -> Figure:
     return fig
 
 
+def figure_learning_condition(conditions: list[dict[str, Any]]) -> Figure:
+    """
+    Return |Q (1 - L PS)| per carriage over frequency, on each source the run was checked on.
+
+    Below 1 at every frequency the memory contracts from trial to trial there (NO-ILC's
+    verdict is its lifted radius, named in the legend); the line at 1 is the limit.
+    """
+    fig = _new_figure(7.5, 4.5)
+    ax = fig.subplots()
+    for n, entry in enumerate(conditions):
+        magnitude = np.asarray(entry['magnitude'], dtype=float)
+        radius = entry.get('lifted_radius')
+        verdict = 'converges' if entry['converges'] else 'does NOT converge'
+        where = entry['source'] + (f', lifted radius {max(radius):.3g}' if radius else '')
+        for j, name in enumerate(CARRIAGES):
+            ax.loglog(entry['freqs_hz'], magnitude[:, j], color=_COLOURS[j],
+                      linestyle=_STYLES[n % len(_STYLES)],
+                      label=f'{name}, {where}: {verdict}')
+    ax.axhline(1.0, color='black', linewidth=0.8)
+    peak = max(float(np.max(entry['magnitude'])) for entry in conditions)
+    ax.set_ylim(1e-4, max(2.0, 1.5 * peak))  # where Q has cut the learning, nothing to see
+    _finish_axes(ax, 'Convergence condition of the learning', '|Q (1 - L PS)|',
+                 xlabel='frequency [Hz]')
+    fig.suptitle(f'{conditions[0]["law"]} - convergence condition')
+    return fig
+
+
 def make_figures(run: RunData) -> dict[str, Figure]:
-    """Return every figure of the report, keyed like :data:`FIGURES` (and WALL_FIGURES)."""
+    """Return every figure of the report, keyed like :data:`FIGURES` (and the optional ones)."""
     selected = select_iterations(run.iterations)
     wall = wall_entries(run)
-    return ({'wall_latency': figure_wall_latency(wall)} if wall else {}) | {
+    learning = ({'learning_condition': figure_learning_condition(run.conditions)}
+                if run.conditions else {})
+    return learning | ({'wall_latency': figure_wall_latency(wall)} if wall else {}) | {
         'reference': figure_reference(run.records[run.iterations[0]]),
         'trajectory': figure_trajectory(run.records[run.detail]),
         'tracking': figure_tracking(run.records, selected, run.detail),

@@ -8,6 +8,7 @@ per iteration) or raises :class:`ReportError` saying why the folder cannot be re
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ import numpy as np
 from gantry_common.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
                                      TRIAL_SUMMARY, diagnostics_topic)
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import SERIES_DIR, SUMMARY, read_series, series_file_name
+from ilc_core.results import CHECKS_FILE, SERIES_DIR, SUMMARY, read_series, series_file_name
 from ilc_core.trial import TrialRecord
 
 BAGS_DIR = 'bags'
@@ -44,6 +45,7 @@ class RunData:
     records: dict[int, TrialRecord]               # iteration -> per-sample data
     metrics: dict[int, dict[str, float]]          # iteration -> METRIC_KEYS values
     summary: dict[str, Any] = field(default_factory=dict)  # summary.json, {} if absent
+    conditions: list[dict[str, Any]] = field(default_factory=list)  # convergence.json
 
     @property
     def iterations(self) -> list[int]:
@@ -306,8 +308,26 @@ def load_run(folder: Path, from_bags: bool = False) -> RunData:
         raise ReportError(f'{folder}: {what}')
     has_series = (folder / SERIES_DIR).is_dir() and any((folder / SERIES_DIR).iterdir())
     if from_bags or (not has_series and (folder / BAGS_DIR).is_dir()):
-        return load_bag_run(folder)
-    return load_series_run(folder)
+        run = load_bag_run(folder)
+    else:
+        run = load_series_run(folder)
+    return dataclasses.replace(run, conditions=load_conditions(folder))
+
+
+def load_conditions(folder: Path) -> list[dict[str, Any]]:
+    """Return the learning design's convergence checks of the run ([] if it wrote none)."""
+    path = folder / CHECKS_FILE
+    if not path.is_file():
+        return []
+    try:
+        found = json.loads(path.read_text())
+        for entry in found:
+            magnitude = np.asarray(entry['magnitude'], dtype=float)
+            if magnitude.shape != (len(entry['freqs_hz']), 3):
+                raise ValueError(f'magnitude of shape {magnitude.shape}')
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ReportError(f'{path}: not a convergence record: {exc}') from None
+    return found
 
 
 # Selection -------------------------------------------------------------------------------

@@ -11,7 +11,8 @@ from gantry_common.interface import TRIAL_SUMMARY
 from gantry_common.spec import ConfigError
 from gantry_common.interface import AXES
 from gantry_common.wall_figures import SUMMARY_PREFIX
-from gantry_experiments.report.figures import FIGURES, WALL_FIGURES, wall_entries
+from gantry_experiments.report.figures import (FIGURES, LEARNING_FIGURES, WALL_FIGURES,
+                                               wall_entries)
 from gantry_experiments.report.loaders import BAGS_DIR, RunData, select_iterations
 from gist_controller.laws import law_named
 from ilc_core.metrics import METRIC_KEYS
@@ -112,7 +113,12 @@ def report_markdown(run: RunData) -> str:
         'Wall clock - left: the share of commands per state-to-command latency, per '
         'iteration (the last bin also counts every longer one); right: the deadlines each '
         'carriage missed per iteration (the plant held its last command).')
-    figures = {**FIGURES, **(WALL_FIGURES if wall else {})}
+    captions['learning_condition'] = (
+        'Learning - the convergence condition |Q (1 - L PS)| of each carriage over frequency, '
+        'on the design model and on the plant linearised at rest: below 1 the memory '
+        'contracts from trial to trial (checked before the run).')
+    figures = {**FIGURES, **(WALL_FIGURES if wall else {}),
+               **(LEARNING_FIGURES if run.conditions else {})}
     out += ['## Figures', '']
     for key, name in figures.items():
         out += [f'![{captions[key]}]({name})', '', f'*{captions[key]}*', '']
