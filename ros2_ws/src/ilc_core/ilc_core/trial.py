@@ -4,9 +4,9 @@ One trial's record: what every layout collects per sample, and what follows from
 The offline runner and the manager node both fill a :class:`TrialRecorder` sample by
 sample; the finished :class:`TrialRecord` gives the Table II metrics and the next
 memory, so both layouts derive their results through the same code. Before a record is
-scored, :meth:`TrialRecorder.problems` lists whatever makes it unfit to keep: missing or
-conflicting samples, non-finite values, commands that differ from what the controllers
-say they sent.
+scored, :meth:`TrialRecorder.problems` lists whatever makes it unfit to keep: missing
+samples, non-finite values, commands that differ from what the controllers say they sent.
+Conflicts between the nodes' tables are found before, by :func:`ilc_core.trial_records.assemble`.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ class TrialRecord:
 
 
 class TrialRecorder:
-    """Collect one trial sample by sample, in any order of arrival, exactly once each."""
+    """Collect one trial sample by sample, in any order, once each (a repeat is ignored)."""
 
     def __init__(self, trial: int, samples: int) -> None:
         """Prepare empty slots for ``samples`` samples of trial ``trial``."""
@@ -76,8 +76,6 @@ class TrialRecorder:
         self._state: list[tuple[Sequence[float], Sequence[float]] | None] = [None] * samples
         self._diag: list[list[AxisOutput | None]] = [[None] * len(AXES) for _ in range(samples)]
         self._commands: list[list[float | None]] | None = None
-        self.duplicates = 0
-        self.conflicts: list[str] = []
 
     def expect_commands(self) -> None:
         """Also check every axis's command of every sample against its output u."""
@@ -88,15 +86,10 @@ class TrialRecorder:
         if self._commands is not None:
             self._commands[k][axis] = u
 
-    def add_conflict(self, reason: str) -> None:
-        """Note data that contradicts what was recorded (the record cannot be kept)."""
-        self.conflicts.append(reason)
-
     def add_state(self, k: int, t: float, position: Sequence[float],
                   velocity: Sequence[float]) -> None:
         """Record the measurement of sample k taken at time t."""
         if self._state[k] is not None:
-            self.duplicates += 1
             return
         self._time[k] = t
         self._state[k] = (tuple(position), tuple(velocity))
@@ -104,14 +97,12 @@ class TrialRecorder:
     def add_reference(self, k: int, r: float, r_dot: float) -> None:
         """Record the reference of sample k."""
         if self._ref[k] is not None:
-            self.duplicates += 1
             return
         self._ref[k] = (r, r_dot)
 
     def add_output(self, k: int, axis: int, output: AxisOutput) -> None:
         """Record the controller output of one axis at sample k."""
         if self._diag[k][axis] is not None:
-            self.duplicates += 1
             return
         self._diag[k][axis] = output
 
@@ -127,9 +118,7 @@ class TrialRecorder:
 
         At most ``limit`` lines per kind, with the count of the rest.
         """
-        found = list(self.conflicts[:limit])
-        if len(self.conflicts) > limit:
-            found.append(f'{len(self.conflicts) - limit} more conflicts')
+        found: list[str] = []
         missing = self.missing()
         if missing:
             found.append(f'{missing} of {self.samples} samples incomplete')

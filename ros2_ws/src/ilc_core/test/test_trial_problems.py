@@ -60,9 +60,3 @@ def test_a_command_other_than_the_output_is_reported():
     (problem,) = rec.problems()
     assert 'command of x2 at sample 3 is 99.0' in problem
 
-
-def test_conflicts_are_listed_first():
-    """A noted conflict makes the record unfit even when it is complete."""
-    rec = full_recorder()
-    rec.add_conflict('conflicting /gantry/joint_states for sample 0')
-    assert rec.problems() == ['conflicting /gantry/joint_states for sample 0']

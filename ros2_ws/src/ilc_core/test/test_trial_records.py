@@ -108,6 +108,29 @@ def test_a_held_sample_the_plant_did_not_hold_is_a_problem():
         and '(held from sample 3)' in problems[0]
 
 
+def test_a_measurement_other_than_the_plants_is_listed_first():
+    """
+    A complete record that contradicts the plant's is unfit; the conflicts come first.
+
+    x2 measured another position at sample 3 than the plant published (a conflict between
+    the tables, not in what the recorder holds); the plant applied 99 A to y at sample 6,
+    which the tables' check and the recorder's each report, in that order.
+    """
+    applied = [controller_outputs(j)[:, U].copy() for j in range(3)]
+    applied[2][6] = 99.0
+    plant, controllers, (r, r_dot) = tables(applied)
+    data = controllers['x2'].data.copy()
+    data[3, api.CONTROLLER_RECORD_FIELDS.index('position')] = 0.5
+    controllers['x2'] = RecordTable(api.CONTROLLER_RECORD_FIELDS, data)
+    recorder, problems = assemble(ATTEMPT, TIMING, r, r_dot, plant, controllers)
+    assert recorder.missing() == 0
+    (own,) = recorder.problems()
+    assert own.startswith('command of y at sample 6 is 99.0, its controller sent u = ')
+    assert problems == [f'controller x2: position at sample 3 is 0.5, the plant has '
+                        f'{float(plant.column("pos_x2")[3])!r}',
+                        f'controller y: u at sample 6 is {float(controller_outputs(2)[6, U])!r}'
+                        ', the plant has 99.0', own]
+
 @pytest.mark.parametrize('held', [{'x1': (1,)}, {'y': (0, 1, 2)}])
 def test_holds_never_change_the_measured_or_reference_columns(held):
     plant, controllers, (r, r_dot) = tables([controller_outputs(j)[:, U] for j in range(3)])
