@@ -2,7 +2,8 @@
 #   make demo   set up (venv, locked install, colcon build), then run the experiment
 #   make test   set up, then run the whole test suite
 # Both are idempotent: each step re-runs only when its inputs changed.
-# Other targets: bench, docs (the manual, into site/), lock, clean.
+# Other targets: test-fast (the tests that start no ROS node), bench, docs (the manual, into
+# site/), lock, clean.
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -22,7 +23,7 @@ SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -nam
 # venv): the checkout's and the venv's absolute paths and the Python version.
 BUILD_ENV := $(WS)/build-env.txt
 
-.PHONY: demo test setup build clean lock bench docs FORCE
+.PHONY: demo test test-fast setup build clean lock bench docs FORCE
 
 demo: build
 	@out=$(DEMO_OUT); mkdir -p "$$(dirname "$$out")"; \
@@ -31,6 +32,11 @@ demo: build
 
 test: build
 	$(VPY) -m pytest $(PYTEST_ARGS)
+
+# The unit tier: every test but those marked graph (they start ROS 2 nodes; tests/conftest.py
+# marks each test that takes a ROS domain) and the stall matrix (already out of make test).
+test-fast: build
+	$(VPY) -m pytest -m 'not graph and not stall_matrix' $(PYTEST_ARGS)
 
 setup: $(VENV)/.installed
 

@@ -35,6 +35,18 @@ TEST_DOMAINS = range(20, 102)
 _PREFERRED = itertools.count(20 + (os.getpid() % 30) * 2)
 
 
+def pytest_collection_modifyitems(items) -> None:
+    """
+    Mark every test that takes a ROS domain (:func:`domain_id`, or :func:`ros` through it) graph.
+
+    A test needs its own domain only to start ROS 2 nodes, so the marker cannot be forgotten
+    on such a test: ``-m 'not graph'`` (``make test-fast``) leaves out all of them.
+    """
+    for item in items:
+        if 'domain_id' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.graph)
+
+
 @pytest.fixture
 def domain_id(monkeypatch) -> int:
     """
