@@ -22,6 +22,7 @@ from gantry_common import interface as api
 from gantry_common.messages import status_from_message
 from gantry_sim.plant_node import WATCHDOG_TIMEOUT
 from gantry_common.qos import latched_qos, monitor_qos
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.supervisor import (MAX_RESPAWNS, STOP_GRACE, RunReport,
                                                   graph_environment, graph_nodes, run_processes,
@@ -154,7 +155,7 @@ class GraphRun:
 
     def summary(self) -> dict:
         """Return the run's summary.json."""
-        return json.loads((self.out / 'summary.json').read_text())
+        return results.load_summary(self.out)
 
 
 class Watcher:

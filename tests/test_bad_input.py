@@ -8,7 +8,6 @@ state stays consistent.
 """
 
 import contextlib
-import json
 import os
 import stat
 import subprocess
@@ -34,6 +33,7 @@ from gantry_sim.plant_node import PlantNode
 from gist_controller.controller_node import ControllerNode
 from gist_controller.memory import LearningMemory, encode_memory
 from gantry_experiments.cli import experiment as cli
+from ilc_core import results
 from ilc_core.scenario_file import load_scenario
 from ilc_manager.manager_node import ManagerNode
 
@@ -254,7 +254,7 @@ def test_safety_envelope_trips_to_zero_force(tmp_path):
     code = cli.main(['--backend', 'offline', '--trials', '1', '--out', str(out), '--quiet',
                      '--set', 'plant.travel_limit:=0.05'])
     assert code == 2
-    summary = json.loads((out / 'summary.json').read_text())
+    summary = results.load_summary(out)
     assert summary['status'] == 'failed'
     assert 'travel limit' in summary['reason'] and 'beyond +-0.05 m' in summary['reason']
 
@@ -293,6 +293,6 @@ def test_output_folders_are_not_world_writable(tmp_path):
                          'timing.allow_short_trial:=true']) == 0
     finally:
         os.umask(old)
-    for folder in (out, out / 'series', out / 'memory'):
+    for folder in (out, out / results.SERIES_DIR, out / results.MEMORY_DIR):
         mode = stat.S_IMODE(folder.stat().st_mode)
         assert not mode & stat.S_IWOTH, oct(mode)

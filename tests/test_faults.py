@@ -31,6 +31,8 @@ from graph_harness import (GraphRun, Watcher, assert_same_iterations, deadline, 
                            run_processes_of)
 from gantry_experiments.cli import experiment as cli
 from gantry_experiments.bags.read import bag_info
+from ilc_core import results
+from ilc_core.memory import memory_file_name
 from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.graph import COMPOSED_NODE
 from gantry_experiments.runner.supervisor import STOP_GRACE, GraphError, run_graph
@@ -47,17 +49,12 @@ def uninterrupted(tmp_path_factory) -> list:
     out = tmp_path_factory.mktemp('reference') / 'run'
     assert cli.main(['--backend', 'offline', '--trials', str(TRIALS), '--out', str(out),
                      '--quiet']) == 0
-    return json.loads((out / 'summary.json').read_text())['iterations']
-
-
-def summary_of(out: Path) -> dict:
-    """Return the summary.json of a results folder."""
-    return json.loads((out / 'summary.json').read_text())
+    return results.load_summary(out)['iterations']
 
 
 def aborts_of(out: Path, trial: int) -> list[dict]:
     """Return the aborted attempts of one trial listed in summary.json."""
-    return [a for a in summary_of(out)['aborted_attempts'] if a['trial'] == trial]
+    return [a for a in results.load_summary(out)['aborted_attempts'] if a['trial'] == trial]
 
 
 def test_killed_controller_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_path,
@@ -74,10 +71,11 @@ def test_killed_controller_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_
         aborted = aborts_of(out, trial)
         assert 'no command from x2' in aborted[0]['reason']
         assert 'zero force' in aborted[0]['reason']
-        assert len(summary_of(out)['iterations']) == trial - 1  # the trial is not stored...
-        assert not (out / 'memory' / f'memory_for_trial_{trial + 1:04d}.json').exists()
+        # the trial is not stored...
+        assert len(results.load_summary(out)['iterations']) == trial - 1
+        assert not (out / results.MEMORY_DIR / memory_file_name(trial + 1)).exists()
         assert run.join() == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete'
     assert_same_iterations(summary['iterations'], uninterrupted)
 
@@ -91,7 +89,7 @@ def test_killed_plant_is_respawned_and_the_trial_rerun(ros, domain_id, tmp_path,
         trial = watcher.wait_for_sample(2, KILL_AT_SAMPLE, TRIALS - 1)
         run.kill(api.PLANT_NODE)
         assert run.join() == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete', summary.get('reason')
     aborted = aborts_of(out, trial)
     assert aborted, summary['aborted_attempts']
@@ -112,7 +110,7 @@ def test_the_killed_process_of_the_composed_controllers_is_respawned(ros, domain
         trial = watcher.wait_for_sample(2, KILL_AT_SAMPLE, TRIALS - 1)
         run.kill(COMPOSED_NODE)
         assert run.join() == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete', summary.get('reason')
     assert aborts_of(out, trial), summary['aborted_attempts']
     assert_same_iterations(summary['iterations'], uninterrupted)
@@ -130,9 +128,9 @@ def test_killed_plant_without_respawn_ends_the_run_with_the_reason(ros, domain_i
             run.join()
         # Seen by the supervisor, then every other process stopped.
         assert killed_at <= run.report.node_exit_seen_at <= run.finished_at
-    assert len(summary_of(out)['iterations']) < trial
-    assert not (out / 'series' / f'trial_{trial:04d}.csv').exists()
-    assert not (out / 'memory' / f'memory_for_trial_{trial + 1:04d}.json').exists()
+    assert len(results.load_summary(out)['iterations']) < trial
+    assert not (out / results.SERIES_DIR / results.series_file_name(trial)).exists()
+    assert not (out / results.MEMORY_DIR / memory_file_name(trial + 1)).exists()
 
 
 @pytest.mark.parametrize('moment', ['during', 'between'])
@@ -146,20 +144,20 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
             watcher.wait_for_sample(2, KILL_AT_SAMPLE, TRIALS - 1)
         else:
             watcher.harness.spin_until(
-                lambda: (out / 'summary.json').exists()
-                and len(summary_of(out)['iterations']) >= 2,
+                lambda: (out / results.SUMMARY).exists()
+                and len(results.load_summary(out)['iterations']) >= 2,
                 run_deadline(2), 'two finished trials')
         run.kill(api.MANAGER_NODE)
         assert run.join() != 0
-    done = len(summary_of(out)['iterations'])
-    assert summary_of(out)['status'] == 'running'  # killed: no chance to write anything
+    done = len(results.load_summary(out)['iterations'])
+    assert results.load_summary(out)['status'] == 'running'  # killed: no chance to write anything
     # Every completed trial's bag is readable (the open trial's, if any, is removed on
     # resume: a bag is written just before its trial's commit).
     for trial in range(1, done + 1):
         assert bag_info(out / 'bags' / f'trial_{trial:04d}')['message_count'] > 0
     assert run_graph(default_scenario_path(), [], TRIALS, out, 'one_process', domain_id=domain_id,
                      bag_storage='mcap', resume=True) == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete'
     assert summary['resumed_at'] == [done + 1]
     assert_same_iterations(summary['iterations'], uninterrupted)
@@ -207,11 +205,11 @@ def test_the_console_names_the_reason_of_a_failed_run(domain_id, tmp_path):
     assert cli.main(['--backend', 'offline', '--trials', '2', '--out', str(out), '--quiet',
                      '--set', 'samples_per_trial:=50', '--set',
                      'timing.allow_short_trial:=true']) == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     summary['iterations'].pop()
     summary['status'] = 'running'
-    (out / 'summary.json').write_text(json.dumps(summary))
-    memory = out / 'memory' / 'memory_for_trial_0002.json'
+    (out / results.SUMMARY).write_text(json.dumps(summary))
+    memory = out / results.MEMORY_DIR / memory_file_name(2)
     memory.write_text(memory.read_text().replace('"trial": 2', '"trial": 3'))
     done = subprocess.run(
         [str(Path(sys.prefix) / 'bin' / 'gantry-experiment'), '--trials', '2', '--out',
@@ -220,6 +218,6 @@ def test_the_console_names_the_reason_of_a_failed_run(domain_id, tmp_path):
         capture_output=True, text=True, timeout=run_deadline(1) + deadline(3 * STOP_GRACE))
     assert done.returncode != 0
     line = [x for x in done.stderr.splitlines() if 'the graph failed' in x]
-    assert line and 'memory_for_trial_0002.json' in line[0], done.stderr
+    assert line and memory_file_name(2) in line[0], done.stderr
     assert 'no reason given' not in line[0]
 

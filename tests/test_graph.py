@@ -20,10 +20,12 @@ from gantry_common import interface as api
 from graph_harness import deadline, option
 from gantry_experiments.cli import experiment as cli
 from gantry_experiments.bags.read import bag_info, read_topic
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.graph import COMPOSED_NODE
 from gantry_experiments.runner.supervisor import (GraphError, graph_environment, graph_nodes,
                                                   run_graph, run_processes)
+from ilc_core.memory import memory_file_name
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.results import read_series
 
@@ -35,7 +37,7 @@ TRIALS = 4
 
 def iterations(folder: Path) -> list[dict]:
     """Return the per-iteration entries of a results folder's summary.json."""
-    summary = json.loads((folder / 'summary.json').read_text())
+    summary = results.load_summary(folder)
     assert summary['status'] == 'complete', summary.get('reason')
     return summary['iterations']
 
@@ -73,7 +75,7 @@ def test_the_layouts_agree_bit_for_bit(offline_run, tmp_path, domain_id):
     assert logs == {api.PLANT_NODE, COMPOSED_NODE, api.MANAGER_NODE}, logs
     reference = iterations(offline_run)
     assert len(reference) == TRIALS
-    config = json.loads((composed / 'summary.json').read_text())['config']['timing']
+    config = results.load_summary(composed)['config']['timing']
     assert config['realtime'] is True and config['mode'] == 'lockstep'
     for folder in (multi, single, composed):
         entries = iterations(folder)
@@ -83,7 +85,7 @@ def test_the_layouts_agree_bit_for_bit(offline_run, tmp_path, domain_id):
             assert entry['rejected_commands'] == 0
     # The learned memories are the same files, byte for byte.
     for trial in range(2, TRIALS + 2):
-        name = f'memory/memory_for_trial_{trial:04d}.json'
+        name = f'{results.MEMORY_DIR}/{memory_file_name(trial)}'
         for folder in (multi, composed):
             assert (folder / name).read_bytes() == (offline_run / name).read_bytes()
 
@@ -97,7 +99,7 @@ def test_every_trial_has_a_bag_that_round_trips(offline_run, tmp_path, domain_id
         bag = out / 'bags' / f'trial_{trial:04d}'
         info = bag_info(bag)
         assert info['storage_id'] == 'sqlite3'
-        series = read_series(out / 'series' / f'trial_{trial:04d}.csv')
+        series = read_series(out / results.SERIES_DIR / results.series_file_name(trial))
         n = len(series['t'])
         counts = {topic: v['count'] for topic, v in info['topics'].items()}
         assert counts[api.JOINT_STATES] == n and counts[api.REFERENCE] == n
@@ -158,7 +160,7 @@ def test_cli_refuses_a_used_output_folder(tmp_path):
     """Nothing is overwritten: a folder holding a run is refused before any node starts."""
     out = tmp_path / 'used'
     out.mkdir()
-    (out / 'summary.json').write_text('{}')
+    (out / results.SUMMARY).write_text('{}')
     assert cli.main(['--trials', '1', '--out', str(out)]) == 2
 
 
@@ -178,7 +180,7 @@ def test_learning_options_act_the_same_on_the_graph(tmp_path, domain_id):
     assert run_graph(default_scenario_path(), overrides, 4, graph, 'one_process',
                      domain_id=domain_id, bag_storage='none') == 0
     assert iterations(graph) == iterations(offline)
-    summary = json.loads((graph / 'summary.json').read_text())
+    summary = results.load_summary(graph)
     assert summary['config']['learning']['gain_decay'] == 0.7
 
 
@@ -219,7 +221,7 @@ def test_live_diagnostics_publish_every_sample_and_change_nothing(ros, tmp_path,
         stop.set()
         listener.join()
     assert all(len(v) == 300 for v in seen.values()), {a: len(v) for a, v in seen.items()}
-    series = read_series(live / 'series' / 'trial_0001.csv')
+    series = read_series(live / results.SERIES_DIR / results.series_file_name(1))
     for axis in api.AXES:
         assert {m.axis for m in seen[axis]} == {axis}
         assert [m.u for m in seen[axis]] == series[f'{axis}_u'].tolist()

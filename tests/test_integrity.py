@@ -8,7 +8,6 @@ Foreign nodes on the run's domain: nothing they send reaches a stored trial.
   gone the trial is run again, and the final summary equals the offline runner's.
 """
 
-import json
 import math
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from gantry_common.cdr import encode_joint_state
 from gantry_common.qos import sample_qos
 from graph_harness import GraphRun, Watcher, deadline, option, run_deadline
 from gantry_experiments.cli import experiment as cli
+from ilc_core import results
 
 pytestmark = pytest.mark.graph
 
@@ -54,12 +54,13 @@ def offline(tmp_path_factory) -> list:
     out = tmp_path_factory.mktemp('offline') / 'run'
     assert cli.main(['--backend', 'offline', '--trials', str(TRIALS), '--out', str(out),
                      '--quiet']) == 0
-    return json.loads((out / 'summary.json').read_text())['iterations']
+    return results.load_summary(out)['iterations']
 
 
 def stored_files(out: Path) -> list[str]:
     """Return every series and memory file of a results folder."""
-    return sorted(p.name for folder in ('series', 'memory') for p in (out / folder).glob('*'))
+    return sorted(p.name for folder in (results.SERIES_DIR, results.MEMORY_DIR)
+                  for p in (out / folder).glob('*'))
 
 
 def test_a_foreign_node_at_start_ends_the_run_and_nothing_is_stored(ros, domain_id,
@@ -111,4 +112,4 @@ def test_a_foreign_node_mid_trial_aborts_the_attempt_and_the_rerun_is_exact(
     reasons = [a['reason'] for a in summary['aborted_attempts']]
     assert any('conflicting' in r or 'command rejected' in r for r in reasons), reasons
     assert summary['iterations'] == offline
-    assert not (out / 'series' / 'trial_0004.csv').exists()
+    assert not (out / results.SERIES_DIR / results.series_file_name(4)).exists()

@@ -10,7 +10,6 @@ layouts agree bit for bit.
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -19,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from graph_harness import deadline, run_deadline
+from ilc_core import results
 
 pytestmark = pytest.mark.graph
 
@@ -62,7 +62,7 @@ def experiment(env: dict[str, str], out: Path, *args: str,
 
 def iterations(folder: Path) -> list[dict]:
     """Return a complete run's iterations."""
-    summary = json.loads((folder / 'summary.json').read_text())
+    summary = results.load_summary(folder)
     assert summary['status'] == 'complete', summary.get('reason')
     assert summary['config']['controller']['law'] == 'pd_learn'
     assert summary['config']['pd_learn']['gamma'] == 1000.0
@@ -81,8 +81,9 @@ def test_plugin_law_runs_offline_and_on_the_graph_alike(plugin_env, tmp_path, do
     assert iterations(graph) == iterations(offline)
     rmse = [it['rmse'] for it in iterations(offline)]
     assert rmse[2] < 0.5 * rmse[0]  # its P-type learning acts: the error falls
-    for name in sorted(p.name for p in (offline / 'memory').iterdir()):
-        assert (graph / 'memory' / name).read_bytes() == (offline / 'memory' / name).read_bytes()
+    for name in sorted(p.name for p in (offline / results.MEMORY_DIR).iterdir()):
+        assert (graph / results.MEMORY_DIR / name).read_bytes() == \
+            (offline / results.MEMORY_DIR / name).read_bytes()
 
 
 def test_without_the_plugin_the_law_is_unknown(tmp_path):

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from gantry_experiments.cli import experiment as cli
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.supervisor import run_graph
 
@@ -25,7 +26,7 @@ SHORT = ['samples_per_trial:=300', 'timing.allow_short_trial:=true']
 
 def summary(folder: Path) -> dict:
     """Return a complete run's summary.json."""
-    data = json.loads((folder / 'summary.json').read_text())
+    data = results.load_summary(folder)
     assert data['status'] == 'complete', data.get('reason')
     return data
 
@@ -45,10 +46,11 @@ def test_built_in_law_on_the_graph_equals_offline(law, layout, tmp_path, domain_
     on_graph, off = summary(graph), summary(offline)
     assert on_graph['config']['controller']['law'] == law
     assert on_graph['iterations'] == off['iterations']
-    memories = sorted(p.name for p in (offline / 'memory').iterdir())
-    assert memories and memories == sorted(p.name for p in (graph / 'memory').iterdir())
+    memories = sorted(p.name for p in (offline / results.MEMORY_DIR).iterdir())
+    assert memories and memories == sorted(p.name for p in (graph / results.MEMORY_DIR).iterdir())
     for name in memories:
-        assert (graph / 'memory' / name).read_bytes() == (offline / 'memory' / name).read_bytes()
+        assert (graph / results.MEMORY_DIR / name).read_bytes() == \
+            (offline / results.MEMORY_DIR / name).read_bytes()
     rmse = [it['rmse'] for it in off['iterations']]
     if law == 'pid_ilc':  # the learning law learned: the error fell
         assert rmse[-1] < 0.9 * rmse[0]

@@ -15,6 +15,7 @@ import pytest
 
 from gantry_experiments.cli import experiment as cli
 from gantry_experiments.runner.supervisor import run_graph
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path
 
 pytestmark = pytest.mark.graph
@@ -28,7 +29,7 @@ LIMITS = ['samples_per_trial:=300', 'timing.allow_short_trial:=true', 'plant.com
 
 def summary(folder: Path) -> dict:
     """Return a complete run's summary.json."""
-    data = json.loads((folder / 'summary.json').read_text())
+    data = results.load_summary(folder)
     assert data['status'] == 'complete', data.get('reason')
     return data
 
@@ -46,11 +47,12 @@ def test_every_limit_on_the_graph_equals_offline(tmp_path, domain_id):
     assert plant['command_delay'] == 2 and plant['mode_frequency'] == [400.0, 350.0, 300.0]
     assert plant['encoder_noise'] == 1.6e-9 and plant['amplifier_bandwidth'] == 2000.0
     assert on_graph['iterations'] == off['iterations']
-    memories = sorted(p.name for p in (offline / 'memory').iterdir())
+    memories = sorted(p.name for p in (offline / results.MEMORY_DIR).iterdir())
     assert len(memories) >= TRIALS
-    assert memories == sorted(p.name for p in (graph / 'memory').iterdir())
+    assert memories == sorted(p.name for p in (graph / results.MEMORY_DIR).iterdir())
     for name in memories:
-        assert (graph / 'memory' / name).read_bytes() == (offline / 'memory' / name).read_bytes()
+        assert (graph / results.MEMORY_DIR / name).read_bytes() == \
+            (offline / results.MEMORY_DIR / name).read_bytes()
     default = tmp_path / 'default'
     assert cli.main(['--backend', 'offline', '--trials', '1', '--out', str(default), '--quiet',
                      '--set', 'samples_per_trial:=300', '--set',

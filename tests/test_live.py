@@ -28,6 +28,7 @@ from gantry_experiments.live.channels import FORWARDED, LIVE_TABLE2, LIVE_TRIAL
 from gantry_experiments.live.node import SUBPROTOCOL
 from gantry_experiments.live.scene import SCENE, SCENE_TYPE, frame_samples
 from gantry_experiments.runner.supervisor import LiveOptions, live_node_spec
+from ilc_core import results
 from ilc_core.metrics import METRIC_KEYS
 from ilc_core.results import read_series
 
@@ -225,7 +226,7 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
     # Every state message decodes and equals the series of its trial, in sample order.
     # Best effort at idle priority: on a loaded machine the view may drop samples (that is
     # what keeps the loop's speed), so what arrived is checked, not that all did.
-    runs = {n: read_series(out / 'series' / f'trial_{n:04d}.csv')
+    runs = {n: read_series(out / results.SERIES_DIR / results.series_file_name(n))
             for n in range(1, trials + 1)}
     received = split_trials(viewer.messages[api.JOINT_STATES])
     assert received, 'no state received'
@@ -243,7 +244,7 @@ def test_a_viewer_gets_the_topics_and_the_trials_samples(tmp_path, domain_id, mo
     for _, payload in viewer.messages[LIVE_TRIAL]:
         trial = json.loads(payload)
         number = trial['trial']
-        series = read_series(out / 'series' / f'trial_{number:04d}.csv')
+        series = read_series(out / results.SERIES_DIR / results.series_file_name(number))
         assert np.allclose(trial['t'], series['t'], rtol=0, atol=1e-12)
         exported = json.loads(json.dumps(live_channels.series_message(number, series)))
         del exported['t'], trial['t']  # k * Ts from the trajectory, or the series' own t
@@ -366,7 +367,7 @@ def test_the_live_view_joins_the_one_process_layout(tmp_path, domain_id):
         assert viewer.error is None, repr(viewer.error)
     finally:
         viewer.close()
-    runs = {n: read_series(out / 'series' / f'trial_{n:04d}.csv') for n in (1, 2)}
+    runs = {n: read_series(out / results.SERIES_DIR / results.series_file_name(n)) for n in (1, 2)}
     received = split_trials(viewer.messages[api.JOINT_STATES])
     assert received, 'no state received'
     for samples in received:
@@ -436,7 +437,7 @@ def check_export(run_dir: Path, trials: int) -> None:
 
     from gantry_experiments.live.export import main as export_main
     assert export_main([str(run_dir)]) == 0
-    summary = json.loads((run_dir / 'summary.json').read_text())
+    summary = results.load_summary(run_dir)
     for trial in range(1, trials + 1):
         channels: dict[str, dict] = {}
         messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap', channels)
@@ -447,7 +448,7 @@ def check_export(run_dir: Path, trials: int) -> None:
             assert bag_info['custom_data'][f'{topic}.effort'] == meaning
             assert channels[topic] == {'effort': meaning}
         assert api.EFFORT_MEANING[api.COMMAND].startswith('A: the motor current')
-        series = read_series(run_dir / 'series' / f'trial_{trial:04d}.csv')
+        series = read_series(run_dir / results.SERIES_DIR / results.series_file_name(trial))
         states = messages[api.JOINT_STATES]
         assert [deserialize_message(p, JointState).position[0] for _, p in states] == \
             series['pos_x1'].tolist()

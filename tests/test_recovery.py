@@ -35,6 +35,8 @@ from gantry_common import interface as api
 from graph_harness import GraphRun, Watcher, assert_same_iterations
 from gantry_experiments.cli import experiment as cli
 from gantry_experiments.bags.read import bag_info
+from ilc_core import results
+from ilc_core.memory import memory_file_name
 from ilc_core.scenario_file import default_scenario_path
 from gantry_experiments.runner.graph import COMPOSED_NODE
 from gantry_experiments.runner.supervisor import RunReport, run_graph
@@ -60,7 +62,7 @@ def offline_iterations(tmp_path_factory, trials: int, overrides=SHORT) -> list:
     overrides = [item for o in overrides for item in ('--set', o)]
     assert cli.main(['--backend', 'offline', '--trials', str(trials), '--out', str(out),
                      '--quiet', *overrides]) == 0
-    return json.loads((out / 'summary.json').read_text())['iterations']
+    return results.load_summary(out)['iterations']
 
 
 @pytest.fixture(scope='module')
@@ -81,16 +83,11 @@ def uninterrupted_six(tmp_path_factory) -> list:
     return offline_iterations(tmp_path_factory, 6, overrides=())
 
 
-def summary_of(out: Path) -> dict:
-    """Return the summary.json of a results folder."""
-    return json.loads((out / 'summary.json').read_text())
-
-
 def aborts_of(out: Path, trial: int) -> list[dict]:
     """Return the aborted attempts of one trial listed in summary.json."""
-    if not (out / 'summary.json').exists():
+    if not (out / results.SUMMARY).exists():
         return []
-    return [a for a in summary_of(out)['aborted_attempts'] if a['trial'] == trial]
+    return [a for a in results.load_summary(out)['aborted_attempts'] if a['trial'] == trial]
 
 
 NODES = {'plant': api.PLANT_NODE, 'controller': api.controller_node('x2')}
@@ -115,7 +112,7 @@ def test_a_stall_shorter_than_the_reset_deadline_is_recovered(ros, domain_id, tm
         finally:
             run.signal(NODES[which], signal.SIGCONT)
         assert run.join() == 0, run.report.failure
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete'
     assert re.search(ABORT_OF_A_STALL[which], aborts_of(out, trial)[0]['reason'])
     assert_same_iterations(summary['iterations'], uninterrupted_default)
@@ -138,7 +135,7 @@ def test_a_stall_past_the_reset_deadline_with_respawn_replaces_the_node(
         watcher.wait_for_sample(*STALL_AT, TRIALS - 1)
         run.signal(process, signal.SIGSTOP)  # never continued: the supervisor kills it
         assert run.join() == 0, run.report.failure
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete', summary.get('reason')
     assert_same_iterations(summary['iterations'], uninterrupted_default)
     assert run.report.restarted[0] == f'{process}: stalled', run.report.restarted
@@ -165,7 +162,7 @@ def test_a_stall_past_the_reset_deadline_without_respawn_names_the_node(ros, dom
     assert re.fullmatch(r'controller x2 did not answer the reset of trial [23] attempt [12] '
                         r'for 4\.\d s \(stalled or overloaded(; its reset service is not '
                         r'available)?\)', reason), reason
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'failed' and summary['reason'] == reason
 
 
@@ -190,7 +187,7 @@ def test_a_node_killed_at_every_phase_is_replaced_and_the_numbers_hold(
         watcher.wait_for_sample(6, KILL_AT, 6)
         run.kill(NODES[which])
         assert run.join() == 0, run.report.failure
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete', summary.get('reason')
     assert_same_iterations(summary['iterations'], uninterrupted_six)
     assert len(run.report.restarted) == len(PHASES) + 1, run.report.restarted
@@ -268,20 +265,21 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
             watcher.resume_manager()
             assert run.join() == 1
         failing = out / ('bags/trial_0002.partial' if bags == 'mcap' else
-                         'series/trial_0002.csv')
+                         f'{results.SERIES_DIR}/{results.series_file_name(2)}')
         reason = run.report.failure
         assert reason.startswith(f'No space left on device: {failing}'), reason
         if bags == 'mcap':  # the unfinished bag took the last bytes
             assert 'summary.json still says running: No space left on device' in reason
         filler.unlink()
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     if bags == 'none' or small_disk is None:
         assert summary['status'] == 'failed'
         assert summary['reason'].startswith(f'No space left on device: {failing}')
     assert [e['iteration'] for e in summary['iterations']] == [1]
     after = snapshot(out)
-    assert {'series/trial_0001.csv', 'memory/memory_for_trial_0002.json'} <= set(stored)
-    for name in set(stored) - {'summary.json'}:  # trial 1, its memory, its bag: untouched
+    assert {f'{results.SERIES_DIR}/{results.series_file_name(1)}',
+            f'{results.MEMORY_DIR}/{memory_file_name(2)}'} <= set(stored)
+    for name in set(stored) - {results.SUMMARY}:  # trial 1, its memory, its bag: untouched
         assert after[name] == stored[name], name
     if bags == 'mcap':
         assert bag_info(out / 'bags' / 'trial_0001')['message_count'] > 0
@@ -289,7 +287,7 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
     monkeypatch.undo()
     assert run_graph(default_scenario_path(), SHORT, TRIALS, out, 'one_process',
                      domain_id=domain_id, bag_storage=bags, resume=True) == 0
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     assert summary['status'] == 'complete' and summary['resumed_at'] == [2]
     assert_same_iterations(summary['iterations'], uninterrupted)
     if bags == 'mcap':
@@ -301,7 +299,6 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
 
 def inject_enospc(monkeypatch, out: Path, bags: str) -> Path:
     """Make the first write of trial 2 (its bag, or its series) fail as a full disk does."""
-    from ilc_core import results
     from ilc_manager import bag_writer
 
     if bags == 'mcap':
@@ -321,4 +318,4 @@ def inject_enospc(monkeypatch, out: Path, bags: str) -> Path:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         real_series(record, path)
     monkeypatch.setattr(results, 'write_series', write_series)
-    return out / 'series' / 'trial_0002.csv'
+    return out / results.SERIES_DIR / results.series_file_name(2)

@@ -20,6 +20,7 @@ from rclpy.clock import ClockType
 
 from gantry_common import interface as api
 from gantry_experiments.cli import experiment as cli
+from ilc_core import results
 from graph_harness import GraphRun
 
 pytestmark = pytest.mark.graph
@@ -32,7 +33,7 @@ SIM_TIME = ['use_sim_time:=true']
 
 def iterations(folder: Path) -> list[dict]:
     """Return the per-iteration entries of a results folder's summary.json."""
-    summary = json.loads((folder / 'summary.json').read_text())
+    summary = results.load_summary(folder)
     assert summary['status'] == 'complete', summary.get('reason')
     return summary['iterations']
 

@@ -5,13 +5,13 @@ The full soak (100 default trials) is ``python bench/soak.py``; this runs the sa
 on 20 short trials and asserts its guarantees.
 """
 
-import json
 import sys
 from pathlib import Path
 
 import pytest
 
 from gantry_experiments.cli import experiment as cli
+from ilc_core import results
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 import soak  # noqa: E402
@@ -30,8 +30,8 @@ def test_short_soak_loses_nothing_and_stays_bounded(tmp_path, domain_id):
     offline = tmp_path / 'offline'
     assert cli.main(['--backend', 'offline', '--trials', '20', '--out', str(offline),
                      '--quiet', '--set', overrides[0], '--set', overrides[1]]) == 0
-    expected = json.loads((offline / 'summary.json').read_text())['iterations']
-    got = json.loads((tmp_path / 'soak' / 'summary.json').read_text())['iterations']
+    expected = results.load_summary(offline)['iterations']
+    got = results.load_summary(tmp_path / 'soak')['iterations']
     assert got == expected
     assert set(report['rss_mb']) == {'gantry_sim', 'gist_controller_x1', 'gist_controller_x2',
                                      'gist_controller_y', 'ilc_manager'}

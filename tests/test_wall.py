@@ -23,6 +23,7 @@ from gantry_common import interface as api
 from gantry_experiments.bags.read import read_topic
 from gantry_experiments.cli import experiment as cli
 from gantry_experiments.runner.supervisor import run_graph
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path
 
 pytestmark = pytest.mark.graph
@@ -42,11 +43,6 @@ def delayed(axis: str, delay: float, every: int) -> list[str]:
     """Return the overrides that delay one controller's commands (its fault injection)."""
     node = api.controller_node(axis)
     return [f'{node}:fault.compute_delay:={delay}', f'{node}:fault.compute_every:={every}']
-
-
-def summary(folder: Path) -> dict:
-    """Return a results folder's summary.json."""
-    return json.loads((folder / 'summary.json').read_text())
 
 
 def check_accounting(entry: dict) -> None:
@@ -95,7 +91,7 @@ def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, do
     options = ['timing.realtime:=true'] if realtime else []
     assert run_graph(default_scenario_path(), WALL + [LOOSE_LIMIT, *options], 4, out, layout,
                      domain_id=domain_id, bag_storage=bags) == 0
-    result = summary(out)
+    result = results.load_summary(out)
     assert result['status'] == 'complete', result.get('reason')
     assert result['config']['timing']['mode'] == 'wall'
     assert result['config']['timing']['realtime'] is realtime
@@ -120,7 +116,7 @@ def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, do
             assert list(status.wall.overruns) == [entry[f'wall_overruns_{a}'] for a in api.AXES]
             assert status.wall.latency_p99 == entry['wall_latency_p99']
             assert list(status.wall.latency_histogram) == entry['wall_latency_histogram']
-    metrics = (out / 'metrics.csv').read_text().splitlines()
+    metrics = (out / results.METRICS).read_text().splitlines()
     assert 'wall_overruns_x1' in metrics[0].split(',') and len(metrics) == 5
     # Learning on the wall clock: the error falls as in lock-step, to a best within 2x of
     # lock-step's best. (Trial by trial it is not bounded so: at 50 Hz lock-step's own error
@@ -128,7 +124,7 @@ def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, do
     lockstep = tmp_path / 'lockstep'
     assert cli.main(['--backend', 'offline', '--trials', '4', '--out', str(lockstep), '--quiet',
                      *(x for o in WALL[:2] for x in ('--set', o))]) == 0
-    reference = [e['maxae'] for e in summary(lockstep)['iterations']]
+    reference = [e['maxae'] for e in results.load_summary(lockstep)['iterations']]
     maxae = [e['maxae'] for e in entries]
     assert min(maxae[1:]) < 0.5 * maxae[0], maxae
     assert min(maxae) <= 2.0 * min(reference), (maxae, reference)
@@ -140,7 +136,7 @@ def delayed_trial(out: Path, domain_id: int, delay: float, every: int, layout: s
     overrides = WALL + [NO_LIMIT, *delayed('x1', delay, every)]
     assert run_graph(default_scenario_path(), overrides, 1, out, layout,
                      domain_id=domain_id, bag_storage=bags) == 0
-    (entry,) = summary(out)['iterations']
+    (entry,) = results.load_summary(out)['iterations']
     check_accounting(entry)
     return entry
 
@@ -186,7 +182,7 @@ def test_too_many_overruns_abort_every_attempt_and_store_nothing(tmp_path, domai
     overrides = WALL + delayed('x1', 1.5 * TS, 2)
     assert run_graph(default_scenario_path(), overrides, 1, out, 'one_process',
                      domain_id=domain_id, bag_storage='none') != 0
-    result = summary(out)
+    result = results.load_summary(out)
     assert result['status'] == 'failed' and result['iterations'] == []
     reasons = [a['reason'] for a in result['aborted_attempts']]
     assert len(reasons) == 3  # max_attempts
@@ -195,8 +191,9 @@ def test_too_many_overruns_abort_every_attempt_and_store_nothing(tmp_path, domai
         assert 'missed' in reason and f'more than 0.02 of the {N} samples' in reason, reason
         missed = int(reason.split(' missed ')[1].split()[0])
         assert missed == limit + 1, reason
-    assert not list((out / 'memory').glob('memory_for_trial_0002*'))
-    assert not (out / 'series').exists() or not list((out / 'series').iterdir())
+    assert not list((out / results.MEMORY_DIR).glob('memory_for_trial_0002*'))
+    series = out / results.SERIES_DIR
+    assert not series.exists() or not list(series.iterdir())
 
 
 def test_the_watchdog_aborts_on_a_controller_that_stops_answering(tmp_path, domain_id):
@@ -206,8 +203,8 @@ def test_the_watchdog_aborts_on_a_controller_that_stops_answering(tmp_path, doma
                         *delayed('y', 1.0, 100)]
     assert run_graph(default_scenario_path(), overrides, 1, out, 'processes',
                      domain_id=domain_id, bag_storage='none') != 0
-    reasons = [a['reason'] for a in summary(out)['aborted_attempts']]
-    assert reasons, summary(out)
+    reasons = [a['reason'] for a in results.load_summary(out)['aborted_attempts']]
+    assert reasons, results.load_summary(out)
     samples = int(np.ceil(0.1 / TS))
     for reason in reasons:
         assert f'no command from y for {samples} consecutive samples' in reason, reason
@@ -249,15 +246,16 @@ def test_the_live_view_serves_a_wall_clock_run_which_resumes_on_the_wall_clock(t
         assert viewer.error is None, repr(viewer.error)
     finally:
         viewer.close()
-    first = summary(out)['iterations']
+    first = results.load_summary(out)['iterations']
     received = split_trials(viewer.messages[api.JOINT_STATES])
     assert received, 'no state received'
-    series = {n: read_series(out / 'series' / f'trial_{n:04d}.csv') for n in (1, 2)}
+    series = {n: read_series(out / results.SERIES_DIR / results.series_file_name(n))
+              for n in (1, 2)}
     for samples in received:
         check_states(samples, series[trial_holding(samples[-1], series)])
     assert run_graph(default_scenario_path(), WALL + [LOOSE_LIMIT], 3, out, 'one_process',
                      domain_id=domain_id, bag_storage='none', resume=True) == 0
-    resumed = summary(out)
+    resumed = results.load_summary(out)
     assert resumed['status'] == 'complete', resumed.get('reason')
     assert resumed['config']['timing']['mode'] == 'wall'
     assert [e['iteration'] for e in resumed['iterations']] == [1, 2, 3]

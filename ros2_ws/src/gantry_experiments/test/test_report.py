@@ -25,7 +25,8 @@ from gantry_experiments import report
 from gantry_experiments.cli import report as report_cli
 from gantry_experiments.cli.experiment import main as experiment_main
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import load_summary, read_series, series_file_name
+from ilc_core.results import (SERIES_DIR, SUMMARY, load_summary, read_series,
+                              series_file_name)
 
 TRIALS = 3
 SAMPLES = 400
@@ -184,7 +185,7 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     (target / 'bags').mkdir(parents=True)
     for entry in summary['iterations']:
         trial = entry['iteration']
-        cols = read_series(source / 'series' / series_file_name(trial))
+        cols = read_series(source / SERIES_DIR / series_file_name(trial))
         n = cols['k'].size
         with TrialBagWriter(target / 'bags' / f'trial_{trial:04d}', storage) as bag:
             bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
@@ -215,7 +216,7 @@ def bag_dir(run_dir, tmp_path_factory) -> Path:
     """
     target = tmp_path_factory.mktemp('bags') / 'run'
     target.mkdir()
-    shutil.copy(run_dir / 'summary.json', target / 'summary.json')
+    shutil.copy(run_dir / SUMMARY, target / SUMMARY)
     write_graph_bags(run_dir, target)
     return target
 
@@ -297,11 +298,11 @@ def test_errors(run_dir, bag_dir, tmp_path, capsys):
 
     broken = tmp_path / 'broken'
     shutil.copytree(run_dir, broken)
-    (broken / 'series' / series_file_name(2)).unlink()
+    (broken / SERIES_DIR / series_file_name(2)).unlink()
     message = error_of(capsys, [str(broken)])
-    assert 'trial_0002.csv: missing' in message and 'incomplete' in message
+    assert f'{series_file_name(2)}: missing' in message and 'incomplete' in message
 
-    (broken / 'summary.json').write_text('{"iterations": [')
+    (broken / SUMMARY).write_text('{"iterations": [')
     assert 'cannot read it' in error_of(capsys, [str(broken)])
 
     partial = tmp_path / 'partial'
@@ -359,14 +360,14 @@ def test_a_wall_clock_run_adds_its_latency_figure_and_table(run_dir, reported, t
     assert 'fig_wall_latency' not in reported.read_text()  # a lock-step run has neither
     folder = tmp_path / 'wall'
     shutil.copytree(run_dir, folder)
-    summary = json.loads((folder / 'summary.json').read_text())
+    summary = load_summary(folder)
     for n, entry in enumerate(summary['iterations']):
         entry.update(summary_fields(WallClockFigures(
             mode='wall', overruns=(n, 0, 2 * n), longest_miss_run=n, latency_p50=1.5e-4,
             latency_p99=8.25e-4 + n * 1e-4, latency_max=3e-3, period_mean=1e-3,
             period_std=2e-5, period_worst=1.75e-3, samples=SAMPLES, latency_bin_width=5e-5,
             latency_histogram=(0, 10 * (n + 1), 40, 7, 0, 1)), {'y': tuple(range(n))}))
-    (folder / 'summary.json').write_text(json.dumps(summary))
+    (folder / SUMMARY).write_text(json.dumps(summary))
     text = report.write_report(folder).read_text()
     check_png(folder / 'fig_wall_latency.png')
     assert '](fig_wall_latency.png)' in text and '## Wall clock per iteration' in text

@@ -11,7 +11,7 @@ import pytest
 from gantry_experiments import report
 from gantry_experiments.cli.experiment import main as experiment_main
 from gantry_experiments.report import figures
-from ilc_core.results import read_series, series_file_name
+from ilc_core.results import SERIES_DIR, read_series, series_file_name
 
 
 def test_the_envelope_is_the_moving_min_mean_and_max():
@@ -60,7 +60,7 @@ def test_the_post_move_creep_of_e_x_is_e_relaxing_to_the_mean_of_s_over_lambda(t
     """
     out = tmp_path / 'default'
     run(out, 6)
-    series = read_series(out / 'series' / series_file_name(6))
+    series = read_series(out / SERIES_DIR / series_file_name(6))
     t = series['t']
     after = t >= 1.0
     e_x = ((series['pos_x1'] + series['pos_x2']) / 2 - series['r'])[after]

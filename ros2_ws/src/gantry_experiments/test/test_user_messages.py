@@ -17,6 +17,7 @@ import yaml
 from gantry_common.spec import ConfigError
 from gantry_experiments.cli import compare, experiment, sweep, tune
 from gantry_experiments.tune import notes
+from ilc_core import results
 from ilc_core.scenario_file import (SHARED_BLOCK, default_scenario_path, load_scenario,
                                     parse_override)
 
@@ -99,10 +100,10 @@ def test_a_packaged_tuned_gain_file_runs_as_it_is(tmp_path, capsys):
     assert experiment.main(['--backend', 'offline', '--trials', '1', '--quiet', '--out',
                             str(out), *TINY, '--config', str(tuned), '--set',
                             'controller.law:=pid']) == 0
-    summary = json.loads((out / 'summary.json').read_text())
+    summary = results.load_summary(out)
     file_values = yaml.safe_load(tuned.read_text())[SHARED_BLOCK]['ros__parameters']
     assert summary['config']['pid'] == file_values['pid']
-    sources = json.loads((out / 'scenario_sources.json').read_text())
+    sources = json.loads((out / results.SOURCES).read_text())
     assert sources['pid.bandwidth'] == str(tuned)
     assert sources['controller.law'] == '--set controller.law:=pid'
     assert sources['samples_per_trial'] == '--set samples_per_trial:=50'
@@ -278,7 +279,7 @@ def test_realtime_sets_the_parameter_and_lock_step_ignores_it(tmp_path):
                             str(plain), *TINY]) == 0
     assert experiment.main(['--backend', 'offline', '--trials', '2', '--quiet', '--out',
                             str(realtime), *TINY, '--realtime']) == 0
-    first, second = (json.loads((folder / 'summary.json').read_text())
+    first, second = (results.load_summary(folder)
                      for folder in (plain, realtime))
     assert first['config']['timing']['realtime'] is False
     assert second['config']['timing']['realtime'] is True

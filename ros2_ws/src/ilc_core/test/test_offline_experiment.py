@@ -17,7 +17,8 @@ from gantry_experiments.cli.experiment import main
 from ilc_core.scenario_file import load_scenario
 from ilc_core.memory import load_memory, memory_file_name
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import load_summary, read_series, series_file_name
+from ilc_core.results import (MEMORY_DIR, METRICS, SERIES_DIR, SUMMARY, load_summary,
+                              read_series, series_file_name)
 
 TRIALS = 6
 
@@ -75,7 +76,7 @@ def test_metrics_csv_matches_summary(run, summary):
     metrics.csv holds exactly the numbers of summary.json (both are exact reprs).
     """
     out, _ = run
-    with open(out / 'metrics.csv', newline='') as handle:
+    with open(out / METRICS, newline='') as handle:
         rows = list(csv.reader(handle))
     assert tuple(rows[0]) == ('iteration',) + METRIC_KEYS
     assert len(rows) == TRIALS + 1
@@ -98,10 +99,10 @@ def test_series_files(run, summary):
     timing = scenario.timing
     n = timing.samples_per_trial
     r, r_dot = reference_profile(scenario.reference, timing)
-    files = sorted(p.name for p in (out / 'series').iterdir())
+    files = sorted(p.name for p in (out / SERIES_DIR).iterdir())
     assert files == [series_file_name(i) for i in range(1, TRIALS + 1)]
     for entry in summary['iterations']:
-        series = read_series(out / 'series' / series_file_name(entry['iteration']))
+        series = read_series(out / SERIES_DIR / series_file_name(entry['iteration']))
         assert all(column.shape == (n,) for column in series.values())
         assert np.array_equal(series['k'], np.arange(n))
         assert np.array_equal(series['t'], np.arange(n) * timing.sample_time)
@@ -120,11 +121,11 @@ def test_memory_is_the_applied_feedforward(run):
     memory_for_trial_(i+1) holds the u_ilc profile trial i applied, for every trial.
     """
     out, _ = run
-    names = sorted(p.name for p in (out / 'memory').iterdir())
+    names = sorted(p.name for p in (out / MEMORY_DIR).iterdir())
     assert names == [memory_file_name(i) for i in range(2, TRIALS + 2)]
     for trial in (1, TRIALS):
-        series = read_series(out / 'series' / series_file_name(trial))
-        memory = load_memory(out / 'memory' / memory_file_name(trial + 1))
+        series = read_series(out / SERIES_DIR / series_file_name(trial))
+        memory = load_memory(out / MEMORY_DIR / memory_file_name(trial + 1))
         assert memory.trial == trial + 1
         for axis in AXES:
             assert np.array_equal(memory.axis(axis), series[f'{axis}_u_ilc'])
@@ -147,13 +148,13 @@ def test_non_empty_folder_is_refused(run, summary, capsys):
     Running into the folder of the first run returns 2, names it and changes nothing.
     """
     out, _ = run
-    before = (out / 'summary.json').read_bytes()
+    before = (out / SUMMARY).read_bytes()
     capsys.readouterr()
     assert main(['--backend', 'offline', '--trials', '1', '--out', str(out), '--quiet']) == 2
     err = capsys.readouterr().err
     assert str(out) in err
     assert 'not empty' in err
-    assert (out / 'summary.json').read_bytes() == before
+    assert (out / SUMMARY).read_bytes() == before
 
 
 @pytest.mark.parametrize('override, name', [

@@ -8,7 +8,6 @@ tests/test_recovery.py fills a real tmpfs on the graph.
 """
 
 import errno
-import json
 import os
 
 import pytest
@@ -16,6 +15,7 @@ import pytest
 from gantry_experiments.cli import experiment as cli
 from ilc_core import memory as memory_module
 from ilc_core import results
+from ilc_core.memory import memory_file_name
 
 SHORT = ['--set', 'samples_per_trial:=200', '--set', 'timing.allow_short_trial:=true']
 TRIALS = 3
@@ -44,14 +44,14 @@ def test_a_write_failure_stops_the_run_and_a_resume_finishes_it_bit_for_bit(
     reference = tmp_path / 'reference'
     assert offline(reference) == 0
     out = tmp_path / 'run'
-    paths = {'series': out / 'series' / 'trial_0002.csv',
-             'memory': out / 'memory' / 'memory_for_trial_0003.json',
-             'summary': out / 'summary.json', 'metrics': out / 'metrics.csv'}
+    paths = {'series': out / results.SERIES_DIR / results.series_file_name(2),
+             'memory': out / results.MEMORY_DIR / memory_file_name(3),
+             'summary': out / results.SUMMARY, 'metrics': out / results.METRICS}
     real = results.atomic_write_text
     state = {'trial_2': False}
 
     def failing(path, text):
-        if path.name == 'trial_0002.csv':
+        if path.name == results.series_file_name(2):
             state['trial_2'] = True  # trial 2's commit has begun
         if state['trial_2'] and path == paths[target]:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
@@ -61,7 +61,7 @@ def test_a_write_failure_stops_the_run_and_a_resume_finishes_it_bit_for_bit(
     assert offline(out) == 2
     stderr = capsys.readouterr().err
     assert f'No space left on device: {paths[target]}' in stderr, stderr
-    summary = json.loads((out / 'summary.json').read_text())
+    summary = results.load_summary(out)
     if target == 'summary':  # the failed summary could not say so: the old one stays
         assert summary['status'] == 'running'
         assert 'summary.json still says running' in stderr
@@ -71,15 +71,16 @@ def test_a_write_failure_stops_the_run_and_a_resume_finishes_it_bit_for_bit(
     committed = [e['iteration'] for e in summary['iterations']]
     assert committed == ([1, 2] if target == 'metrics' else [1])
     stored = files_of(reference)
-    for name in ('series/trial_0001.csv', 'memory/memory_for_trial_0002.json'):
+    for name in (f'{results.SERIES_DIR}/{results.series_file_name(1)}',
+                 f'{results.MEMORY_DIR}/{memory_file_name(2)}'):
         assert (out / name).read_bytes() == stored[name], name
     monkeypatch.undo()
     assert offline(out, '--resume') == 0
-    resumed = json.loads((out / 'summary.json').read_text())
-    expected = json.loads((reference / 'summary.json').read_text())
+    resumed = results.load_summary(out)
+    expected = results.load_summary(reference)
     assert resumed['iterations'] == expected['iterations']
     assert resumed['status'] == 'complete'
     mine = files_of(out)
     for name, data in stored.items():
-        if name != 'summary.json':
+        if name != results.SUMMARY:
             assert mine[name] == data, name
