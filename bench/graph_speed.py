@@ -25,7 +25,6 @@ asserts nothing.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import subprocess
 import sys
@@ -35,6 +34,7 @@ from pathlib import Path
 from typing import Sequence
 
 from gantry_common.domains import claim_domain
+from ilc_core.results import load_summary
 from ilc_core.scenario_file import load_scenario
 
 PROGRESS = re.compile(r'^trial (\d+)/(\d+): .*, elapsed since the first trial ([0-9.]+) s$',
@@ -212,7 +212,7 @@ def measure(layout: str, clock: str, trials: int, overrides: Sequence[str] = (),
         if len(snapshots) != trials or not memory:
             raise RuntimeError(f'{layout}, {clock}: {len(snapshots)} progress lines for '
                                f'{trials} trials\n{console[-3000:]}')
-        summary = json.loads((out / 'summary.json').read_text())
+        summary = load_summary(out)
     samples_between = (trials - 1) * timing.samples_per_trial
     return {'rtf': trials * timing.duration / elapsed_from(console),
             'cpu_ms_per_sample': (1e3 * (snapshots[-1] - snapshots[0]) / samples_between

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from gantry_experiments.bags.read import bag_info
+from ilc_core import results
 from ilc_core.scenario_file import default_scenario_path, load_scenario
 from gantry_experiments.runner.supervisor import graph_environment, graph_nodes, run_processes
 
@@ -47,7 +48,7 @@ def soak(trials: int, out: Path, overrides=(), domain: int = 77) -> dict:
 
     def watch() -> None:
         while not done.is_set():
-            summary = out / 'summary.json'
+            summary = out / results.SUMMARY
             finished = 0
             if summary.exists():
                 try:
@@ -69,13 +70,13 @@ def soak(trials: int, out: Path, overrides=(), domain: int = 77) -> dict:
     elapsed = time.monotonic() - start
     done.set()
     watcher.join()
-    summary = json.loads((out / 'summary.json').read_text())
+    summary = results.load_summary(out)
     n = load_scenario(overrides=overrides).timing.samples_per_trial
     bad_entries = [e['iteration'] for e in summary['iterations']
                    if e['missed_samples'] or e['duplicated_samples']]
     incomplete_bags = []
     for trial in range(1, trials + 1):
-        bag = out / 'bags' / f'trial_{trial:04d}'
+        bag = out / results.BAGS_DIR / results.bag_name(trial)
         try:
             counts = {t: v['count'] for t, v in bag_info(bag)['topics'].items()}
         except Exception:

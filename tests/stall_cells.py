@@ -25,7 +25,8 @@ from gantry_common import interface as api
 from gantry_common.dds import lease_duration
 from gantry_experiments.runner.graph import COMPOSED_NODE
 from graph_harness import GraphRun, Watcher, assert_same_iterations, option, recovery_wall
-from test_recovery import offline_iterations, summary_of
+from ilc_core import results
+from test_recovery import offline_iterations
 
 LEASE = lease_duration()
 """The graph's DDS participant lease [s]."""
@@ -103,7 +104,7 @@ def run_cell(cell: StallCell, ros, tmp_path, tmp_path_factory, domain_id: int) -
             finally:
                 run.signal(PROCESS[cell.node], signal.SIGCONT)
         status = run.join()
-    summary = summary_of(out)
+    summary = results.load_summary(out)
     if status != 0:
         reason = run.report.failure
         assert cell.may_fail, f'{cell}: the run failed: {reason}'

@@ -154,7 +154,7 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
     # Every completed trial's bag is readable (the open trial's, if any, is removed on
     # resume: a bag is written just before its trial's commit).
     for trial in range(1, done + 1):
-        assert bag_info(out / 'bags' / f'trial_{trial:04d}')['message_count'] > 0
+        assert bag_info(out / results.BAGS_DIR / results.bag_name(trial))['message_count'] > 0
     assert run_graph(default_scenario_path(), [], TRIALS, out, 'one_process', domain_id=domain_id,
                      bag_storage='mcap', resume=True) == 0
     summary = results.load_summary(out)
@@ -162,9 +162,9 @@ def test_killed_manager_resumes_on_the_same_folder(ros, domain_id, tmp_path, uni
     assert summary['resumed_at'] == [done + 1]
     assert_same_iterations(summary['iterations'], uninterrupted)
     for trial in range(1, TRIALS + 1):
-        assert bag_info(out / 'bags' / f'trial_{trial:04d}')['topics'][api.JOINT_STATES][
-            'count'] == 1500
-    assert not list((out / 'bags').glob('*.partial'))
+        bag = out / results.BAGS_DIR / results.bag_name(trial)
+        assert bag_info(bag)['topics'][api.JOINT_STATES]['count'] == 1500
+    assert not list((out / results.BAGS_DIR).glob('*.partial'))
 
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGHUP])

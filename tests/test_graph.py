@@ -96,7 +96,7 @@ def test_every_trial_has_a_bag_that_round_trips(offline_run, tmp_path, domain_id
     assert run_graph(default_scenario_path(), [], 2, out, 'one_process',
                      domain_id=domain_id, bag_storage='sqlite3') == 0
     for trial in (1, 2):
-        bag = out / 'bags' / f'trial_{trial:04d}'
+        bag = out / results.BAGS_DIR / results.bag_name(trial)
         info = bag_info(bag)
         assert info['storage_id'] == 'sqlite3'
         series = read_series(out / results.SERIES_DIR / results.series_file_name(trial))

@@ -85,7 +85,7 @@ def test_a_foreign_node_at_start_ends_the_run_and_nothing_is_stored(ros, domain_
     for attempt in summary['aborted_attempts']:
         assert 'conflicting' in attempt['reason'] or 'rejected' in attempt['reason'], attempt
     assert stored_files(out) == []
-    assert not (out / 'bags').exists() or list((out / 'bags').iterdir()) == []
+    assert not (out / results.BAGS_DIR).exists() or list((out / results.BAGS_DIR).iterdir()) == []
 
 
 def test_a_foreign_node_mid_trial_aborts_the_attempt_and_the_rerun_is_exact(

@@ -442,7 +442,8 @@ def check_export(run_dir: Path, trials: int) -> None:
         channels: dict[str, dict] = {}
         messages = mcap_messages(run_dir / 'foxglove' / f'trial_{trial:04d}.mcap', channels)
         # What effort holds: A on the commands, N on the states; in the bag and the export.
-        bag_info = yaml.safe_load((run_dir / 'bags' / f'trial_{trial:04d}' / 'metadata.yaml')
+        bag = run_dir / results.BAGS_DIR / results.bag_name(trial)
+        bag_info = yaml.safe_load((bag / 'metadata.yaml')
                                   .read_text())['rosbag2_bagfile_information']
         for topic, meaning in api.EFFORT_MEANING.items():
             assert bag_info['custom_data'][f'{topic}.effort'] == meaning

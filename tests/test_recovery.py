@@ -264,8 +264,8 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
             filler = fill(small_disk, leave=64 * 1024)
             watcher.resume_manager()
             assert run.join() == 1
-        failing = out / ('bags/trial_0002.partial' if bags == 'mcap' else
-                         f'{results.SERIES_DIR}/{results.series_file_name(2)}')
+        failing = (out / results.BAGS_DIR / f'{results.bag_name(2)}.partial' if bags == 'mcap'
+                   else out / results.SERIES_DIR / results.series_file_name(2))
         reason = run.report.failure
         assert reason.startswith(f'No space left on device: {failing}'), reason
         if bags == 'mcap':  # the unfinished bag took the last bytes
@@ -282,8 +282,8 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
     for name in set(stored) - {results.SUMMARY}:  # trial 1, its memory, its bag: untouched
         assert after[name] == stored[name], name
     if bags == 'mcap':
-        assert bag_info(out / 'bags' / 'trial_0001')['message_count'] > 0
-        assert (out / 'bags' / 'trial_0002.partial').is_dir()
+        assert bag_info(out / results.BAGS_DIR / results.bag_name(1))['message_count'] > 0
+        assert (out / results.BAGS_DIR / f'{results.bag_name(2)}.partial').is_dir()
     monkeypatch.undo()
     assert run_graph(default_scenario_path(), SHORT, TRIALS, out, 'one_process',
                      domain_id=domain_id, bag_storage=bags, resume=True) == 0
@@ -291,9 +291,9 @@ def test_a_full_disk_stops_the_run_with_the_reason_and_a_resume_finishes_it(
     assert summary['status'] == 'complete' and summary['resumed_at'] == [2]
     assert_same_iterations(summary['iterations'], uninterrupted)
     if bags == 'mcap':
-        assert not list((out / 'bags').glob('*.partial'))
+        assert not list((out / results.BAGS_DIR).glob('*.partial'))
         for trial in range(1, TRIALS + 1):
-            assert bag_info(out / 'bags' / f'trial_{trial:04d}')['topics'][
+            assert bag_info(out / results.BAGS_DIR / results.bag_name(trial))['topics'][
                 api.JOINT_STATES]['count'] == 300
 
 
@@ -302,12 +302,12 @@ def inject_enospc(monkeypatch, out: Path, bags: str) -> Path:
     from ilc_manager import bag_writer
 
     if bags == 'mcap':
-        failing = out / 'bags' / 'trial_0002.partial'
+        failing = out / results.BAGS_DIR / f'{results.bag_name(2)}.partial'
         real_open = bag_writer.TrialBagWriter.open
 
         def open_bag(self):
             real_open(self)
-            if self.path.name == 'trial_0002':
+            if self.path.name == results.bag_name(2):
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         monkeypatch.setattr(bag_writer.TrialBagWriter, 'open', open_bag)
         return failing

@@ -110,7 +110,7 @@ def test_wall_clock_trials_complete_learn_and_count_their_deadlines(tmp_path, do
             assert entry[f'wall_overruns_{axis}'] <= MISS_TOLERANCE, (entry['iteration'], axis)
     if bags != 'none':  # the plant's last status, in the bag, holds the same figures
         for entry in entries:
-            bag = out / 'bags' / f'trial_{entry["iteration"]:04d}'
+            bag = out / results.BAGS_DIR / results.bag_name(entry["iteration"])
             ((_, status),) = read_topic(bag, api.TRIAL_STATUS)
             assert status.wall.mode == 'wall'
             assert list(status.wall.overruns) == [entry[f'wall_overruns_{a}'] for a in api.AXES]
@@ -170,8 +170,8 @@ def test_a_controller_late_by_more_than_a_period_skips_the_states_overtaken(tmp_
     for axis in ('x2', 'y'):
         assert entry[f'wall_skipped_{axis}'] <= MISS_TOLERANCE
     # The trial was kept with its skipped rows filled; its bag has no x1 command there.
-    commands = [tuple(msg.name) for _, msg in read_topic(out / 'bags' / 'trial_0001',
-                                                          api.COMMAND)]
+    bag = out / results.BAGS_DIR / results.bag_name(1)
+    commands = [tuple(msg.name) for _, msg in read_topic(bag, api.COMMAND)]
     assert commands.count(('x1',)) == N - skipped
     assert commands.count(('y',)) == N - entry['wall_skipped_y']
 

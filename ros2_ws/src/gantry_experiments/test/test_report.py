@@ -25,8 +25,8 @@ from gantry_experiments import report
 from gantry_experiments.cli import report as report_cli
 from gantry_experiments.cli.experiment import main as experiment_main
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import (SERIES_DIR, SUMMARY, load_summary, read_series,
-                              series_file_name)
+from ilc_core.results import (BAGS_DIR, SERIES_DIR, SUMMARY, bag_name, load_summary,
+                              read_series, series_file_name)
 
 TRIALS = 3
 SAMPLES = 400
@@ -182,12 +182,12 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     ts_ns = int(round(summary['config']['sample_time'] * 1e9))
     state = JointStateLayout(AXES, 3, 3, 3)
     ref = JointStateLayout(AXES, 3, 3)
-    (target / 'bags').mkdir(parents=True)
+    (target / BAGS_DIR).mkdir(parents=True)
     for entry in summary['iterations']:
         trial = entry['iteration']
         cols = read_series(source / SERIES_DIR / series_file_name(trial))
         n = cols['k'].size
-        with TrialBagWriter(target / 'bags' / f'trial_{trial:04d}', storage) as bag:
+        with TrialBagWriter(target / BAGS_DIR / bag_name(trial), storage) as bag:
             bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
             bag.add_topic(REFERENCE, 'sensor_msgs/msg/JointState')
             for axis in AXES:
@@ -257,7 +257,7 @@ def test_bags_used_when_there_are_no_series(bag_dir, tmp_path):
     """
     target = tmp_path / 'only_bags'
     target.mkdir()
-    shutil.copytree(bag_dir / 'bags', target / 'bags')
+    shutil.copytree(bag_dir / BAGS_DIR, target / BAGS_DIR)
     run = report.load_run(target)
     assert run.source == 'bags' and run.iterations == list(range(1, TRIALS + 1))
     assert report_cli.main([str(target)]) == 0
@@ -270,8 +270,8 @@ def test_bags_of_unfinished_trials_are_ignored(bag_dir, tmp_path):
     """
     target = tmp_path / 'later'
     shutil.copytree(bag_dir, target)
-    shutil.copytree(target / 'bags' / 'trial_0003', target / 'bags' / 'trial_0004')
-    (target / 'bags' / 'trial_0005.partial').mkdir()
+    shutil.copytree(target / BAGS_DIR / bag_name(3), target / BAGS_DIR / bag_name(4))
+    (target / BAGS_DIR / f'{bag_name(5)}.partial').mkdir()
     run = report.load_run(target, from_bags=True)
     assert run.iterations == list(range(1, TRIALS + 1))
 
@@ -307,12 +307,12 @@ def test_errors(run_dir, bag_dir, tmp_path, capsys):
 
     partial = tmp_path / 'partial'
     shutil.copytree(bag_dir, partial)
-    (partial / 'bags' / 'trial_0003').rename(partial / 'bags' / 'trial_0003.partial')
+    (partial / BAGS_DIR / bag_name(3)).rename(partial / BAGS_DIR / f'{bag_name(3)}.partial')
     assert 'incomplete bag' in error_of(capsys, [str(partial), '--from-bags'])
 
     short = tmp_path / 'short'
     shutil.copytree(bag_dir, short)
-    shutil.rmtree(short / 'bags' / 'trial_0003')
+    shutil.rmtree(short / BAGS_DIR / bag_name(3))
     assert 'incomplete' in error_of(capsys, [str(short), '--from-bags'])
 
 

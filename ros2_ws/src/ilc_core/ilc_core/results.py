@@ -2,9 +2,10 @@
 The results folder that both backends write, in the same format.
 
 ``summary.json`` (config and one object per iteration), ``metrics.csv`` (the same
-numbers), ``series/trial_NNNN.csv`` (the per-sample time series) and ``memory/`` (the
-learned feedforward, one file per trial). Floats are written with ``repr``, which
-round-trips exactly, so two runs can be compared bit for bit.
+numbers), ``series/trial_NNNN.csv`` (the per-sample time series), ``memory/`` (the
+learned feedforward, one file per trial) and, from the graph, ``bags/trial_NNNN`` (the
+rosbags). Floats are written with ``repr``, which round-trips exactly, so two runs can be
+compared bit for bit.
 """
 
 from __future__ import annotations
@@ -33,10 +34,12 @@ SUMMARY = 'summary.json'
 METRICS = 'metrics.csv'
 SERIES_DIR = 'series'
 MEMORY_DIR = 'memory'
+BAGS_DIR = 'bags'
+"""The graph's rosbags, one folder per trial (:func:`bag_name`)."""
 ALLOWED_BEFORE = ('logs',)
+"""What a new results folder may already hold: the node logs of its own run."""
 SOURCES = 'scenario_sources.json'
 """Where each scenario value came from: {name: packaged file, --config file or --set}."""
-"""What a new results folder may already hold: the node logs of its own run."""
 
 
 class ResultsError(RuntimeError):
@@ -46,6 +49,11 @@ class ResultsError(RuntimeError):
 def series_file_name(trial: int) -> str:
     """Return the file name of one trial's time series."""
     return f'trial_{trial:04d}.csv'
+
+
+def bag_name(trial: int) -> str:
+    """Return the folder name of one trial's rosbag in :data:`BAGS_DIR`."""
+    return f'trial_{trial:04d}'
 
 
 def write_series(record: TrialRecord, path: Path) -> None:
@@ -165,7 +173,7 @@ class ResultsFolder:
         folder = cls(root, config, summary.get('backend', ''), trials, _summary=summary)
         next_trial = len(done) + 1
         for path in [folder.root / SERIES_DIR / series_file_name(next_trial),
-                     *folder.root.glob(f'bags/trial_{next_trial:04d}*')]:
+                     *folder.root.glob(f'{BAGS_DIR}/{bag_name(next_trial)}*')]:
             if path.is_dir():
                 shutil.rmtree(path)
             elif path.exists():

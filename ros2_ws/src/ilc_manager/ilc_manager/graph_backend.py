@@ -39,7 +39,7 @@ from gantry_common.wall_figures import summary_fields
 from gantry_sim.reference import reference_profile
 from gist_controller.memory import LearningMemory
 from ilc_core.experiment import Attempt, AttemptAborted, StorageFailed, TrialFailed
-from ilc_core.results import ResultsFolder
+from ilc_core.results import BAGS_DIR, ResultsFolder, bag_name
 from ilc_core.trial_records import assemble, fill_skipped
 from ilc_manager.bag_writer import BagError, TrialBagWriter, partial_path
 from ilc_manager.graph_calls import PLANT_UNANSWERED_ASKS, GraphCalls
@@ -241,9 +241,9 @@ class GraphBackend:
         if storage == 'none':
             return
         record = attempt.record
-        bag_dir = folder.root / 'bags'
+        bag_dir = folder.root / BAGS_DIR
         end_ns = self.scenario.timing.stamp_ns(self.scenario.timing.samples_per_trial)
-        path = bag_dir / f'trial_{record.trial:04d}'
+        path = bag_dir / bag_name(record.trial)
         controllers = {axis: self.records[axis] for axis in api.AXES}
         try:
             bag_dir.mkdir(mode=0o750, exist_ok=True)

@@ -29,7 +29,7 @@ from gantry_experiments.live.channels import (LIVE_TABLE2, LIVE_TRIAL, TABLE2_SC
                                               ros2msg_definition, series_message)
 from gantry_experiments.live.scene import SCENE, SCENE_TYPE, scene_messages
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import load_summary, read_series
+from ilc_core.results import BAGS_DIR, SERIES_DIR, load_summary, read_series, series_file_name
 
 EXPORT_DIR = 'foxglove'
 
@@ -84,7 +84,7 @@ def export_run(run: Path, out: Path | None = None) -> list[Path]:
     iterations = summary.get('iterations', [])
     config = summary['config']
     geometry = (float(config['sample_time']), float(config['plant']['cross_arm_length']))
-    bags = sorted(p for p in (run / 'bags').glob('trial_[0-9][0-9][0-9][0-9]') if p.is_dir())
+    bags = sorted(p for p in (run / BAGS_DIR).glob('trial_[0-9][0-9][0-9][0-9]') if p.is_dir())
     if not bags:
         raise FileNotFoundError(f'{run}: no complete bag under bags/ (a run with '
                                 '--bag-storage none has none)')
@@ -95,7 +95,7 @@ def export_run(run: Path, out: Path | None = None) -> list[Path]:
         target = out / f'{bag.name}.mcap'
         if target.exists():
             raise FileExistsError(f'{target}: exists; nothing is overwritten')
-        export_trial(bag, run / 'series' / f'{bag.name}.csv', iterations, trial, target,
+        export_trial(bag, run / SERIES_DIR / series_file_name(trial), iterations, trial, target,
                      *geometry)
         target.chmod(0o600)  # as the results folder's own files
         written.append(target)

@@ -19,14 +19,14 @@ import numpy as np
 from gantry_common.interface import (AXES, DIAGNOSTIC_FIELDS, JOINT_STATES, REFERENCE,
                                      TRIAL_SUMMARY, diagnostics_topic)
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import SERIES_DIR, SUMMARY, read_series, series_file_name
+from ilc_core.results import (BAGS_DIR, SERIES_DIR, SUMMARY, bag_name, read_series,
+                              series_file_name)
 from ilc_core.trial import TrialRecord
 
-BAGS_DIR = 'bags'
 PAPER_ITERATIONS = (1, 4, 6)
+"""The iterations of the paper's Figs. 5 and 6."""
 PAPER_DETAIL_ITERATION = 6
 """The iteration of the paper's Fig. 4 and of the bottom row of its Fig. 5."""
-"""The iterations of the paper's Figs. 5 and 6."""
 
 _BAG_NAME = re.compile(r'^trial_(\d{4,})$')
 
@@ -156,7 +156,7 @@ def _bag_paths(folder: Path, listed: Sequence[int] | None) -> dict[int, Path]:
             if iteration in partial:
                 raise ReportError(f'{partial[iteration]}: incomplete bag (its writer did not '
                                   'finish: crashed or interrupted); it is not read')
-            raise ReportError(f'{bags / f"trial_{iteration:04d}"}: missing; {SUMMARY} lists '
+            raise ReportError(f'{bags / bag_name(iteration)}: missing; {SUMMARY} lists '
                               f'iteration {iteration}, so the folder is incomplete')
     if not wanted:
         raise ReportError(f'{bags}: no trial_NNNN bag')
