@@ -25,7 +25,8 @@ from gantry_experiments import report
 from gantry_experiments.cli import report as report_cli
 from gantry_experiments.cli.experiment import main as experiment_main
 from ilc_core.metrics import METRIC_KEYS
-from ilc_core.results import load_summary, read_series, series_file_name
+from ilc_core.results import (BAGS_DIR, SERIES_DIR, SUMMARY, bag_name, load_summary,
+                              read_series, series_file_name)
 
 TRIALS = 3
 SAMPLES = 400
@@ -181,12 +182,12 @@ def write_graph_bags(source: Path, target: Path, storage: str = 'mcap') -> None:
     ts_ns = int(round(summary['config']['sample_time'] * 1e9))
     state = JointStateLayout(AXES, 3, 3, 3)
     ref = JointStateLayout(AXES, 3, 3)
-    (target / 'bags').mkdir(parents=True)
+    (target / BAGS_DIR).mkdir(parents=True)
     for entry in summary['iterations']:
         trial = entry['iteration']
-        cols = read_series(source / 'series' / series_file_name(trial))
+        cols = read_series(source / SERIES_DIR / series_file_name(trial))
         n = cols['k'].size
-        with TrialBagWriter(target / 'bags' / f'trial_{trial:04d}', storage) as bag:
+        with TrialBagWriter(target / BAGS_DIR / bag_name(trial), storage) as bag:
             bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
             bag.add_topic(REFERENCE, 'sensor_msgs/msg/JointState')
             for axis in AXES:
@@ -215,7 +216,7 @@ def bag_dir(run_dir, tmp_path_factory) -> Path:
     """
     target = tmp_path_factory.mktemp('bags') / 'run'
     target.mkdir()
-    shutil.copy(run_dir / 'summary.json', target / 'summary.json')
+    shutil.copy(run_dir / SUMMARY, target / SUMMARY)
     write_graph_bags(run_dir, target)
     return target
 
@@ -256,7 +257,7 @@ def test_bags_used_when_there_are_no_series(bag_dir, tmp_path):
     """
     target = tmp_path / 'only_bags'
     target.mkdir()
-    shutil.copytree(bag_dir / 'bags', target / 'bags')
+    shutil.copytree(bag_dir / BAGS_DIR, target / BAGS_DIR)
     run = report.load_run(target)
     assert run.source == 'bags' and run.iterations == list(range(1, TRIALS + 1))
     assert report_cli.main([str(target)]) == 0
@@ -269,8 +270,8 @@ def test_bags_of_unfinished_trials_are_ignored(bag_dir, tmp_path):
     """
     target = tmp_path / 'later'
     shutil.copytree(bag_dir, target)
-    shutil.copytree(target / 'bags' / 'trial_0003', target / 'bags' / 'trial_0004')
-    (target / 'bags' / 'trial_0005.partial').mkdir()
+    shutil.copytree(target / BAGS_DIR / bag_name(3), target / BAGS_DIR / bag_name(4))
+    (target / BAGS_DIR / f'{bag_name(5)}.partial').mkdir()
     run = report.load_run(target, from_bags=True)
     assert run.iterations == list(range(1, TRIALS + 1))
 
@@ -297,21 +298,21 @@ def test_errors(run_dir, bag_dir, tmp_path, capsys):
 
     broken = tmp_path / 'broken'
     shutil.copytree(run_dir, broken)
-    (broken / 'series' / series_file_name(2)).unlink()
+    (broken / SERIES_DIR / series_file_name(2)).unlink()
     message = error_of(capsys, [str(broken)])
-    assert 'trial_0002.csv: missing' in message and 'incomplete' in message
+    assert f'{series_file_name(2)}: missing' in message and 'incomplete' in message
 
-    (broken / 'summary.json').write_text('{"iterations": [')
+    (broken / SUMMARY).write_text('{"iterations": [')
     assert 'cannot read it' in error_of(capsys, [str(broken)])
 
     partial = tmp_path / 'partial'
     shutil.copytree(bag_dir, partial)
-    (partial / 'bags' / 'trial_0003').rename(partial / 'bags' / 'trial_0003.partial')
+    (partial / BAGS_DIR / bag_name(3)).rename(partial / BAGS_DIR / f'{bag_name(3)}.partial')
     assert 'incomplete bag' in error_of(capsys, [str(partial), '--from-bags'])
 
     short = tmp_path / 'short'
     shutil.copytree(bag_dir, short)
-    shutil.rmtree(short / 'bags' / 'trial_0003')
+    shutil.rmtree(short / BAGS_DIR / bag_name(3))
     assert 'incomplete' in error_of(capsys, [str(short), '--from-bags'])
 
 
@@ -359,14 +360,14 @@ def test_a_wall_clock_run_adds_its_latency_figure_and_table(run_dir, reported, t
     assert 'fig_wall_latency' not in reported.read_text()  # a lock-step run has neither
     folder = tmp_path / 'wall'
     shutil.copytree(run_dir, folder)
-    summary = json.loads((folder / 'summary.json').read_text())
+    summary = load_summary(folder)
     for n, entry in enumerate(summary['iterations']):
         entry.update(summary_fields(WallClockFigures(
             mode='wall', overruns=(n, 0, 2 * n), longest_miss_run=n, latency_p50=1.5e-4,
             latency_p99=8.25e-4 + n * 1e-4, latency_max=3e-3, period_mean=1e-3,
             period_std=2e-5, period_worst=1.75e-3, samples=SAMPLES, latency_bin_width=5e-5,
             latency_histogram=(0, 10 * (n + 1), 40, 7, 0, 1)), {'y': tuple(range(n))}))
-    (folder / 'summary.json').write_text(json.dumps(summary))
+    (folder / SUMMARY).write_text(json.dumps(summary))
     text = report.write_report(folder).read_text()
     check_png(folder / 'fig_wall_latency.png')
     assert '](fig_wall_latency.png)' in text and '## Wall clock per iteration' in text
