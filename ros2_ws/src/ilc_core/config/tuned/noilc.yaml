@@ -1,8 +1,7 @@
 # Designed on the fixed realistic-tuned PID of pid.yaml (the two-stage design: the feedback
 # first, then only the learning): NO-ILC on the PID loop with one sample of delay and a 2 kHz
 # current loop, linearised along the reference with friction (at rest the friction's slope
-# Fc / vs dominates the loop) at half the nominal Fc, the least of the realistic draws (a
-# model with less friction than the plant learns slower at rest; one with more overshoots), a
+# Fc / vs dominates the loop) at half the nominal Fc, the least of the realistic draws, a
 # 20 Hz zero-phase Q applied twice (a steep roll-off below a 50 Hz mode) and input_weight 30
 # against a slow drift with that mode. Checked against the PID alone on every realistic
 # matrix scenario and on 12 held-out realistic draws (docs/tuning.md):
