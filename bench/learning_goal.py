@@ -23,11 +23,20 @@ feedback stays the PID's. Prints figures; asserts nothing.
 draws (:func:`gantry_experiments.studies.scenarios.draw_limits`: masses, dampings, friction
 and the flexure mismatched, a non-repeating force, and drawn limits), held out from every
 design; each line names the draw's delay, current loop, mode, force and friction factors.
+
+``--model plant`` gives NO-ILC, per scenario, a design model with that scenario's plant
+limits (command delay, current loop, structural modes); ``--model identified`` those limits
+fitted (:mod:`ilc_core.model_fit`) to the scenario's response measured offline under the PID
+alone, as ``gantry-identify`` measures it; each line names the fitted limits.
+
+    python bench/learning_goal.py --law noilc --gains packaged --model plant \\
+        --set noilc.q_cutoff:=80.0
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -38,13 +47,20 @@ from pathlib import Path
 import numpy as np
 
 from gantry_experiments.studies import methods, scenarios, scores
+from gantry_experiments.identify.run import IdentifyOptions, run_identification
 from gantry_experiments.studies.gains import GainSet, packaged_tuned_folder
 from gantry_experiments.tune import two_stage
+from ilc_core.model_fit import design_limits, fit_axis
 from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import load_scenario, parse_override
 
 FEEDBACK = 'pid'
 """The baseline every design is compared with: the packaged realistic-tuned PID alone."""
+IDENTIFY = IdentifyOptions(rms=2.0, settle=3)
+"""The measurement of --model identified: 2 A RMS, 3 periods dropped (at 0.5 A the friction
+at rest holds the stage in a cycle that the excitation does not lock, coherence < 0.1)."""
+FIT_COHERENCE = 0.9
+"""The lines the fit uses: coherence above this."""
 
 
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
@@ -87,6 +103,48 @@ def gain_file(law: str, name: str) -> Path:
 def baseline_pid(base: Scenario) -> GainSet:
     """Return the packaged realistic-tuned PID alone (GIST-ILC's own feedback is GST's)."""
     return fixed_feedback('pid_ilc', base)[1]
+
+
+def identified(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
+    """
+    Return ``scenario`` with NO-ILC's model limits fitted to its measured response, and them.
+
+    ``gantry-identify``'s offline measurement (:data:`IDENTIFY`) of the scenario's plant
+    under the PID alone; :func:`ilc_core.model_fit.fit_axis` per axis on its plant response,
+    on the lines of coherence above :data:`FIT_COHERENCE`.
+    """
+    measured = alone.apply(scenario, FEEDBACK)
+    frf, _ = run_identification(measured, IDENTIFY)
+    plant, coherence, model = frf.axis_plant(), frf.axis_coherence(), measured.law_gains
+    fits = [fit_axis(frf.freqs_hz, plant[:, j], coherence[:, j], model.model_mass[j],
+                     model.model_damping[j], model.model_k_f, scenario.timing.sample_time,
+                     min_coherence=FIT_COHERENCE)
+            for j in range(3)]
+    limits = design_limits(fits)
+    gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
+    text = (f" (fitted: delay {limits['model_delay']}, loop "
+            f"{limits['model_amplifier_bandwidth']:.0f} Hz, modes "
+            + '/'.join(f'{f:.0f}' for f in limits['model_mode_frequency']) + ' Hz, mass '
+            'fractions ' + '/'.join(f'{m:.2f}' for m in limits['model_mode_mass_fraction']) + ')')
+    return (dataclasses.replace(scenario, gain_blocks={**scenario.gain_blocks, 'noilc': gains}),
+            text)
+
+
+def matched(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
+    """Return ``scenario`` with NO-ILC's model limits set to its plant's: delay, loop, modes."""
+    plant = scenario.plant
+    limits = {'model_delay': plant.command_delay,
+              'model_amplifier_bandwidth': plant.amplifier_bandwidth,
+              'model_mode_frequency': plant.mode_frequency,
+              'model_mode_damping': plant.mode_damping,
+              'model_mode_mass_fraction': plant.mode_mass_fraction}
+    gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
+    return (dataclasses.replace(scenario, gain_blocks={**scenario.gain_blocks, 'noilc': gains}),
+            '')
+
+
+MODELS = {'identified': identified, 'plant': matched}
+"""--model: how each scenario's NO-ILC design model gets its limits (else the file's)."""
 
 
 def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
@@ -135,6 +193,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--draws', type=int, default=0, metavar='COUNT',
                         help='run COUNT realistic Monte Carlo draws instead of the scenarios')
     parser.add_argument('--seed', type=int, default=11, help='the draws\' seed (11)')
+    parser.add_argument('--model', choices=('file', *MODELS), default='file',
+                        help="NO-ILC's design model: the file's; its delay, current loop "
+                             'and modes fitted to each scenario measured under the PID alone '
+                             "(identified); or the scenario plant's own (plant)")
     parser.add_argument('--scenarios', default=','.join(scenarios.REALISTIC_SCENARIOS),
                         help='comma-separated matrix scenarios (the realistic ones)')
     args = parser.parse_args(argv)
@@ -142,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--first {args.first}: must be from 1 to --trials ({args.trials})')
     if not two_stage.is_learning_law(args.law):
         parser.error(f'--law {args.law}: not a learning law on a feedback law')
+    if args.model != 'file' and args.law != 'noilc':
+        parser.error(f'--model {args.model}: sets a NO-ILC design model, not {args.law}\'s')
     if args.draws < 0:
         parser.error(f'--draws {args.draws}: must be 0 or more')
     configs = [gain_file(args.law, args.gains)] if args.gains else None
@@ -164,11 +228,14 @@ def main(argv: list[str] | None = None) -> int:
           f'{two_stage.default_feedback_file(args.law).name} ({scalars}) against the PID of '
           f'pid.yaml alone, {args.trials} trials, worst MaxAE over iterations '
           f'{args.first}..{args.trials} (µm); --gains {args.gains or "none"}; '
-          f'--set {" ".join(args.overrides) or "none"}')
+          f'--set {" ".join(args.overrides) or "none"}; --model {args.model}')
     print(f'{"scenario":22s} {"PID e_d":>9s} {"e_x":>9s} {"e_y":>9s} | {"design e_d":>9s} '
           f'{"e_x":>9s} {"e_y":>9s} | {"x e_d":>6s} {"x e_x":>6s} {"x e_y":>6s}  status')
     start = time.perf_counter()
     for name, (scenario, text) in runs.items():
+        if args.model != 'file':
+            scenario, fitted = MODELS[args.model](scenario, alone)
+            text += fitted
         baseline, design, status = compare(scenario, args.law, feedback, alone, args.trials,
                                            args.first)
         print(row_text(name, baseline, design, status) + text, flush=True)

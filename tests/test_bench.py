@@ -194,3 +194,22 @@ def test_learning_goal_bench_compares_every_law_with_the_same_pid(capsys):
     draws = [line for line in capsys.readouterr().out.splitlines() if line.startswith('draw ')]
     assert [line.split()[1] for line in draws] == ['0', '1']
     assert all(' samples, loop ' in line and ' Hz, force ' in line for line in draws)
+
+
+def test_learning_goal_bench_gives_noilc_a_model_of_each_machine(capsys):
+    """--model plant puts each scenario's limits in NO-ILC's model, --model identified the
+    limits fitted to its measured response (naming them); both refused for other laws."""
+    tiny = ['--set', 'samples_per_trial:=300', '--set', SHORT_TRIAL_ALLOWED]
+    common = ['--law', 'noilc', '--gains', 'packaged', '--trials', '2', '--first', '2',
+              '--scenarios', 'delay_2', *tiny]
+    outs = {}
+    for model in ('file', 'plant', 'identified'):
+        assert learning_goal.main([*common, '--model', model]) == 0
+        outs[model] = [line for line in capsys.readouterr().out.splitlines()
+                       if line.startswith('delay_2 ')][0]
+    assert outs['file'].split()[5:8] != outs['plant'].split()[5:8]  # delay 1 -> 2 in the model
+    assert '(fitted: delay 2, loop 0 Hz, modes 0/0/0 Hz' in outs['identified']
+    with pytest.raises(SystemExit):
+        learning_goal.main(['--law', 'pid_ilc', '--model', 'plant', '--trials', '2',
+                            '--first', '1'])
+    assert "--model plant: sets a NO-ILC design model, not pid_ilc's" in capsys.readouterr().err

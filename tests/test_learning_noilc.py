@@ -41,11 +41,11 @@ def design_base(overrides=()):
     return load_scenario([PACKAGED_FILE], list(overrides))
 
 
-def compare(name: str, scenario, overrides=(), trials: int = TRIALS):
+def compare(name: str, scenario, overrides=(), trials: int = TRIALS, block=None):
     """Return (PID's worst errors, the design's, its status, its rows) on ``scenario``."""
     base = design_base(overrides)
     feedback, alone = learning_goal.fixed_feedback('noilc', base)
-    law_block = base.gain_blocks['noilc']
+    law_block = base.gain_blocks['noilc'] if block is None else block
     design_scenario = two_stage.with_feedback(scenario.with_law('noilc', law_block), 'noilc',
                                               feedback)
     key = f'{name}/{trials}'
@@ -201,3 +201,43 @@ def test_without_the_50_hz_mode_a_design_comes_within_2_6x_of_the_noise_floor(ma
         packaged = [matrix_runs[name][1][e] / floor[e] for e in ERRORS]
         assert 26.5 < min(packaged) and max(packaged) < 146.0, (name, packaged)
     assert compare('mode_50Hz', named['mode_50Hz'], FLOOR_DESIGN)[2].startswith('diverged')
+
+
+MACHINE_Q = ['noilc.q_cutoff:=80.0']
+"""The page's design on a model of each machine (with --model plant)."""
+
+
+@pytest.fixture(scope='module')
+def machine_runs():
+    """Return {scenario: compare(...)} of the design with each scenario's plant limits."""
+    named = scenarios.named_scenarios(load_scenario())
+    base = design_base(MACHINE_Q)
+    alone = learning_goal.fixed_feedback('noilc', base)[1]
+    runs = {}
+    for name in scenarios.REALISTIC_SCENARIOS:
+        with_law = named[name].with_law('noilc', base.gain_blocks['noilc'])
+        matched, _ = learning_goal.matched(with_law, alone)
+        runs[name] = compare(name, named[name], MACHINE_Q, block=matched.gain_blocks['noilc'])
+    return runs
+
+
+def test_a_model_of_the_machine_wins_by_the_page_s_factors(machine_runs):
+    """All 11 complete; 24.8x or more in every error, 187x or more without the 50 Hz mode
+    alone; e_d within 2.1x of the floor on those ten, e_x and e_y 0.14-0.49 um, 3.1x above."""
+    floor = learning_goal.noise_floor(scenarios.ENCODER_NOISE,
+                                      load_scenario().timing.samples_per_trial,
+                                      TRIALS - FIRST + 1)
+    for name, run in machine_runs.items():
+        assert run[2] == 'complete', name
+        ratio = factors(run)
+        assert min(ratio.values()) >= (24.8 if name == 'mode_50Hz' else 187.0), (name, ratio)
+        if name == 'mode_50Hz':
+            assert f"{run[1]['e_d'] * 1e6:.2f}" == '0.84' and um(run[0]['e_d']) == '20.9'
+            continue
+        assert run[1]['e_d'] < 2.1 * floor['e_d'], name
+        for error in ('e_x', 'e_y'):
+            assert 0.14e-6 <= run[1][error] < 0.495e-6, (name, error)
+            assert run[1][error] > 3.1 * floor[error], (name, error)
+    text = ' '.join(PAGE.read_text().split())
+    assert ('python bench/learning_goal.py --law noilc --gains packaged --model plant '
+            '--set noilc.q_cutoff:=80.0') in text

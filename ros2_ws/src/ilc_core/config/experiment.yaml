@@ -118,6 +118,9 @@
       model_amplifier_bandwidth: 0.0  # Hz of the model's current loop; 0 = ideal current source
       model_coulomb_friction: [0.0, 0.0, 0.0]  # N; > 0: the model linearised along r'
       model_friction_velocity: 0.001  # m/s, vs of the model's friction Fc tanh(v / vs)
+      model_mode_frequency: [0.0, 0.0, 0.0]  # Hz of a structural mode per axis; 0 = rigid
+      model_mode_damping: [0.02, 0.02, 0.02]  # damping ratio of each mode
+      model_mode_mass_fraction: [0.2, 0.2, 0.2]  # of the axis's mass, beyond its mode
       q_cutoff: 0.0                 # Hz of the zero-phase Q on the memory; 0 = Q is 1
       q_passes: 1                   # times Q is applied (2: a steeper roll-off)
     learning:                       # memory shaping between trials (beyond the paper)

@@ -55,8 +55,8 @@ from gantry_common.files import atomic_write_text
 from gantry_common.filters import butterworth2
 from gantry_common.spec import ConfigError
 from gist_controller.laws import pid, pid_ilc
-from gist_controller.laws.loop_model import discretised_axis
-from gist_controller.laws.noilc import MICROMETRE
+from gist_controller.laws.loop_model import RIGID, Mode, axis_matrices
+from gist_controller.laws.noilc import MICROMETRE, NormOptimalDesign, model_mode
 from ilc_core import frf_model
 from ilc_core.convergence_lifted import lifted_check, plant_responses
 from ilc_core.identify import load_frf
@@ -176,20 +176,23 @@ def condition(q: np.ndarray, learned: np.ndarray) -> np.ndarray:
 
 
 def design_loop(design: pid.PidDesign, axis: int, sample_time: float, freqs_hz: np.ndarray,
-                delay: int, amplifier_bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
+                delay: int, amplifier_bandwidth: float,
+                mode: Mode = RIGID) -> tuple[np.ndarray, np.ndarray]:
     """
     Return (PS, PS_v) (F,) of the design loop: m/A and m/(A s), z-domain, analytic.
 
     The same loop :func:`gist_controller.laws.loop_model.impulse_response` steps: the
-    discretised design axis, the command ``delay`` samples late, closed by the PID kernel.
+    discretised design axis (with its ``mode``), the command ``delay`` samples late, closed by
+    the PID kernel.
     """
-    transition, drive = discretised_axis(design.model_mass[axis], design.model_damping[axis],
-                                         design.model_k_f, sample_time, amplifier_bandwidth)
+    transition, drive, out_y, out_v = axis_matrices(
+        design.model_mass[axis], design.model_damping[axis], design.model_k_f, sample_time,
+        amplifier_bandwidth, mode)
     eye = np.eye(transition.shape[0])
     z = np.exp(2j * math.pi * np.asarray(freqs_hz) * sample_time)
     state = np.stack([np.linalg.solve(zk * eye - transition, drive) * zk ** -delay
                       for zk in z])
-    p_y, p_v = state[:, 0], state[:, 1]
+    p_y, p_v = state @ out_y, state @ out_v
     _, row = pid.kernel(design, axis, sample_time)
     c_y, c_v = frf_model.pid_response([row], sample_time, freqs_hz)
     loop = 1.0 + c_y[:, 0] * p_y + c_v[:, 0] * p_v
@@ -199,8 +202,10 @@ def design_loop(design: pid.PidDesign, axis: int, sample_time: float, freqs_hz: 
 def design_responses(scenario: Scenario, freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Return (PS, PS_v) (F, 3) of the law's design model (its delay and current loop)."""
     gains, ts = scenario.law_gains, scenario.timing.sample_time
+    modes = [model_mode(gains, a) if isinstance(gains, NormOptimalDesign) else RIGID
+             for a in range(3)]
     pairs = [design_loop(gains, a, ts, freqs_hz, gains.model_delay,
-                         gains.model_amplifier_bandwidth) for a in range(3)]
+                         gains.model_amplifier_bandwidth, modes[a]) for a in range(3)]
     return np.stack([p[0] for p in pairs], axis=1), np.stack([p[1] for p in pairs], axis=1)
 
 

@@ -36,7 +36,7 @@ from scipy.linalg import cho_factor, cho_solve, toeplitz
 from scipy.sparse.linalg import ArpackError, eigs, svds
 
 from gist_controller.laws.loop_model import impulse_response
-from gist_controller.laws.noilc import MICROMETRE
+from gist_controller.laws.noilc import MICROMETRE, model_mode
 from ilc_core import frf_model
 from ilc_core.scenario import Scenario
 
@@ -137,7 +137,8 @@ def lifted_check(scenario: Scenario, source: str) -> tuple[tuple[float, ...], tu
     radii, norms = [], []
     for axis in range(3):
         markov = impulse_response(design, axis, ts, n_samples, design.model_delay,
-                                  design.model_amplifier_bandwidth) / MICROMETRE
+                                  design.model_amplifier_bandwidth,
+                                  mode=model_mode(design, axis)) / MICROMETRE
         if truths is None:
             truth = lifted_truth(markov, lead)
         elif truths[axis] is None:

@@ -16,7 +16,9 @@ weighs the synchronisation error e1 - e2 in um); Y is always on its own.
 **The lifted model G** is the nominal linear loop, not the plant: per axis
 ``m x'' + gamma x' = Kf (u_pid + u_ff)`` with the block's ``model_mass``,
 ``model_damping``, ``model_k_f``, the current through the drive's current loop of
-``model_amplifier_bandwidth`` (0 = ideal), discretised exactly with a zero-order hold, the
+``model_amplifier_bandwidth`` (0 = ideal), a structural mode per axis if
+``model_mode_frequency`` is on (:func:`gist_controller.laws.loop_model.axis_matrices`),
+discretised exactly with a zero-order hold, the
 command delayed by ``model_delay`` samples, closed by the PID exactly as the kernel computes
 it: :func:`gist_controller.laws.loop_model.impulse_response` steps the compiled PID kernel
 with r = 0 and a 1 A impulse in the memory (the loop is linear below saturation; a design
@@ -59,11 +61,11 @@ from gantry_common.blas_threads import one_blas_thread
 from gantry_common.spec import ConfigError, param, validate_fields
 from gist_controller.laws import pid
 from gist_controller.laws.base import Law, TrialSignals
-from gist_controller.laws.loop_model import (discretised_axis, friction_damping,
+from gist_controller.laws.loop_model import (RIGID, Mode, discretised_axis, friction_damping,
                                              impulse_response, linearised_responses)
 
 __all__ = ['NormOptimalDesign', 'discretised_axis', 'impulse_response', 'lifted_model',
-           'plans', 'update']
+           'model_mode', 'plans', 'update']
 
 MICROMETRE = 1e-6
 """The error unit of the cost, m: the error weight is 1 on ||e / 1 um||^2."""
@@ -97,6 +99,16 @@ class NormOptimalDesign(pid.PidDesign):
     model_friction_velocity: float = param(
         'NO-ILC design model: velocity scale vs of its tanh friction', 'm/s', low=0.0,
         low_open=True, read_only=False)
+    model_mode_frequency: tuple[float, ...] = param(
+        'NO-ILC design model: structural mode of (X1, X2, Y), as the plant models one (the '
+        'motor side takes the force, the mode adds to the measured position); 0 = rigid',
+        'Hz', low=0.0, length=3, read_only=False)
+    model_mode_damping: tuple[float, ...] = param(
+        "NO-ILC design model: damping ratio of each axis's mode", '', low=0.0, length=3,
+        read_only=False)
+    model_mode_mass_fraction: tuple[float, ...] = param(
+        "NO-ILC design model: fraction of each axis's mass beyond its mode, in (0, 1) where "
+        'the mode is on', '', low=0.0, high=1.0, length=3, read_only=False)
     q_cutoff: float = param("Cutoff of NO-ILC's zero-phase Q-filter on the memory; 0 = Q is 1",
                             'Hz', low=0.0, read_only=False)
     q_passes: int = param('How many times the zero-phase Q is applied: |Q| = 1 / (1 + (f / '
@@ -106,6 +118,20 @@ class NormOptimalDesign(pid.PidDesign):
     def __post_init__(self) -> None:
         """Validate every field."""
         validate_fields(self, 'noilc')
+        for j, (f, mu) in enumerate(zip(self.model_mode_frequency,
+                                        self.model_mode_mass_fraction)):
+            if f != 0.0 and not 0.0 < mu < 1.0:
+                raise ConfigError(f'noilc.model_mode_mass_fraction[{j}] = {mu!r}: must be in '
+                                  f'(0, 1) while noilc.model_mode_frequency[{j}] = {f!r} Hz '
+                                  'is on')
+
+
+def model_mode(design: NormOptimalDesign, axis: int) -> Mode:
+    """Return the design model's structural mode of ``axis`` (:data:`RIGID` if off)."""
+    frequency = design.model_mode_frequency[axis]
+    if frequency == 0.0:
+        return RIGID
+    return (frequency, design.model_mode_damping[axis], design.model_mode_mass_fraction[axis])
 
 
 def time_varying(design: NormOptimalDesign) -> bool:
@@ -129,10 +155,10 @@ def lifted_model(design: NormOptimalDesign, axis: int, sample_time: float,
         damping = friction_damping(design, axis, design.model_coulomb_friction[axis],
                                    design.model_friction_velocity, reference_rate)
         full = linearised_responses(design, axis, sample_time, damping, design.model_delay,
-                                    design.model_amplifier_bandwidth)
+                                    design.model_amplifier_bandwidth, model_mode(design, axis))
         return full[lead:, :n_samples - lead].copy()
     markov = impulse_response(design, axis, sample_time, n_samples, design.model_delay,
-                              design.model_amplifier_bandwidth)
+                              design.model_amplifier_bandwidth, mode=model_mode(design, axis))
     column = markov[lead:]
     return toeplitz(column, np.zeros_like(column))
 
