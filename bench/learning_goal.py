@@ -40,7 +40,7 @@ import dataclasses
 import math
 import sys
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 from pathlib import Path
 
@@ -50,17 +50,19 @@ from gantry_experiments.studies import methods, scenarios, scores
 from gantry_experiments.identify.run import IdentifyOptions, run_identification
 from gantry_experiments.studies.gains import GainSet, packaged_tuned_folder
 from gantry_experiments.tune import two_stage
-from ilc_core.model_fit import design_limits, fit_axis
+from ilc_core.model_fit import design_limits, fit_response
 from ilc_core.scenario import Scenario
 from ilc_core.scenario_file import load_scenario, parse_override
 
 FEEDBACK = 'pid'
 """The baseline every design is compared with: the packaged realistic-tuned PID alone."""
-IDENTIFY = IdentifyOptions(rms=2.0, settle=3)
-"""The measurement of --model identified: 2 A RMS, 3 periods dropped (at 0.5 A the friction
-at rest holds the stage in a cycle that the excitation does not lock, coherence < 0.1)."""
+IDENTIFY = (IdentifyOptions(rms=0.5, settle=3), IdentifyOptions(rms=2.0, settle=3))
+"""The measurements of --model identified, in turn until one is coherent: 0.5 A RMS, then
+2 A (with the 50 Hz mode and no delay, the friction at rest holds the stage at 0.5 A in a
+cycle that the excitation does not lock: coherence below 0.1), 3 periods dropped."""
 FIT_COHERENCE = 0.9
-"""The lines the fit uses: coherence above this."""
+"""The lines the fit uses: coherence above this; a measurement is coherent if the median
+line of every axis is above it."""
 
 
 def worst_errors(rows: list[dict], first: int) -> dict[str, float]:
@@ -114,15 +116,13 @@ def identified(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
     on the lines of coherence above :data:`FIT_COHERENCE`.
     """
     measured = alone.apply(scenario, FEEDBACK)
-    frf, _ = run_identification(measured, IDENTIFY)
-    plant, coherence, model = frf.axis_plant(), frf.axis_coherence(), measured.law_gains
-    fits = [fit_axis(frf.freqs_hz, plant[:, j], coherence[:, j], model.model_mass[j],
-                     model.model_damping[j], model.model_k_f, scenario.timing.sample_time,
-                     min_coherence=FIT_COHERENCE)
-            for j in range(3)]
-    limits = design_limits(fits)
+    for options in IDENTIFY:
+        frf, _ = run_identification(measured, options)
+        if np.all(np.median(frf.axis_coherence(), axis=0) > FIT_COHERENCE):
+            break
+    limits = design_limits(fit_response(frf, measured.law_gains, FIT_COHERENCE))
     gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
-    text = (f" (fitted: delay {limits['model_delay']}, loop "
+    text = (f" (measured at {options.rms:g} A; fitted: delay {limits['model_delay']}, loop "
             f"{limits['model_amplifier_bandwidth']:.0f} Hz, modes "
             + '/'.join(f'{f:.0f}' for f in limits['model_mode_frequency']) + ' Hz, mass '
             'fractions ' + '/'.join(f'{m:.2f}' for m in limits['model_mode_mass_fraction']) + ')')
@@ -147,13 +147,30 @@ MODELS = {'identified': identified, 'plant': matched}
 """--model: how each scenario's NO-ILC design model gets its limits (else the file's)."""
 
 
+class Comparison(NamedTuple):
+    """The worst errors of the PID alone and of the design on it, its status and its rows."""
+
+    baseline: dict[str, float]
+    design: dict[str, float]
+    status: str
+    rows: list[dict]
+
+
 def compare(scenario: Scenario, law: str, feedback: dict[str, Any], alone: GainSet,
-            trials: int, first: int) -> tuple[dict[str, float], dict[str, float], str]:
-    """Return the worst errors of the PID alone and of ``law`` on it, and the design's status."""
-    baseline = methods.run_method(FEEDBACK, alone.apply(scenario, FEEDBACK), trials)
+            trials: int, first: int, baselines: dict[str, dict] | None = None,
+            key: str = '') -> Comparison:
+    """
+    Return the worst errors of the PID alone and of ``law`` on it, the status and rows.
+
+    ``baselines``: the PID alone's runs by ``key`` (a scenario's name), reused when there
+    (the PID alone is the same for every design of a scenario).
+    """
+    baselines = {} if baselines is None else baselines
+    if not key or key not in baselines:
+        baselines[key] = methods.run_method(FEEDBACK, alone.apply(scenario, FEEDBACK), trials)
     design = methods.run_method(law, two_stage.with_feedback(scenario, law, feedback), trials)
-    return (worst_errors(baseline['rows'], first), worst_errors(design['rows'], first),
-            design['status'])
+    return Comparison(worst_errors(baselines[key]['rows'], first),
+                      worst_errors(design['rows'], first), design['status'], design['rows'])
 
 
 def draw_text(draw: dict[str, float]) -> str:
@@ -234,10 +251,14 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     for name, (scenario, text) in runs.items():
         if args.model != 'file':
-            scenario, fitted = MODELS[args.model](scenario, alone)
+            try:
+                scenario, fitted = MODELS[args.model](scenario, alone)
+            except ValueError as exc:  # no measurement coherent enough to fit
+                print(f'{name:22s} not identified: {exc}{text}', flush=True)
+                continue
             text += fitted
-        baseline, design, status = compare(scenario, args.law, feedback, alone, args.trials,
-                                           args.first)
+        baseline, design, status, _ = compare(scenario, args.law, feedback, alone,
+                                              args.trials, args.first)
         print(row_text(name, baseline, design, status) + text, flush=True)
     levels = sorted({s.plant.encoder_noise for s, _ in runs.values()} - {0.0})
     for level in levels:

@@ -208,7 +208,7 @@ def test_learning_goal_bench_gives_noilc_a_model_of_each_machine(capsys):
         outs[model] = [line for line in capsys.readouterr().out.splitlines()
                        if line.startswith('delay_2 ')][0]
     assert outs['file'].split()[5:8] != outs['plant'].split()[5:8]  # delay 1 -> 2 in the model
-    assert '(fitted: delay 2, loop 0 Hz, modes 0/0/0 Hz' in outs['identified']
+    assert 'fitted: delay 2, loop 0 Hz, modes 0/0/0 Hz' in outs['identified']
     with pytest.raises(SystemExit):
         learning_goal.main(['--law', 'pid_ilc', '--model', 'plant', '--trials', '2',
                             '--first', '1'])

@@ -33,7 +33,7 @@ TRIALS, FIRST = 100, 10
 
 @pytest.fixture(scope='module')
 def runs():
-    """Return {scenario: (PID's worst errors, the design's, its status)}."""
+    """Return {scenario: the bench's comparison of the design with the PID alone}."""
     base = load_scenario(None, INVERSE_DESIGN)
     named = scenarios.named_scenarios(base)
     feedback, alone = learning_goal.fixed_feedback('pid_ilc', base)
@@ -53,7 +53,7 @@ def test_on_the_fixed_pid_learning_wins_by_the_factors_the_page_states(runs):
     """realistic: > 6.5x in e_d, > 20x in e_x and e_y; two samples of delay: > 4.4x, 19x, 10.5x."""
     factors = {'realistic': (6.5, 20.0, 20.0), 'realistic_delay_2': (4.4, 19.0, 10.5)}
     for name, least in factors.items():
-        baseline, design, status = runs[name]
+        baseline, design, status, _ = runs[name]
         assert status == 'complete', name
         for error, factor in zip(('e_d', 'e_x', 'e_y'), least):
             assert factor < baseline[error] / design[error] < (7.4 if error == 'e_d' else 23.0)
@@ -66,7 +66,7 @@ def test_on_the_other_scenarios_it_wins_by_the_range_the_page_states(runs):
         'realistic', 'realistic_delay_2')]
     assert len(others) == 7
     for name in others:
-        baseline, design, status = runs[name]
+        baseline, design, status, _ = runs[name]
         assert status == 'complete', name
         assert 6.4 < baseline['e_d'] / design['e_d'] < 7.4, name
         for error in ('e_x', 'e_y'):
@@ -76,7 +76,7 @@ def test_on_the_other_scenarios_it_wins_by_the_range_the_page_states(runs):
 def test_with_the_50_hz_mode_the_same_design_diverges(runs):
     """Its error grows far past the PID's, alone or in the realistic combination."""
     for name in ('mode_50Hz', 'realistic_mode_50Hz'):
-        baseline, design, _ = runs[name]
+        baseline, design, _, _ = runs[name]
         worse = [e for e in ('e_d', 'e_x', 'e_y')
                  if not math.isfinite(design[e]) or design[e] > baseline[e]]
         assert worse == ['e_d', 'e_x'] or worse == ['e_d', 'e_x', 'e_y'], name

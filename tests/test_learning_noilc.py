@@ -16,8 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
 import learning_goal  # noqa: E402
 
-from gantry_experiments.studies import methods, scenarios  # noqa: E402
-from gantry_experiments.tune import two_stage  # noqa: E402
+from gantry_experiments.studies import scenarios  # noqa: E402
 from ilc_core.scenario_file import load_scenario  # noqa: E402
 
 TRIALS, FIRST = 100, 10
@@ -42,18 +41,13 @@ def design_base(overrides=()):
 
 
 def compare(name: str, scenario, overrides=(), trials: int = TRIALS, block=None):
-    """Return (PID's worst errors, the design's, its status, its rows) on ``scenario``."""
+    """Return the bench's comparison of the design (the packaged file, then ``overrides``, or
+    ``block``) with the PID alone on ``scenario``; the PID's runs are reused by name."""
     base = design_base(overrides)
     feedback, alone = learning_goal.fixed_feedback('noilc', base)
     law_block = base.gain_blocks['noilc'] if block is None else block
-    design_scenario = two_stage.with_feedback(scenario.with_law('noilc', law_block), 'noilc',
-                                              feedback)
-    key = f'{name}/{trials}'
-    if key not in PID_RUNS:  # the PID alone is the same for every design
-        PID_RUNS[key] = methods.run_method('pid', alone.apply(scenario, 'pid'), trials)
-    design = methods.run_method('noilc', design_scenario, trials)
-    return (learning_goal.worst_errors(PID_RUNS[key]['rows'], FIRST),
-            learning_goal.worst_errors(design['rows'], FIRST), design['status'], design['rows'])
+    return learning_goal.compare(scenario.with_law('noilc', law_block), 'noilc', feedback,
+                                 alone, trials, FIRST, PID_RUNS, f'{name}/{trials}')
 
 
 def factors(run) -> dict[str, float]:
@@ -240,4 +234,30 @@ def test_a_model_of_the_machine_wins_by_the_page_s_factors(machine_runs):
             assert run[1][error] > 3.1 * floor[error], (name, error)
     text = ' '.join(PAGE.read_text().split())
     assert ('python bench/learning_goal.py --law noilc --gains packaged --model plant '
+            '--set noilc.q_cutoff:=80.0') in text
+
+
+IDENTIFIED = ('mode_50Hz', 'realistic_mode_50Hz', 'realistic_delay_2')
+"""The hardest matrix scenarios for a design on a fitted model: the mode, two samples."""
+
+
+def test_a_model_fitted_to_each_machine_wins_by_10x_on_the_hardest_scenarios():
+    """--model identified: measured under the PID, fitted, designed on the fit; 10x or more in
+    every error on the two 50 Hz mode scenarios and on two samples of delay (the page has all
+    11 from the bench)."""
+    named = scenarios.named_scenarios(load_scenario())
+    base = design_base(MACHINE_Q)
+    alone = learning_goal.fixed_feedback('noilc', base)[1]
+    for name in IDENTIFIED:
+        with_law = named[name].with_law('noilc', base.gain_blocks['noilc'])
+        fitted, text = learning_goal.identified(with_law, alone)
+        block = fitted.gain_blocks['noilc']
+        assert block.model_delay == named[name].plant.command_delay, (name, text)
+        assert all(f == pytest.approx(50.0, rel=0.01) for f in block.model_mode_frequency) == (
+            'mode_50Hz' in name), (name, text)
+        run = compare(name, named[name], MACHINE_Q, block=block)
+        assert run[2] == 'complete', (name, text)
+        assert min(factors(run).values()) >= 10.0, (name, factors(run), text)
+    text = ' '.join(PAGE.read_text().split())
+    assert ('python bench/learning_goal.py --law noilc --gains packaged --model identified '
             '--set noilc.q_cutoff:=80.0') in text

@@ -146,3 +146,24 @@ def test_bad_requests_are_refused(tmp_path, capsys, args, words):
     assert main(['--out', str(out), *args]) == 2
     assert words in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_fit_prints_each_axis_s_limits_and_the_design_model(tmp_path, capsys):
+    """--fit on the linear plant with a delay and a mode on Y: the lines and the --set line."""
+    out = tmp_path / 'frf'
+    mode = ['--set', 'plant.mode_frequency:=[0.0,0.0,80.0]', '--set',
+            'plant.mode_damping:=[0.0,0.0,0.03]', '--set',
+            'plant.mode_mass_fraction:=[0.2,0.2,0.25]']
+    assert main(['--out', str(out), '--set', LINEAR[0], '--set', LINEAR[1], '--set',
+                 'plant.command_delay:=1', *mode, '--fit', '--no-figure']) == 0
+    printed = capsys.readouterr().out
+    assert re.search(r'^X1 fitted: 1 samples of delay, no current loop, no mode;', printed,
+                     re.MULTILINE), printed
+    found = re.search(r'^Y fitted: 1 samples of delay, no current loop, a mode at (\S+) Hz '
+                      r'\(damping ratio (\S+), mass fraction (\S+)\)', printed, re.MULTILINE)
+    assert found, printed
+    assert float(found[1]) == pytest.approx(80.0, rel=0.01)
+    assert float(found[3]) == pytest.approx(0.25, rel=0.1)
+    assert ('NO-ILC design model: --set noilc.model_delay:=1 --set '
+            'noilc.model_amplifier_bandwidth:=0 --set noilc.model_mode_frequency:=[0.0,0.0,'
+            in printed)

@@ -116,3 +116,13 @@ def test_the_q_filter_smooths_the_updated_memory():
     assert not np.allclose(filtered, plain)
     twice = noilc.update(design(q_cutoff=20.0, q_passes=2), signals)
     assert np.array_equal(twice, zero_phase_lowpass(filtered, 20.0, TS))
+
+
+def test_a_model_with_friction_without_the_reference_rate_is_refused_by_name():
+    """plans and lifted_model both need the rate to linearise along: a clear error."""
+    block = dataclasses.replace(DESIGN, model_coulomb_friction=FRICTION)
+    for call in (lambda: noilc.plans(block, SHORT, TS),
+                 lambda: noilc.lifted_model(block, 0, TS, SHORT)):
+        with pytest.raises(ConfigError, match="noilc.model_coulomb_friction: .* reference's "
+                                              'rate, which was not given'):
+            call()

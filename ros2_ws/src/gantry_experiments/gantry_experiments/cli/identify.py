@@ -23,13 +23,14 @@ from typing import Sequence
 from gantry_common.files import private_outputs
 from gantry_common.spec import ConfigError
 from gantry_experiments.cli import description_of, done, interrupted, new_parser, refuse
-from gantry_experiments.identify.outputs import (model_lines, summary_lines, write_bode,
-                                                 write_frf)
+from gantry_experiments.identify.outputs import (fit_lines, model_lines, summary_lines,
+                                                 write_bode, write_frf)
 from gantry_experiments.identify.run import (IdentifyOptions, coherent_band, injection_warning,
                                              model_deviations, run_identification)
 from ilc_core.frf_model import pid_kernel_rows
 from gantry_experiments.studies.gains import packaged_tuned_folder, read_gain_file
 from ilc_core.identify import GRIDS, PHASES
+from ilc_core.model_fit import design_limits, fit_response, set_arguments
 from ilc_core.offline import TrialAborted
 from ilc_core.scenario_file import check_new_folder, load_scenario
 
@@ -71,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--model', action='store_true',
                         help='also print the deviation from the analytic response of the '
                         "scenario's plant linearised at rest with its PID (a PID-kernel law)")
+    parser.add_argument('--fit', action='store_true',
+                        help="also fit each axis's delay, current loop and structural mode "
+                             "(ilc_core.model_fit) and print them as NO-ILC's design model")
     parser.add_argument('--no-figure', action='store_true', help='no bode.png')
     return parser
 
@@ -91,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             law, gains = read_gain_file(args.gains or packaged_tuned_folder() / 'pid.yaml',
                                         scenario)
             scenario = gains.apply(scenario, law)
-        if args.model:
+        if args.model or args.fit:
             pid_kernel_rows(scenario)
         check_new_folder(args.out, 'gantry-identify')
     except (ConfigError, ValueError) as exc:
@@ -117,6 +121,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(line)
     for line in model_lines(model_deviations(frf, scenario)) if args.model else []:
         print(line)
+    if args.fit:
+        try:
+            fits = fit_response(frf, scenario.law_gains)
+        except ValueError as exc:  # too few coherent lines
+            return refuse('gantry-identify', f'--fit: {exc}; raise --rms or --periods')
+        for line in fit_lines(fits):
+            print(line)
+        print('NO-ILC design model: ' + ' '.join(set_arguments(design_limits(fits))))
     return done(f'frequency responses: {args.out}')
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from gantry_common.interface import AXES
 from ilc_core.identify import FrequencyResponse, save_frf
+from ilc_core.model_fit import AxisFit
 
 FRF_NPZ = 'frf.npz'
 FRF_CSV = 'frf.csv'
@@ -112,3 +113,18 @@ def model_lines(deviations: list[tuple[float, float, float, float]]) -> list[str
     return [f'{name} against the model at rest: PS within {ps_db:.3g} dB, {ps_deg:.3g} deg; '
             f'P within {p_db:.3g} dB, {p_deg:.3g} deg (lines with coherence > 0.99)'
             for name, (ps_db, ps_deg, p_db, p_deg) in zip(CARRIAGES, deviations)]
+
+
+def fit_lines(fits: list[AxisFit]) -> list[str]:
+    """Return the printed fit of each axis: its delay, current loop, mode and residual."""
+    def mode(fit: AxisFit) -> str:
+        if not fit.mode[0]:
+            return 'no mode'
+        f, zeta, mu = fit.mode
+        return f'a mode at {f:.4g} Hz (damping ratio {zeta:.3g}, mass fraction {mu:.3g})'
+    return [f'{name} fitted: {fit.delay} samples of delay, '
+            + (f'a {fit.amplifier_bandwidth:.4g} Hz current loop, ' if fit.amplifier_bandwidth
+               else 'no current loop, ')
+            + f'{mode(fit)}; gain {fit.gain:.3g}, damping {fit.damping:.4g} N s/m; RMS log '
+            f'residual {fit.residual:.3g} over {fit.lines} lines'
+            for name, fit in zip(CARRIAGES, fits)]

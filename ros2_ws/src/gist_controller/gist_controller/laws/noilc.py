@@ -216,11 +216,8 @@ def group_plan(design: NormOptimalDesign, axes: tuple[int, ...], sample_time: fl
 def plans(design: NormOptimalDesign, n_samples: int, sample_time: float,
           reference_rate: np.ndarray | None = None) -> tuple[GroupPlan, ...]:
     """Return the factorised groups of a design (cached: one factorisation per key)."""
-    if not time_varying(design):
+    if not time_varying(design) or reference_rate is None:  # lifted_model refuses the latter
         return _plans(design, n_samples, sample_time, None)
-    if reference_rate is None:
-        raise ConfigError('noilc.model_coulomb_friction: a design model with friction is '
-                          "linearised along the reference's rate, which was not given")
     return _plans(design, n_samples, sample_time,
                   np.asarray(reference_rate, dtype=float).tobytes())
 
