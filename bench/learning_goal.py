@@ -107,6 +107,12 @@ def baseline_pid(base: Scenario) -> GainSet:
     return fixed_feedback('pid_ilc', base)[1]
 
 
+def with_limits(scenario: Scenario, limits: dict[str, Any]) -> Scenario:
+    """Return ``scenario`` with these fields of its ``noilc`` block (the design model's)."""
+    gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
+    return dataclasses.replace(scenario, gain_blocks={**scenario.gain_blocks, 'noilc': gains})
+
+
 def identified(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
     """
     Return ``scenario`` with NO-ILC's model limits fitted to its measured response, and them.
@@ -121,13 +127,11 @@ def identified(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
         if np.all(np.median(frf.axis_coherence(), axis=0) > FIT_COHERENCE):
             break
     limits = design_limits(fit_response(frf, measured.law_gains, FIT_COHERENCE))
-    gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
     text = (f" (measured at {options.rms:g} A; fitted: delay {limits['model_delay']}, loop "
             f"{limits['model_amplifier_bandwidth']:.0f} Hz, modes "
             + '/'.join(f'{f:.0f}' for f in limits['model_mode_frequency']) + ' Hz, mass '
             'fractions ' + '/'.join(f'{m:.2f}' for m in limits['model_mode_mass_fraction']) + ')')
-    return (dataclasses.replace(scenario, gain_blocks={**scenario.gain_blocks, 'noilc': gains}),
-            text)
+    return with_limits(scenario, limits), text
 
 
 def matched(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
@@ -138,9 +142,7 @@ def matched(scenario: Scenario, alone: GainSet) -> tuple[Scenario, str]:
               'model_mode_frequency': plant.mode_frequency,
               'model_mode_damping': plant.mode_damping,
               'model_mode_mass_fraction': plant.mode_mass_fraction}
-    gains = dataclasses.replace(scenario.gain_blocks['noilc'], **limits)
-    return (dataclasses.replace(scenario, gain_blocks={**scenario.gain_blocks, 'noilc': gains}),
-            '')
+    return with_limits(scenario, limits), ''
 
 
 MODELS = {'identified': identified, 'plant': matched}

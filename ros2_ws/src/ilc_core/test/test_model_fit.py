@@ -43,12 +43,19 @@ def y_mode(*extra):
             'plant.mode_mass_fraction:=[0.2,0.2,%r]' % mu) + extra
 
 
-def test_a_rigid_mode_is_the_rigid_axis_bit_for_bit():
-    """RIGID gives the (x, x'[, i]) model: the same matrices, outputs x and x'."""
-    for bandwidth in (0.0, 1000.0):
-        ad, bd, c_y, c_v = axis_matrices(11.5, 172.7, 100.0, 1e-3, bandwidth, RIGID)
-        assert ad.shape == (2 + (bandwidth > 0),) * 2
-        assert list(c_y[:2]) == [1.0, 0.0] and list(c_v[:2]) == [0.0, 1.0]
+def test_a_rigid_axis_is_the_zero_order_hold_of_m_x_plus_gamma_v():
+    """RIGID: (x, x') of m x'' + gamma x' = Kf u, held over Ts (closed form), outputs x, x'."""
+    m, gamma, k_f, ts = 11.5, 172.7, 100.0, 1e-3
+    ad, bd, c_y, c_v = axis_matrices(m, gamma, k_f, ts, 0.0, RIGID)
+    a = gamma / m
+    decay = math.exp(-a * ts)
+    expected_a = np.array([[1.0, (1.0 - decay) / a], [0.0, decay]])
+    expected_b = k_f / m * np.array([(ts - (1.0 - decay) / a) / a, (1.0 - decay) / a])
+    assert np.allclose(ad, expected_a, rtol=1e-12, atol=0.0)
+    assert np.allclose(bd, expected_b, rtol=1e-9, atol=0.0)
+    assert list(c_y) == [1.0, 0.0] and list(c_v) == [0.0, 1.0]
+    with_loop = axis_matrices(m, gamma, k_f, ts, 1000.0, RIGID)
+    assert with_loop[0].shape == (3, 3) and list(with_loop[2]) == [1.0, 0.0, 0.0]
 
 
 def test_the_mode_matches_the_plant_linearised():

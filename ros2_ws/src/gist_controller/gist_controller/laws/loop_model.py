@@ -79,17 +79,6 @@ def axis_matrices(mass: float, damping: float, k_f: float, sample_time: float,
     return transition[:size, :size], transition[:size, size], c_y, c_v
 
 
-def discretised_axis(mass: float, damping: float, k_f: float, sample_time: float,
-                     amplifier_bandwidth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Return (Ad, Bd) of one rigid axis under a zero-order hold on the command u.
-
-    State (x, x') of ``m x'' + gamma x' = Kf u`` for ``amplifier_bandwidth`` 0; otherwise
-    (x, x', i) with the current loop ``i' = 2 pi f_c (u - i)`` (f_c in Hz).
-    """
-    return axis_matrices(mass, damping, k_f, sample_time, amplifier_bandwidth)[:2]
-
-
 def impulse_response(design: pid.PidDesign, axis: int, sample_time: float, n_samples: int,
                      delay: int = 0, amplifier_bandwidth: float = 0.0,
                      block: str = 'noilc', mode: Mode = RIGID) -> np.ndarray:

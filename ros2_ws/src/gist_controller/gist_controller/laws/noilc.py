@@ -61,10 +61,10 @@ from gantry_common.blas_threads import one_blas_thread
 from gantry_common.spec import ConfigError, param, validate_fields
 from gist_controller.laws import pid
 from gist_controller.laws.base import Law, TrialSignals
-from gist_controller.laws.loop_model import (RIGID, Mode, discretised_axis, friction_damping,
-                                             impulse_response, linearised_responses)
+from gist_controller.laws.loop_model import (RIGID, Mode, friction_damping, impulse_response,
+                                             linearised_responses)
 
-__all__ = ['NormOptimalDesign', 'discretised_axis', 'impulse_response', 'lifted_model',
+__all__ = ['NormOptimalDesign', 'impulse_response', 'lifted_model',
            'model_mode', 'plans', 'update']
 
 MICROMETRE = 1e-6
